@@ -1,0 +1,195 @@
+"""A thin layer over FMPy's ``FMU2Slave``: safe extraction, captured logs, typed errors, names.
+
+``FmuInstance`` is a context manager: the instance is freed and its extraction folder removed on
+exit, whatever happened. Every FMI call that does not return OK raises :class:`FmuError` (or
+:class:`FmuDiscard` for a discarded step), carrying the instance name, the simulation time and
+the FMU's own log lines.
+"""
+
+import os
+import shutil
+import tempfile
+import zipfile
+from pathlib import Path, PurePosixPath
+
+from fmpy import read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+from fmpy import calloc, free
+
+_STATUS = {0: "ok", 1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
+
+
+class FmuError(RuntimeError):
+    """An FMI call failed. Attributes: ``instance``, ``call``, ``time`` [s], ``status``, ``log``."""
+
+    def __init__(self, instance, call, time, status, log):
+        self.instance, self.call, self.time, self.status, self.log = instance, call, time, status, log
+        when = "" if time is None else f" at t={time:g} s"
+        lines = "".join(f"\n  | {line}" for line in log[-20:])
+        super().__init__(f"instance '{instance}': {call} returned {status}{when}{lines}")
+
+
+class FmuDiscard(FmuError):
+    """The FMU discarded a step (pythonfmu reports a step that returned False this way)."""
+
+
+class UnsafeArchiveError(ValueError):
+    """An FMU archive member would be written outside the extraction folder."""
+
+
+def safe_extract(fmu_path, target):
+    """Extract the archive ``fmu_path`` into ``target``, refusing members that would escape it
+    (absolute paths, ``..`` components, drive letters, symbolic links)."""
+    target = Path(target).resolve()
+    with zipfile.ZipFile(fmu_path) as archive:
+        for info in archive.infolist():
+            name = info.filename
+            parts = PurePosixPath(name.replace("\\", "/")).parts
+            mode = (info.external_attr >> 16) & 0o170000
+            if (name.startswith(("/", "\\")) or ".." in parts or (parts and ":" in parts[0])
+                    or mode == 0o120000):
+                raise UnsafeArchiveError(f"{fmu_path}: archive member {name!r} would be written "
+                                         f"outside {target}; refusing to extract this FMU")
+            dest = (target / Path(*parts)).resolve() if parts else target
+            if dest != target and target not in dest.parents:
+                raise UnsafeArchiveError(f"{fmu_path}: archive member {name!r} escapes {target}")
+        archive.extractall(target)
+    return target
+
+
+class FmuInstance:
+    """One FMI 2.0 co-simulation instance of the FMU at ``path``, named ``name``.
+
+    Use as ``with FmuInstance(path, "orbit") as fmu: ...``; ``fmu.set({name: value})``,
+    ``fmu.get([names])``, ``fmu.initialize(start, stop)``, ``fmu.step(t, h)``.
+    """
+
+    def __init__(self, path, name, logging_on=True):
+        self.path = Path(path)
+        self.name = name
+        self.log = []
+        self.time = None
+        if not self.path.is_file():
+            raise FileNotFoundError(f"instance '{name}': no FMU at {self.path}")
+        self.model_description = md = read_model_description(str(self.path))
+        if md.coSimulation is None:
+            raise ValueError(f"instance '{name}': {self.path} is not a co-simulation FMU")
+        self.variables = {v.name: v for v in md.modelVariables}
+        self._dir = tempfile.mkdtemp(prefix=f"albedo_cosim_{name}_")
+        self._fmu = None
+        try:
+            safe_extract(self.path, self._dir)
+            self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._dir,
+                                  modelIdentifier=md.coSimulation.modelIdentifier,
+                                  instanceName=name)
+            self._callbacks = fmi2CallbackFunctions()
+            self._callbacks.logger = fmi2CallbackLoggerTYPE(self._on_log)
+            self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+            self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+            self._call("instantiate", self._fmu.instantiate, callbacks=self._callbacks,
+                       loggingOn=logging_on)
+        except BaseException:
+            self.close()
+            raise
+
+    # --- logging and errors --------------------------------------------------------------------
+    def _on_log(self, env, instance, status, category, message):
+        text = message.decode(errors="replace") if isinstance(message, bytes) else str(message)
+        self.log.append(f"[{_STATUS.get(status, status)}] {text}")
+
+    def _call(self, what, func, *args, **kwargs):
+        try:
+            return func(*args, **kwargs)
+        except FMICallException as exc:
+            status = _STATUS.get(getattr(exc, "status", None), "error")
+            if "status 2" in str(exc):
+                status = "discard"
+            kind = FmuDiscard if status == "discard" else FmuError
+            raise kind(self.name, what, self.time, status, list(self.log)) from None
+        except OSError as exc:
+            raise FmuError(self.name, what, self.time, str(exc), list(self.log)) from None
+
+    # --- variables -----------------------------------------------------------------------------
+    def refs(self, names):
+        """Value references of ``names``; unknown names raise KeyError naming the instance."""
+        try:
+            return [self.variables[n].valueReference for n in names]
+        except KeyError as exc:
+            raise KeyError(f"instance '{self.name}' has no variable {exc.args[0]!r}") from None
+
+    def set(self, values):
+        """Set variables from a ``{name: value}`` dict (Real, Integer, Boolean or String)."""
+        groups = {}
+        for name, value in values.items():
+            var = self.variables.get(name)
+            if var is None:
+                raise KeyError(f"instance '{self.name}' has no variable {name!r}")
+            groups.setdefault(var.type, ([], []))
+            groups[var.type][0].append(var.valueReference)
+            groups[var.type][1].append(value)
+        for kind, (vrs, vals) in groups.items():
+            if kind == "Real":
+                self._call("fmi2SetReal", self._fmu.setReal, vrs, [float(v) for v in vals])
+            elif kind in ("Integer", "Enumeration"):
+                self._call("fmi2SetInteger", self._fmu.setInteger, vrs, [int(v) for v in vals])
+            elif kind == "Boolean":
+                self._call("fmi2SetBoolean", self._fmu.setBoolean, vrs, [bool(v) for v in vals])
+            else:
+                self._call("fmi2SetString", self._fmu.setString, vrs,
+                           [str(v).encode() for v in vals])
+
+    def set_real(self, refs, values):
+        self._call("fmi2SetReal", self._fmu.setReal, refs, values)
+
+    def get_real(self, refs):
+        return self._call("fmi2GetReal", self._fmu.getReal, refs)
+
+    def get(self, names):
+        """Values of Real variables ``names`` as a list of floats."""
+        return self.get_real(self.refs(names))
+
+    # --- life cycle ----------------------------------------------------------------------------
+    def initialize(self, start_time=0.0, stop_time=None, enter_only=False):
+        self.time = start_time
+        self._call("fmi2SetupExperiment", self._fmu.setupExperiment, startTime=start_time,
+                   stopTime=stop_time)
+        self._call("fmi2EnterInitializationMode", self._fmu.enterInitializationMode)
+        if not enter_only:
+            self.exit_initialization()
+
+    def exit_initialization(self):
+        self._call("fmi2ExitInitializationMode", self._fmu.exitInitializationMode)
+
+    def step(self, time, step_size):
+        self.time = time
+        self._call("fmi2DoStep", self._fmu.doStep, currentCommunicationPoint=time,
+                   communicationStepSize=step_size)
+        self.time = time + step_size
+
+    def close(self):
+        """Terminate (if possible) and free the instance, then remove its folder. Idempotent."""
+        fmu, self._fmu = self._fmu, None
+        if fmu is not None:
+            try:
+                fmu.terminate()
+            except Exception:
+                pass
+            try:
+                fmu.freeInstance()
+            except Exception:
+                pass
+        if self._dir and os.path.isdir(self._dir):
+            shutil.rmtree(self._dir, ignore_errors=True)
+        self._dir = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+
+__all__ = ["FmuInstance", "FmuError", "FmuDiscard", "UnsafeArchiveError", "safe_extract"]

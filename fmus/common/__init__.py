@@ -1,0 +1,1 @@
+"""Shared by all FMUs: constants, UTC time, Earth rotation, attitude math, configuration errors."""

@@ -1,0 +1,169 @@
+"""FMI plumbing shared by the slave modules (the counterpart of the Reference-FMUs' ``src/``).
+
+A slave class derives from :class:`CoreSlave`, declares its variables with the ``add_*`` methods in
+``__init__`` and implements ``make_core``, ``initial_outputs`` and ``step_outputs``. The base class
+keeps parameters, inputs and outputs in plain dicts of lists, maps FMI value references to them,
+builds the core when initialisation ends (after the importer has set the parameters) and turns
+core exceptions into FMI errors whose message reaches the importer's logger.
+
+Every variable's description starts with its unit in brackets, e.g. ``[m] spacecraft position in
+N, x``; the unit is also kept in ``UNITS`` so that the build can write ``unit`` attributes.
+"""
+
+import traceback
+
+from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
+from pythonfmu.enums import Fmi2Status
+
+_AXES = ("x", "y", "z", "w")
+
+
+class CoreSlave(Fmi2Slave):
+    """Base of the albedo-cosim slaves: variable declaration helpers, core life cycle, errors."""
+
+    author = "albedo-cosim"
+    license = "MIT"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.params = {}
+        self.inputs = {}
+        self.outputs = {}
+        self.units = {}
+        self.core = None
+        self.start_time = 0.0
+        self.stop_time = None
+
+    # --- declaration helpers -------------------------------------------------------------------
+    def _names(self, name, size, axes):
+        if size == 1:
+            return [name]
+        return [f"{name}[{i + 1}]" for i in range(size)]
+
+    def _label(self, description, size, i, axes):
+        if size == 1:
+            return description
+        if axes and size <= 4:
+            return f"{description}, {_AXES[i]}"
+        return f"{description}, element {i + 1}"
+
+    def add_output(self, name, size, unit, description, axes=True):
+        """Outputs ``name`` (size 1) or ``name[1..size]`` [unit], read from ``self.outputs[name]``."""
+        self.outputs[name] = [0.0] * size
+        store = self.outputs
+        for i, full in enumerate(self._names(name, size, axes)):
+            self.units[full] = unit
+            self.register_variable(Real(
+                full, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
+                description=f"[{unit}] {self._label(description, size, i, axes)}",
+                getter=(lambda i=i: store[name][i])))
+
+    def add_input(self, name, size, unit, description, start=0.0, axes=True):
+        """Continuous Real inputs ``name[1..size]`` [unit] into ``self.inputs[name]``."""
+        starts = list(start) if isinstance(start, (list, tuple)) else [start] * size
+        self.inputs[name] = [float(v) for v in starts]
+        values = self.inputs[name]
+        for i, full in enumerate(self._names(name, size, axes)):
+            self.units[full] = unit
+            self.register_variable(Real(
+                full, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
+                description=f"[{unit}] {self._label(description, size, i, axes)}",
+                getter=(lambda i=i: values[i]),
+                setter=(lambda v, i=i: values.__setitem__(i, float(v)))))
+
+    def add_param(self, name, start, unit="", description="", shape=None):
+        """A fixed parameter: Real (float start), Integer (int), Boolean (bool) or String (str).
+
+        ``shape`` (n,) or (n, m) declares a Real vector ``name[i]`` or matrix ``name[i,j]`` whose
+        start is a nested sequence; ``self.params[name]`` then holds a list (of lists).
+        """
+        if shape is not None:
+            self.params[name] = [list(map(float, row)) for row in start] if len(shape) == 2 \
+                else [float(v) for v in start]
+            data = self.params[name]
+            if len(shape) == 1:
+                cells = [((i,), f"{name}[{i + 1}]") for i in range(shape[0])]
+            else:
+                cells = [((i, j), f"{name}[{i + 1},{j + 1}]")
+                         for i in range(shape[0]) for j in range(shape[1])]
+            for index, full in cells:
+                self.units[full] = unit
+                if len(index) == 1:
+                    getter = (lambda i=index[0]: data[i])
+                    setter = (lambda v, i=index[0]: data.__setitem__(i, float(v)))
+                else:
+                    getter = (lambda i=index[0], j=index[1]: data[i][j])
+                    setter = (lambda v, i=index[0], j=index[1]: data[i].__setitem__(j, float(v)))
+                self.register_variable(Real(
+                    full, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
+                    description=f"[{unit}] {description}, element {full[len(name):]}",
+                    getter=getter, setter=setter))
+            return
+        if isinstance(start, bool):
+            kind, cast = Boolean, bool
+        elif isinstance(start, int):
+            kind, cast = Integer, int
+        elif isinstance(start, str):
+            kind, cast = String, str
+        else:
+            kind, cast = Real, float
+        self.params[name] = cast(start)
+        params = self.params
+        text = f"[{unit}] {description}" if kind is Real else description
+        if kind is Real:
+            self.units[name] = unit
+        self.register_variable(kind(
+            name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
+            description=text, getter=(lambda: params[name]),
+            setter=(lambda v: params.__setitem__(name, cast(v)))))
+
+    # --- life cycle ----------------------------------------------------------------------------
+    def make_core(self):
+        """Build and return the core from ``self.params`` (raise ConfigError on bad values)."""
+        raise NotImplementedError
+
+    def initial_outputs(self):
+        """Compute ``self.outputs`` at the start time (the core exists)."""
+        raise NotImplementedError
+
+    def step_outputs(self, t_end, step_size):
+        """Advance the core to ``t_end`` [s after start] and update ``self.outputs``."""
+        raise NotImplementedError
+
+    def setup_experiment(self, start_time, stop_time, tolerance):
+        self.start_time = float(start_time or 0.0)
+        self.stop_time = None if stop_time is None else float(stop_time)
+
+    def _fail(self, where, exc):
+        message = f"{self.modelName} '{self.instance_name}' {where}: {exc}"
+        if not isinstance(exc, (ValueError, RuntimeError)):
+            message += "\n" + traceback.format_exc()
+        self.log(message, Fmi2Status.error)
+        return message
+
+    def exit_initialization_mode(self):
+        try:
+            self.core = self.make_core()
+            self.initial_outputs()
+        except Exception as exc:
+            raise RuntimeError(self._fail("at initialisation", exc)) from exc
+
+    def do_step(self, current_time, step_size):
+        if self.core is None:
+            self.log("do_step called before initialisation ended", Fmi2Status.error)
+            return False
+        t_end = (current_time - self.start_time) + step_size
+        try:
+            self.step_outputs(t_end, step_size)
+        except Exception as exc:
+            self._fail(f"in the step from t={current_time} s to t={current_time + step_size} s",
+                       exc)
+            return False
+        return True
+
+    # helper for subclasses: copy a core's name -> list dict into the outputs
+    def publish(self, values):
+        out = self.outputs
+        for name, vals in values.items():
+            if name in out:
+                out[name] = vals
