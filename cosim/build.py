@@ -4,7 +4,7 @@ Each FMU's slave module has a file name of its own (two pythonfmu FMUs whose sla
 name collide in one interpreter), and needs only a Python with the project's dependencies.
 """
 
-import os
+import shutil
 import sys
 import tempfile
 from pathlib import Path
@@ -45,8 +45,7 @@ def build_fmu(model, out_dir=DEFAULT_OUT):
         finally:
             sys.path[:] = saved_path
         target = out_dir / f"{model}.fmu"
-        os.replace(built, target) if Path(built).stat().st_dev == out_dir.stat().st_dev \
-            else target.write_bytes(Path(built).read_bytes())
+        shutil.move(str(built), str(target))
     return target
 
 
