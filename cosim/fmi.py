@@ -79,6 +79,9 @@ class FmuInstance:
         self.variables = {v.name: v for v in md.modelVariables}
         self._dir = tempfile.mkdtemp(prefix=f"albedo_cosim_{name}_")
         self._fmu = None
+        # life-cycle state: instantiated, initializing, running, error, fatal. After fatal no FMI
+        # function may be called at all (pythonfmu's freeInstance then crashes the process).
+        self.state = "new"
         try:
             safe_extract(self.path, self._dir)
             self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._dir,
@@ -90,6 +93,7 @@ class FmuInstance:
             self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
             self._call("instantiate", self._fmu.instantiate, callbacks=self._callbacks,
                        loggingOn=logging_on)
+            self.state = "instantiated"
         except BaseException:
             self.close()
             raise
@@ -107,6 +111,8 @@ class FmuInstance:
             if "status 2" in str(exc):
                 status = "discard"
             kind = FmuDiscard if status == "discard" else FmuError
+            if status in ("error", "fatal"):
+                self.state = status
             raise kind(self.name, what, self.time, status, list(self.log)) from None
         except OSError as exc:
             raise FmuError(self.name, what, self.time, str(exc), list(self.log)) from None
@@ -138,7 +144,7 @@ class FmuInstance:
                 self._call("fmi2SetBoolean", self._fmu.setBoolean, vrs, [bool(v) for v in vals])
             else:
                 self._call("fmi2SetString", self._fmu.setString, vrs,
-                           [str(v).encode() for v in vals])
+                           [str(v) for v in vals])
 
     def set_real(self, refs, values):
         self._call("fmi2SetReal", self._fmu.setReal, refs, values)
@@ -156,11 +162,13 @@ class FmuInstance:
         self._call("fmi2SetupExperiment", self._fmu.setupExperiment, startTime=start_time,
                    stopTime=stop_time)
         self._call("fmi2EnterInitializationMode", self._fmu.enterInitializationMode)
+        self.state = "initializing"
         if not enter_only:
             self.exit_initialization()
 
     def exit_initialization(self):
         self._call("fmi2ExitInitializationMode", self._fmu.exitInitializationMode)
+        self.state = "running"
 
     def step(self, time, step_size):
         self.time = time
@@ -169,17 +177,23 @@ class FmuInstance:
         self.time = time + step_size
 
     def close(self):
-        """Terminate (if possible) and free the instance, then remove its folder. Idempotent."""
+        """Terminate (when running) and free the instance, then remove its folder. Idempotent.
+
+        An instance that reported fatal is left alone: the FMI standard allows no further call
+        (pythonfmu's freeInstance then crashes the process), so its memory is not reclaimed.
+        """
         fmu, self._fmu = self._fmu, None
-        if fmu is not None:
-            try:
-                fmu.terminate()
-            except Exception:
-                pass
+        if fmu is not None and self.state != "fatal":
+            if self.state == "running":
+                try:
+                    fmu.terminate()
+                except Exception:
+                    pass
             try:
                 fmu.freeInstance()
             except Exception:
                 pass
+        self.state = "closed"
         if self._dir and os.path.isdir(self._dir):
             shutil.rmtree(self._dir, ignore_errors=True)
         self._dir = None

@@ -39,3 +39,15 @@ def test_main_job_prints_what_the_readme_shows(fmu_dir):
                           "--fmus", str(fmu_dir)], capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stderr
     assert run.stdout.strip() == expected, run.stdout
+
+
+def test_albedo_example_prints_what_the_readme_shows():
+    from conftest import ALBEDO_DATA
+    import os
+    code = _blocks("python")[1]
+    expected = _blocks("text")[2].strip()
+    env = dict(os.environ, ALBEDO_COSIM_DATA=str(ALBEDO_DATA))
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=300, env=env)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.strip() == expected, run.stdout

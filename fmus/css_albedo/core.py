@@ -1,0 +1,112 @@
+"""The CssAlbedo core: photodiode currents with Earth albedo for one spacecraft state.
+
+Inputs are in N (TEME); the albedo map lives in the Earth-fixed frame E, reached from N by GMST.
+"""
+
+import math
+
+import numpy as np
+
+from ..common.attitude import mrp_to_dcm
+from ..common.constants import AU, R_EARTH_MEAN
+from ..common.earth import dcm_EN
+from ..common.errors import ConfigError, require_finite
+from .constellation import Constellation
+from .maps import AlbedoMap, default_map
+
+ALBEDO_MODELS = ("map", "lookup", "constant", "none")
+
+OUTPUT_VECTORS = {
+    "y_css_B": ("A", "CSS sun vector measurement sum_i I_i n_i (paper Eq. 25), in B"),
+    "albedo_B": ("A", "albedo part of y_css_B, noise-free (for evaluation), in B"),
+    "sHat_B": ("1", "true unit sun vector in B (for evaluation)"),
+}
+
+
+def make_albedo_map(albedo_model, albedo_map=None, albedo_constant=0.29, lookup_sky="clear",
+                    lookup_season=3, say=print):
+    """The :class:`AlbedoMap` an albedo model calls for, or ``None`` for model 'none'.
+
+    ``albedo_map``: an AlbedoMap, a path or a catalogue name (model 'map'); when it is missing, the
+    embedded Table-1 map is used and ``say`` is told so.
+    """
+    if albedo_model not in ALBEDO_MODELS:
+        raise ConfigError(f"albedo_model={albedo_model!r}: choose one of {', '.join(ALBEDO_MODELS)}")
+    if albedo_model == "none":
+        return None
+    if albedo_model == "constant":
+        return AlbedoMap.constant(albedo_constant)
+    if albedo_model == "lookup":
+        return AlbedoMap.lookup_table(lookup_sky, int(lookup_season))
+    if isinstance(albedo_map, AlbedoMap):
+        return albedo_map
+    if albedo_map:
+        return AlbedoMap.from_file(albedo_map)
+    months = {1: 1, 2: 4, 3: 7, 4: 10}
+    return default_map(months.get(int(lookup_season), 7), say=say)
+
+
+class CssAlbedoCore:
+    """Currents of a CSS constellation with albedo (paper Eq. 5-8, 25).
+
+    ``CssAlbedoCore(constellation, albedo_map, planet_radius=R_EARTH_MEAN, noise_std=0.02, seed=0)``:
+    a :class:`Constellation`; an :class:`AlbedoMap` or ``None`` (no albedo); radius [m]; white
+    noise [A] per photodiode and sample; seed of the noise.
+    """
+
+    def __init__(self, constellation, albedo_map, planet_radius=R_EARTH_MEAN, noise_std=0.02,
+                 seed=0):
+        if not isinstance(constellation, Constellation):
+            raise ConfigError("constellation must be a Constellation")
+        if not (planet_radius > 0.0 and math.isfinite(planet_radius)):
+            raise ConfigError(f"planet_radius={planet_radius} m must be positive")
+        if not (noise_std >= 0.0 and math.isfinite(noise_std)):
+            raise ConfigError(f"noise_std={noise_std} A must be >= 0")
+        if isinstance(seed, bool) or int(seed) != seed or seed < 0:
+            raise ConfigError(f"seed={seed!r} must be an integer >= 0")
+        self.constellation = constellation
+        self.albedo_map = albedo_map
+        self.integrator = None if albedo_map is None else albedo_map.integrator(planet_radius)
+        self.noise_std = float(noise_std)
+        self.rng = np.random.default_rng(int(seed))
+        k = len(constellation)
+        self.values = {"I": [0.0] * k, "I_albedo": [0.0] * k,
+                       **{name: [0.0] * 3 for name in OUTPUT_VECTORS}}
+
+    def evaluate(self, r_BN_N, r_SN_N, sigma_BN, shadow, gmst):
+        """Currents [A] and vectors at one instant; draws the noise. Returns ``self.values``.
+
+        ``r_BN_N``, ``r_SN_N`` [m]: spacecraft and sun from the Earth's centre in N; ``sigma_BN``;
+        ``shadow`` (0..1) visible fraction of the sun; ``gmst`` [rad].
+        """
+        require_finite("r_BN_N", r_BN_N)
+        require_finite("r_SN_N", r_SN_N)
+        require_finite("sigma_BN", sigma_BN)
+        require_finite("shadow", shadow)
+        require_finite("gmst", gmst)
+        c = self.constellation
+        r = np.asarray(r_BN_N, dtype=float)
+        s = np.asarray(r_SN_N, dtype=float)
+        dcm_BN = mrp_to_dcm(sigma_BN)
+        to_sun = s - r
+        d_sun = math.sqrt(to_sun @ to_sun)
+        sHat_B = dcm_BN @ (to_sun / d_sun)
+        direct = c.direct(sHat_B, min(1.0, max(0.0, shadow)), d_sun)
+        if self.integrator is not None:
+            dcm = dcm_EN(gmst)
+            normals_E = c.normals_B @ (dcm @ dcm_BN.T).T
+            ratio = self.integrator.ratio(dcm @ r, dcm @ s, normals_E, c.cos_fov)
+            albedo = c.i_max * ratio * (AU * AU / (s @ s))
+        else:
+            albedo = np.zeros(len(c))
+        albedo = c.scale * albedo
+        current = c.scale * direct + albedo + c.bias
+        if self.noise_std > 0.0:
+            current = current + self.noise_std * self.rng.standard_normal(len(c))
+        out = self.values
+        out["I"] = current.tolist()
+        out["I_albedo"] = albedo.tolist()
+        out["y_css_B"] = c.vector(current).tolist()
+        out["albedo_B"] = c.vector(albedo).tolist()
+        out["sHat_B"] = sHat_B.tolist()
+        return out

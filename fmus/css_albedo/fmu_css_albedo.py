@@ -1,0 +1,89 @@
+"""CssAlbedo FMU: coarse-sun-sensor currents with Earth albedo summed over a map (paper Eq. 5-8, 25).
+
+The constellation is fixed when the FMU is built (``resources/css_constellation.toml``); an albedo
+map may be bundled (``resources/albedo_map.*``) or named at run time (``albedo_map_file``). The
+slave only maps variables; the physics is in :mod:`fmus.css_albedo.core`.
+"""
+
+from pathlib import Path
+
+from fmus.common.constants import R_EARTH_MEAN
+from fmus.css_albedo.constellation import Constellation
+from fmus.css_albedo.core import OUTPUT_VECTORS, CssAlbedoCore, make_albedo_map
+from fmus.slavekit import CoreSlave
+from pythonfmu.enums import Fmi2Status
+
+CONSTELLATION_FILE = "css_constellation.toml"
+MAP_STEM = "albedo_map"
+
+
+def bundled(resources, name):
+    """Path of a file bundled in the FMU's resources folder, or None."""
+    if not resources:
+        return None
+    path = Path(resources) / name
+    return path if path.is_file() else None
+
+
+def bundled_map(resources):
+    if not resources:
+        return None
+    found = sorted(Path(resources).glob(MAP_STEM + ".*"))
+    return found[0] if found else None
+
+
+class CssAlbedo(CoreSlave):
+    """Albedo-interfered CSS constellation."""
+
+    description = ("Coarse sun sensor currents with Earth albedo summed over a CERES grid "
+                   "(Cilden-Guler et al. Eq. 5-8, 25)")
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        path = bundled(self.resources, CONSTELLATION_FILE)
+        self.constellation = Constellation.from_toml(path) if path else Constellation.default()
+        k = len(self.constellation)
+        self.add_param("albedo_model", "map", description="albedo model: map (albedo_map_file, "
+                       "else the bundled map, else the embedded Table 1), lookup (the paper's "
+                       "Table 1/2), constant (albedo_constant) or none")
+        self.add_param("albedo_map_file", "", description="albedo map file or catalogue name "
+                       "(albedo-cosim data list); empty: the bundled map")
+        self.add_param("albedo_constant", 0.29, "1", "albedo of the constant model")
+        self.add_param("lookup_sky", "clear", description="lookup table sky: clear (Table 1) "
+                       "or all (Table 2)")
+        self.add_param("lookup_season", 3, description="lookup season 1 DJF, 2 MAM, 3 JJA, 4 SON")
+        self.add_param("planet_radius", R_EARTH_MEAN, "m", "radius of the spherical planet")
+        self.add_param("noise_std", 0.02, "A", "photodiode white noise, 1 sigma per sample")
+        self.add_param("seed", 0, description="seed of the photodiode noise")
+        self.add_input("r_BN_N", 3, "m", "spacecraft position in N (TEME)", start=[7.1e6, 0.0, 0.0])
+        self.add_input("r_SN_N", 3, "m", "sun position from the Earth's centre in N",
+                       start=[1.496e11, 0.0, 0.0])
+        self.add_input("sigma_BN", 3, "1", "attitude MRP of B relative to N")
+        self.add_input("shadow", 1, "1", "visible fraction of the solar disc", start=1.0)
+        self.add_input("gmst", 1, "rad", "Greenwich mean sidereal time")
+        names = self.constellation.names
+        self.add_output("I", k, "A", "measured photodiode current", axes=False)
+        self.add_output("I_albedo", k, "A", "noise-free albedo part of the current", axes=False)
+        for name, (unit, text) in OUTPUT_VECTORS.items():
+            self.add_output(name, 3, unit, text)
+        self.photodiode_names = names
+
+    def make_core(self):
+        p = self.params
+        amap = make_albedo_map(
+            p["albedo_model"], p["albedo_map_file"] or bundled_map(self.resources),
+            p["albedo_constant"], p["lookup_sky"], p["lookup_season"],
+            say=lambda line: self.log(line, Fmi2Status.warning))
+        return CssAlbedoCore(self.constellation, amap, p["planet_radius"], p["noise_std"],
+                             p["seed"])
+
+    def _evaluate(self):
+        i = self.inputs
+        self.publish(self.core.evaluate(i["r_BN_N"], i["r_SN_N"], i["sigma_BN"], i["shadow"][0],
+                                        i["gmst"][0]))
+
+    def initial_outputs(self):
+        self._evaluate()
+
+    def step_outputs(self, t_end, step_size):
+        self._evaluate()
