@@ -52,6 +52,138 @@ def _cmd_data(args):
     return 0
 
 
+class _Progress:
+    """A one-line progress bar on stderr when it is a terminal; silent otherwise."""
+
+    def __init__(self):
+        self.enabled = sys.stderr.isatty()
+        self.start = time.perf_counter()
+
+    def __call__(self, k, steps):
+        if not self.enabled:
+            return
+        frac = k / steps
+        bar = "#" * int(30 * frac)
+        rate = (time.perf_counter() - self.start) / k * 1e3
+        print(f"\r[{bar:<30}] {frac:5.1%}  step {k}/{steps}  {rate:.2f} ms/step", end="",
+              file=sys.stderr, flush=True)
+
+    def done(self):
+        if self.enabled:
+            print(file=sys.stderr)
+
+
+def _cmd_run(args):
+    from pathlib import Path
+
+    from . import master, scenario
+
+    out = Path(args.out)
+    if out.exists() and not args.force:
+        print(f"albedo-cosim run: {out} exists; choose another --out or pass --force to "
+              "overwrite it", file=sys.stderr)
+        return 2
+    sc = scenario.load(args.scenario, seed=args.seed, stop_time=args.stop_time)
+    scenario.apply_overrides(sc, args.set)
+    if out.exists():
+        out.unlink()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    progress = _Progress()
+    try:
+        summary = master.run(sc, out, progress=progress)
+    except master.Interrupted as exc:
+        progress.done()
+        done = exc.summary.steps if exc.summary else 0
+        print(f"albedo-cosim run: interrupted after {done} steps; {out} is complete up to "
+              f"t = {done * sc.step_size:g} s", file=sys.stderr)
+        return 130
+    except master.RunError as exc:
+        progress.done()
+        print(f"albedo-cosim run: error: {exc}", file=sys.stderr)
+        return 1
+    progress.done()
+    print(f"{sc.name}: {summary.steps} steps of {sc.step_size:g} s in {summary.seconds:.1f} s "
+          f"({summary.loop_seconds / max(1, summary.steps) * 1e3:.2f} ms/step after "
+          f"{summary.seconds - summary.loop_seconds:.1f} s of set-up); wrote {out}")
+    return 0
+
+
+def _cmd_scenarios(args):
+    from .scenario import builtin_scenarios, load
+
+    for name in builtin_scenarios():
+        sc = load(name)
+        first = sc.description.strip().split("\n")[0] if sc.description else ""
+        print(f"{name:24s} {sc.stop_time:7g} s  {len(sc.instances)} instances  {first}")
+    return 0
+
+
+def _cmd_inspect(args):
+    import json
+
+    from .mcapread import read_log
+
+    log = read_log(args.file)
+    state = "complete" if log.complete else f"INCOMPLETE (no summary; {log.problem or 'ended early'})"
+    print(f"{args.file}: {state}")
+    start = min((t.log_times[0] for t in log.topics.values() if t.log_times), default=None)
+    end = max((t.log_times[-1] for t in log.topics.values() if t.log_times), default=None)
+    if start is not None:
+        from datetime import datetime, timezone
+        fmt = lambda ns: datetime.fromtimestamp(ns // 10**9, timezone.utc).strftime(  # noqa: E731
+            "%Y-%m-%dT%H:%M:%S") + f".{ns % 10**9 // 10**6:03d}Z"
+        print(f"time span: {fmt(start)} .. {fmt(end)} ({(end - start) / 1e9:g} s)")
+    print(f"{'topic':16s} {'messages':>9s}  schema")
+    for name, topic in sorted(log.topics.items()):
+        fields = [k for k in topic.schema.get("properties", {})]
+        print(f"{name:16s} {len(topic.messages):9d}  {topic.schema_name} "
+              f"({len(fields)} fields)")
+    for name, record in log.metadata.items():
+        print(f"metadata {name}:")
+        for key, value in record.items():
+            if key == "scenario":
+                print(f"  {key}: {len(value.splitlines())} lines of TOML")
+                continue
+            text = value if len(value) < 200 else value[:200] + " ..."
+            try:
+                parsed = json.loads(value)
+                if isinstance(parsed, (dict, list)):
+                    text = json.dumps(parsed)[:200] + (" ..." if len(json.dumps(parsed)) > 200 else "")
+            except ValueError:
+                pass
+            print(f"  {key}: {text}")
+    return 0
+
+
+def _cmd_plot(args):
+    from .mcapread import read_log
+
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    log = read_log(args.file)
+    fig, ax = plt.subplots(figsize=(9, 4.5))
+    for spec in args.signal:
+        try:
+            t, values = log.signal(spec)
+        except (KeyError, ValueError) as exc:
+            raise ValueError(f"--signal {spec}: {exc}") from None
+        if values.ndim == 2:
+            for i in range(values.shape[1]):
+                ax.plot(t, values[:, i], label=f"{spec}[{i + 1}]")
+        else:
+            ax.plot(t, values, label=spec)
+    ax.set_xlabel("time [s]")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(args.file)
+    fig.tight_layout()
+    fig.savefig(args.out, dpi=110)
+    print(f"wrote {args.out}")
+    return 0
+
+
 def make_parser():
     parser = argparse.ArgumentParser(
         prog="albedo-cosim",
@@ -66,6 +198,30 @@ def make_parser():
     p.add_argument("--albedo-map", help="albedo map file or catalogue name to bundle into "
                    "CssAlbedo.fmu (default: none; chosen at run time)")
     p.set_defaults(func=_cmd_build)
+
+    p = sub.add_parser("run", help="run a scenario and log every signal to MCAP")
+    p.add_argument("scenario", help="a scenario file or a built-in name (see 'scenarios')")
+    p.add_argument("--out", required=True, help="the MCAP file to write")
+    p.add_argument("--stop-time", type=float, help="override the scenario's stop time [s]")
+    p.add_argument("--seed", type=int, help="override the scenario's master seed")
+    p.add_argument("--set", action="append", default=[], metavar="INSTANCE.PARAM=VALUE",
+                   help="override a parameter (repeatable); VALUE is read as TOML")
+    p.add_argument("--force", action="store_true", help="overwrite --out if it exists")
+    p.set_defaults(func=_cmd_run)
+
+    p = sub.add_parser("scenarios", help="list the built-in scenarios")
+    p.set_defaults(func=_cmd_scenarios)
+
+    p = sub.add_parser("inspect", help="topics, counts, time span and metadata of an MCAP log")
+    p.add_argument("file")
+    p.set_defaults(func=_cmd_inspect)
+
+    p = sub.add_parser("plot", help="plot signals of an MCAP log to a PNG")
+    p.add_argument("file")
+    p.add_argument("--signal", action="append", required=True, metavar="INSTANCE.VAR",
+                   help="a signal such as truth.omega_BN_B or css.I[3] (repeatable)")
+    p.add_argument("--out", required=True, help="the PNG to write")
+    p.set_defaults(func=_cmd_plot)
 
     p = sub.add_parser("sweep", help="the paper's Scenario 1 sweeps (Fig. 14, Fig. 15)")
     p.add_argument("kind", choices=["altitude", "longitude"])
@@ -92,6 +248,8 @@ def main(argv=None):
     except KeyboardInterrupt:
         print("albedo-cosim: interrupted", file=sys.stderr)
         status = 130
+    except BrokenPipeError:                 # e.g. 'albedo-cosim inspect FILE | head'
+        status = 0
     except (ValueError, RuntimeError, OSError) as exc:
         print(f"albedo-cosim {args.command}: error: {exc}", file=sys.stderr)
         status = 2

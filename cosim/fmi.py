@@ -10,6 +10,7 @@ import os
 import shutil
 import tempfile
 import zipfile
+from ctypes import c_double, c_uint
 from pathlib import Path, PurePosixPath
 
 from fmpy import read_model_description
@@ -155,6 +156,35 @@ class FmuInstance:
     def get(self, names):
         """Values of Real variables ``names`` as a list of floats."""
         return self.get_real(self.refs(names))
+
+    def reader(self, names):
+        """A function returning the current values of the Real variables ``names`` as a ctypes
+        array (indexable, sliceable), preallocated once: the fast path of the master."""
+        refs = self.refs(names)
+        vrs = (c_uint * len(refs))(*refs)
+        values = (c_double * len(refs))()
+        n = len(refs)
+        fmu = self._fmu
+        call = self._call
+
+        def read():
+            call("fmi2GetReal", fmu.fmi2GetReal, fmu.component, vrs, n, values)
+            return values
+        return read
+
+    def writer(self, names):
+        """A function setting the Real variables ``names`` from a sequence of floats (fast path)."""
+        refs = self.refs(names)
+        vrs = (c_uint * len(refs))(*refs)
+        values = (c_double * len(refs))()
+        n = len(refs)
+        fmu = self._fmu
+        call = self._call
+
+        def write(new_values):
+            values[:] = new_values
+            call("fmi2SetReal", fmu.fmi2SetReal, fmu.component, vrs, n, values)
+        return write
 
     # --- life cycle ----------------------------------------------------------------------------
     def initialize(self, start_time=0.0, stop_time=None, enter_only=False):

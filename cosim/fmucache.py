@@ -1,0 +1,55 @@
+"""The project's FMUs, built once per source version and build options, then reused.
+
+The cache key is a SHA-256 over the ``fmus`` package's files, the constellation text and the
+albedo map's content. The cache lives in ``$ALBEDO_COSIM_FMU_CACHE``, else
+``$XDG_CACHE_HOME/albedo-cosim/fmus`` (default ``~/.cache/albedo-cosim/fmus``).
+"""
+
+import hashlib
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+from .build import FMUS_DIR, SLAVES, build_fmu
+
+
+def cache_root():
+    env = os.environ.get("ALBEDO_COSIM_FMU_CACHE")
+    if env:
+        return Path(env)
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "albedo-cosim" / "fmus"
+
+
+def _key(constellation, albedo_map):
+    from fmus.css_albedo.constellation import Constellation
+    from fmus.css_albedo.data import resolve
+
+    digest = hashlib.sha256()
+    for path in sorted(FMUS_DIR.rglob("*")):
+        if path.is_file() and "__pycache__" not in path.parts:
+            digest.update(str(path.relative_to(FMUS_DIR)).encode())
+            digest.update(path.read_bytes())
+    source = Constellation.from_toml(constellation) if constellation else Constellation.default()
+    digest.update(source.to_toml().encode())
+    if albedo_map:
+        digest.update(resolve(albedo_map).read_bytes())
+    return digest.hexdigest()[:20]
+
+
+def project_fmu(model, constellation=None, albedo_map=None):
+    """Path of the project FMU ``model`` for these build options, building it if needed."""
+    folder = cache_root() / _key(constellation, albedo_map)
+    target = folder / f"{model}.fmu"
+    if target.is_file():
+        return target
+    folder.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=folder, prefix=".build_") as tmp:
+        built = build_fmu(model, tmp, constellation, albedo_map)
+        shutil.move(str(built), str(target))          # atomic within the folder
+    return target
+
+
+def is_project_fmu(name):
+    return name in SLAVES

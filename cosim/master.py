@@ -1,0 +1,421 @@
+"""The co-simulation master: FMI 2.0 co-simulation FMUs on FMPy, wired from a scenario.
+
+Stepping is Gauss-Seidel. The instances are ordered from the connection graph (declaration order
+breaks ties); where the connections form a loop, the instance that comes first in the scenario
+goes first and its inputs from later instances of the loop take the previous step's value (a
+one-step delay), which the master reports. At step k every instance advances from t = k h to
+(k + 1) h, time always computed from the integer k; inputs are set just before an instance steps,
+from the outputs its sources have at that moment.
+
+Every instance is instantiated with logging on; an FMI call that fails raises :class:`RunError`
+carrying the instance, the time and the FMU's own log lines; instances are freed in ``finally``.
+"""
+
+import math
+import platform
+import signal
+import sys
+import time
+from dataclasses import dataclass, field
+from importlib import metadata as importlib_metadata
+from pathlib import Path
+
+from fmus.common.utc import UtcEpoch
+
+from .fmi import FmuError, FmuInstance
+from .mcaplog import McapLog, quaternion_of
+from .scenario import ScenarioError, suggest
+
+
+class RunError(RuntimeError):
+    """A run failed while stepping. Attributes: ``instance``, ``time``, ``step``, ``log``."""
+
+    def __init__(self, message, instance=None, time=None, step=None, log=()):
+        super().__init__(message)
+        self.instance, self.time, self.step, self.log = instance, time, step, list(log)
+
+
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C during a run; ``summary`` tells how far it got (the log is finished cleanly)."""
+
+    def __init__(self, summary):
+        super().__init__("interrupted")
+        self.summary = summary
+
+
+@dataclass
+class RunSummary:
+    path: str
+    steps: int                      # communication steps completed
+    planned: int
+    order: list
+    delayed: list                   # connection texts that use the previous step's value
+    notes: list = field(default_factory=list)
+    seconds: float = 0.0            # the whole run, set-up included
+    loop_seconds: float = 0.0       # the stepping loop alone
+    interrupted: bool = False
+
+
+def package_versions():
+    out = {"python": platform.python_version()}
+    for name in ("albedo-cosim", "fmpy", "pythonfmu", "numpy", "scipy", "sgp4", "mcap"):
+        try:
+            out[name] = importlib_metadata.version(name)
+        except importlib_metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def resolve_fmu(scenario, spec):
+    """Path of the FMU an instance names: a project model (built or reused) or a file."""
+    from .fmucache import is_project_fmu, project_fmu
+
+    if is_project_fmu(spec):
+        build = scenario.build
+        constellation = build.get("constellation") or None
+        if constellation and constellation.endswith(".toml") and not Path(constellation).is_absolute():
+            constellation = str((scenario.path.parent / constellation).resolve())
+        return project_fmu(spec, constellation, build.get("albedo_map") or None)
+    path = Path(spec)
+    if not path.is_absolute():
+        here = scenario.path.parent / path
+        path = here if here.exists() else Path.cwd() / path
+    if not path.is_file():
+        from .build import SLAVES
+        raise ScenarioError(f"FMU {spec!r} is neither a project FMU{suggest(spec, SLAVES)} "
+                            f"({', '.join(SLAVES)}) nor a file")
+    return path
+
+
+def _expand(var_name, value, variables):
+    """{scalar name: value} for a parameter value that may be a vector or a matrix."""
+    if isinstance(value, list):
+        out = {}
+        for i, item in enumerate(value):
+            if isinstance(item, list):
+                for j, cell in enumerate(item):
+                    out[f"{var_name}[{i + 1},{j + 1}]"] = cell
+            else:
+                out[f"{var_name}[{i + 1}]"] = item
+        return out
+    return {var_name: value}
+
+
+_TYPES = {"Real": (float, int), "Integer": (int,), "Boolean": (bool,), "String": (str,),
+          "Enumeration": (int,)}
+
+
+def check_value(instance, var, value):
+    """The value converted for the variable's type, or a ScenarioError naming both."""
+    kind = var.type
+    ok = isinstance(value, _TYPES.get(kind, (object,))) and not (
+        kind in ("Real", "Integer") and isinstance(value, bool))
+    if not ok:
+        article = "an" if kind[0] in "AEIOU" else "a"
+        raise ScenarioError(f"{instance}.{var.name} takes {article} {kind}; {value!r} "
+                            f"({type(value).__name__}) does not fit")
+    if kind == "Real" and not math.isfinite(float(value)):
+        raise ScenarioError(f"{instance}.{var.name} = {value!r}: a finite number is required")
+    return value
+
+
+class Master:
+    """Runs one scenario. ``Master(scenario, log_path=None, progress=None, say=None)``.
+
+    ``progress(k, steps)`` is called now and then; ``say(line)`` receives the master's notes
+    (execution order, delays, fall-backs), by default on stderr.
+    """
+
+    def __init__(self, scenario, log_path=None, progress=None, say=None, instance_factory=None):
+        self.scenario = scenario
+        # FmuInstance by default; the benchmark passes one that calls the slave classes directly
+        self.instance_factory = instance_factory or FmuInstance
+        self.log_path = log_path
+        self.progress = progress
+        self.say = say or (lambda line: print(line, file=sys.stderr))
+        self.notes = []
+        self.instances = {}
+
+    def note(self, line):
+        self.notes.append(line)
+        self.say(line)
+
+    # --- set-up ------------------------------------------------------------------------------------
+    def _parameters(self, name, fmu):
+        """{scalar variable: value} for an instance: epoch, derived seed, then the scenario's."""
+        sc = self.scenario
+        spec = sc.instances[name]
+        values = {}
+        if "epoch_utc" in fmu.variables and fmu.variables["epoch_utc"].causality == "parameter":
+            values["epoch_utc"] = sc.epoch_utc
+        if "seed" in fmu.variables and fmu.variables["seed"].type == "Integer" \
+                and "seed" not in spec.parameters:
+            values["seed"] = sc.instance_seed(name)
+        for param, value in spec.parameters.items():
+            for scalar, item in _expand(param, value, fmu.variables).items():
+                var = fmu.variables.get(scalar)
+                if var is None:
+                    settable = [v.name for v in fmu.variables.values()
+                                if v.causality in ("parameter", "input")]
+                    raise ScenarioError(f"{name}.{scalar}: instance {name!r} "
+                                        f"({fmu.model_description.modelName}) has no such "
+                                        f"variable{suggest(scalar, settable)}")
+                if var.causality not in ("parameter", "input"):
+                    raise ScenarioError(f"{name}.{scalar} is an {var.causality} and cannot be set")
+                values[scalar] = check_value(name, var, item)
+        self._albedo_map_fallback(name, fmu, values)
+        return values
+
+    def _albedo_map_fallback(self, name, fmu, values):
+        from fmus.css_albedo.data import DataError, resolve
+
+        given = values.get("albedo_map_file")
+        if not given:
+            return
+        try:
+            resolve(given)
+        except DataError as exc:
+            if not self.scenario.allow_embedded_map:
+                raise ScenarioError(f"{name}.albedo_map_file: {exc}") from None
+            values["albedo_map_file"] = ""
+            self.note(f"{name}: albedo map {given} is not at hand; this scenario allows the "
+                      "embedded map, which is used instead (run 'albedo-cosim data fetch "
+                      f"{given}' or set ALBEDO_COSIM_DATA for the real one)")
+
+    def _connections(self):
+        """[(source, [source vars], target, [target vars], text)] with vectors expanded."""
+        out = []
+        for c in self.scenario.connections:
+            ends = []
+            for inst, var, causality in ((c.source, c.source_var, "output"),
+                                         (c.target, c.target_var, "input")):
+                fmu = self.instances[inst]
+                if var in fmu.variables:
+                    names = [var]
+                else:
+                    names, i = [], 1
+                    while f"{var}[{i}]" in fmu.variables:
+                        names.append(f"{var}[{i}]")
+                        i += 1
+                if not names:
+                    bases = sorted({v.name.split("[")[0] for v in fmu.variables.values()
+                                    if v.causality == causality})
+                    raise ScenarioError(f"connection {c}: instance {inst!r} has no {causality} "
+                                        f"{var!r}{suggest(var, bases)}")
+                for n in names:
+                    if fmu.variables[n].causality != causality:
+                        raise ScenarioError(f"connection {c}: {inst}.{n} is an "
+                                            f"{fmu.variables[n].causality}, not an {causality}")
+                    if fmu.variables[n].type != "Real":
+                        raise ScenarioError(f"connection {c}: {inst}.{n} is not Real")
+                ends.append(names)
+            if len(ends[0]) != len(ends[1]):
+                raise ScenarioError(f"connection {c}: {len(ends[0])} components into "
+                                    f"{len(ends[1])}")
+            out.append((c.source, ends[0], c.target, ends[1], c.text))
+        return out
+
+    def _order(self, connections):
+        """Execution order and the set of delayed connection texts (one-step delay in loops)."""
+        names = list(self.scenario.instances)
+        sources = {n: set() for n in names}
+        for src, _, dst, _, _ in connections:
+            if src != dst:
+                sources[dst].add(src)
+        order, done, delayed = [], set(), []
+        while len(order) < len(names):
+            ready = [n for n in names if n not in done and sources[n] <= done]
+            if ready:
+                pick = ready[0]
+            else:
+                pick = next(n for n in names if n not in done)
+                loop = sorted(sources[pick] - done, key=names.index)
+                for src, _, dst, _, text in connections:
+                    if dst == pick and src in loop:
+                        delayed.append(text)
+            order.append(pick)
+            done.add(pick)
+        for src, _, dst, _, text in connections:
+            if src == dst:
+                delayed.append(text)
+        return order, delayed
+
+    # --- the run -----------------------------------------------------------------------------------
+    def run(self):
+        """Run the scenario; Ctrl-C (SIGINT) stops it between two steps, the log finished."""
+        stop = {"asked": False}
+
+        def on_sigint(signum, frame):
+            # only a flag: a KeyboardInterrupt raised inside an FMU's Python code would become
+            # an FMI fatal error and kill that instance
+            stop["asked"] = True
+
+        try:
+            previous = signal.signal(signal.SIGINT, on_sigint)
+        except ValueError:                      # not the main thread: no handler
+            previous = None
+        try:
+            return self._run(stop)
+        finally:
+            if previous is not None:
+                signal.signal(signal.SIGINT, previous)
+
+    def _run(self, stop):
+        sc = self.scenario
+        epoch = UtcEpoch.parse(sc.epoch_utc, "epoch_utc")
+        h = sc.step_size
+        h_ns = int(round(h * 1e9))
+        if abs(h_ns - h * 1e9) > 1e-3:
+            raise ScenarioError(f"step_size {h} s is not a whole number of nanoseconds")
+        steps = sc.steps
+        t0_ns = epoch.unix_ns()
+        log = None
+        summary = None
+        started = time.perf_counter()
+        try:
+            paths = {name: resolve_fmu(sc, spec.fmu) for name, spec in sc.instances.items()}
+            for name, path in paths.items():
+                self.instances[name] = self.instance_factory(path, name, logging_on=True)
+            params = {name: self._parameters(name, fmu) for name, fmu in self.instances.items()}
+            connections = self._connections()
+            order, delayed = self._order(connections)
+            self.note(f"execution order: {' -> '.join(order)}")
+            for text in delayed:
+                self.note(f"loop: {text} uses the previous step's value (one-step delay)")
+            # outputs read after each step, and each input's place in its source's outputs
+            outputs = {n: [v.name for v in f.model_description.modelVariables
+                           if v.causality == "output" and v.type == "Real"]
+                       for n, f in self.instances.items()}
+            readers = {n: self.instances[n].reader(outputs[n]) for n in order}
+            index = {n: {v: i for i, v in enumerate(outputs[n])} for n in order}
+            feeds = {n: [] for n in order}            # target -> [(source, [output index])]
+            inputs = {n: [] for n in order}           # target -> [input names] in feed order
+            for src, src_vars, dst, dst_vars, _ in connections:
+                feeds[dst].append((src, [index[src][v] for v in src_vars]))
+                inputs[dst].extend(dst_vars)
+            writers = {n: self.instances[n].writer(inputs[n]) for n in order if inputs[n]}
+            seeds = {n: params[n].get("seed") for n in order if "seed" in params[n]}
+            values = {}
+
+            def gather(name):
+                row = []
+                for src, picks in feeds[name]:
+                    buf = values[src]
+                    row.extend(buf[i] for i in picks)
+                return row
+
+            if self.log_path is not None:
+                log = McapLog(self.log_path)
+                groups = {n: log.add_instance(n, self.instances[n].model_description) for n in order}
+                layout = {}
+                for n in order:
+                    spans = []
+                    for key, variables in groups[n]:
+                        picks = [index[n][v.name] for v in variables]
+                        vector = len(picks) > 1 or variables[0].name.endswith("]")
+                        contiguous = picks == list(range(picks[0], picks[0] + len(picks)))
+                        # a slice where the FMU lists a vector's components together
+                        spans.append((key, slice(picks[0], picks[-1] + 1) if contiguous else picks,
+                                      vector))
+                    layout[n] = spans
+                tf = []
+                if sc.tf:
+                    log.add_tf()
+                    for frame, source in sc.tf.items():
+                        inst, var = source.split(".", 1)
+                        picks = [index[inst][v] for v in outputs[inst]
+                                 if v.split("[")[0] == var]
+                        if len(picks) not in (3, 4):
+                            raise ScenarioError(f"log.tf.{frame} = {source}: needs a quaternion (4) "
+                                                f"or MRP (3) output, found {len(picks)} components")
+                        tf.append((frame, inst, picks))
+                log.metadata("albedo-cosim", {
+                    "scenario_name": sc.name, "scenario_file": str(sc.path), "scenario": sc.text,
+                    "epoch_utc": sc.epoch_utc, "step_size_s": repr(h), "stop_time_s": repr(sc.stop_time),
+                    "master_seed": str(sc.seed), "instance_seeds": seeds,
+                    "parameters": {n: params[n] for n in order},
+                    "fmus": {n: str(p) for n, p in paths.items()},
+                    "versions": package_versions(), "order": order, "delayed": delayed,
+                    "notes": list(self.notes)})
+
+                def record(k):
+                    t_ns = t0_ns + k * h_ns
+                    t = k * h
+                    for n in order:
+                        buf = values[n]
+                        payload = {"time": t}
+                        for key, where, vector in layout[n]:
+                            if not vector:
+                                payload[key] = buf[where.start]
+                            elif isinstance(where, slice):
+                                payload[key] = buf[where]
+                            else:
+                                payload[key] = [buf[i] for i in where]
+                        log.write(n, t_ns, payload)
+                    for frame, inst, picks in tf:
+                        buf = values[inst]
+                        log.write_tf(t_ns, frame, quaternion_of([buf[i] for i in picks]))
+            else:
+                def record(k):
+                    pass
+
+            # initialisation, in execution order so that each instance sees its sources' t = 0
+            for n in order:
+                fmu = self.instances[n]
+                fmu.set(params[n])
+                fmu.initialize(0.0, sc.stop_time, enter_only=True)
+            for n in order:
+                if n in writers:
+                    for src, _ in feeds[n]:
+                        if src not in values:
+                            values[src] = list(readers[src]())
+                    writers[n](gather(n))
+                self.instances[n].exit_initialization()
+                values[n] = list(readers[n]())
+            record(0)
+            k = 0
+            report_every = max(1, steps // 200)
+            summary = RunSummary(str(self.log_path), 0, steps, order, delayed, self.notes)
+            loop_start = time.perf_counter()
+            for k in range(steps):
+                t = k * h
+                for n in order:
+                    if n in writers:
+                        writers[n](gather(n))
+                    self.instances[n].step(t, h)
+                    values[n] = readers[n]()[:]
+                record(k + 1)
+                summary.steps = k + 1
+                if self.progress is not None and (k + 1) % report_every == 0:
+                    self.progress(k + 1, steps)
+                if stop["asked"]:
+                    raise KeyboardInterrupt
+            summary.loop_seconds = time.perf_counter() - loop_start
+            return summary
+        except FmuError as exc:
+            done = summary.steps if summary else 0
+            if log is not None:
+                log.metadata("albedo-cosim-failure", {"instance": exc.instance, "call": exc.call,
+                                                      "time_s": repr(exc.time), "step": str(done),
+                                                      "fmu_log": exc.log[-50:]})
+            raise RunError(f"{exc} (after {done} of {steps} steps; the log up to t = "
+                           f"{done * h:g} s is kept)", exc.instance, exc.time, done, exc.log) from None
+        except KeyboardInterrupt:
+            if summary is not None:
+                summary.interrupted = True
+            raise Interrupted(summary) from None
+        finally:
+            for n in reversed(list(self.instances)):
+                self.instances[n].close()
+            if log is not None:
+                log.finish()
+            if summary is not None:
+                summary.seconds = time.perf_counter() - started
+
+
+def run(scenario, out=None, progress=None, say=None):
+    """Run a loaded scenario, logging to ``out`` (an .mcap path, or None); returns RunSummary."""
+    return Master(scenario, out, progress, say).run()
+
+
+__all__ = ["Master", "RunError", "RunSummary", "Interrupted", "run"]

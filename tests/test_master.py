@@ -1,0 +1,314 @@
+"""The co-simulation master with real FMUs, read back from its MCAP logs."""
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim import run_scenario
+from cosim.master import RunError
+from cosim.mcapread import read_log
+from cosim.scenario import ScenarioError, apply_overrides, load
+from fmus.common.attitude import mrp_to_dcm
+
+HERE = Path(__file__).resolve().parent
+
+
+@pytest.fixture(autouse=True)
+def fmu_cache(tmp_path_factory, monkeypatch):
+    monkeypatch.setenv("ALBEDO_COSIM_FMU_CACHE", str(tmp_path_factory.getbasetemp() / "fmu_cache"))
+
+
+@pytest.fixture(scope="module")
+def demo_log(tmp_path_factory):
+    os.environ.setdefault("ALBEDO_COSIM_FMU_CACHE", str(tmp_path_factory.getbasetemp() / "fmu_cache"))
+    path = tmp_path_factory.mktemp("demo") / "demo.mcap"
+    sc = load("demo", stop_time=60.0)
+    from cosim.master import run
+    summary = run(sc, path, say=lambda line: None)
+    return path, summary
+
+
+def test_topics_counts_times_and_schemas(demo_log):
+    jsonschema = pytest.importorskip("jsonschema")
+    path, summary = demo_log
+    log = read_log(path)
+    assert log.complete
+    assert set(log.topics) == {"/orbit", "/truth", "/css", "/model4", "/tf"}
+    epoch_ns = 1527811200 * 10**9
+    for name, topic in log.topics.items():
+        assert len(topic.messages) == 61, name
+        assert topic.log_times == [epoch_ns + k * 10**9 for k in range(61)], name
+        validator = jsonschema.Draft202012Validator(topic.schema)
+        for message in topic.messages[::10]:
+            validator.validate(message)
+    css = log.topics["/css"]
+    assert css.schema["properties"]["I"]["maxItems"] == 24
+    assert css.schema["properties"]["I"]["description"].startswith("[A] ")
+    assert log.topics["/tf"].messages[3]["child_frame_id"] == "B"
+    meta = log.metadata["albedo-cosim"]
+    assert "name = \"demo\"" in meta["scenario"] and json.loads(meta["order"]) == summary.order
+    assert json.loads(meta["versions"])["fmpy"]
+    assert set(json.loads(meta["instance_seeds"])) == {"truth", "css", "model4"}
+
+
+def test_signals_are_wired_in_gauss_seidel_order(demo_log):
+    log = read_log(demo_log[0])
+    orbit, truth, css = log.instance("orbit"), log.instance("truth"), log.instance("css")
+    for k in (0, 1, 30, 60):
+        to_sun = orbit["r_SN_N"][k] - orbit["r_BN_N"][k]
+        expected = mrp_to_dcm(truth["sigma_BN"][k]) @ (to_sun / np.linalg.norm(to_sun))
+        assert np.allclose(css["sHat_B"][k], expected, atol=1e-12), k
+    tf = log.topics["/tf"].messages[20]["rotation"]
+    assert np.allclose([tf[a] for a in "xyzw"], truth["q_BN"][20])
+    assert np.allclose(log.instance("model4")["I_albedo"][10] > 0, css["I_albedo"][10] > 0)
+
+
+def test_same_seed_same_messages_other_seed_other_noise(tmp_path):
+    def messages(seed, name):
+        path = tmp_path / name
+        sc = load("demo", stop_time=20.0, seed=seed)
+        from cosim.master import run
+        run(sc, path, say=lambda line: None)
+        log = read_log(path)
+        return {t: topic.messages for t, topic in log.topics.items()}
+    a, b, c = messages(5, "a.mcap"), messages(5, "b.mcap"), messages(6, "c.mcap")
+    assert a == b
+    assert a["/orbit"] == c["/orbit"] and a["/css"] != c["/css"] and a["/truth"] != c["/truth"]
+
+
+def test_run_scenario_api_returns_numpy_signals(tmp_path):
+    result = run_scenario("demo", stop_time=10.0, out=tmp_path / "api.mcap")
+    truth = result.instance("truth")
+    assert truth["sigma_BN"].shape == (11, 3) and truth["time"][-1] == 10.0
+    t, i3 = result.signal("css.I[3]")
+    assert i3.shape == (11,) and np.all(np.isfinite(i3))
+
+
+def _user_fmu(tmp_path):
+    """A user's FMU built with pythonfmu directly, not by albedo-cosim's build."""
+    from pythonfmu.builder import FmuBuilder
+
+    saved = list(sys.path)
+    try:
+        return FmuBuilder.build_FMU(HERE / "slaves" / "spin_dynamics.py", dest=tmp_path)
+    finally:
+        sys.path[:] = saved
+
+
+def _scenario_file(tmp_path, body):
+    path = tmp_path / "user.toml"
+    path.write_text(body)
+    return path
+
+
+USER_SCENARIO = """
+name = "user"
+epoch_utc = "2018-06-01T00:00:00Z"
+step_size = 1.0
+stop_time = 20.0
+seed = 3
+connections = [
+  "orbit.r_BN_N -> css.r_BN_N", "orbit.r_SN_N -> css.r_SN_N", "orbit.shadow -> css.shadow",
+  "orbit.gmst -> css.gmst", "spin.sigma_BN -> css.sigma_BN", "spin.field_N -> truth.B_N",
+]
+[instances.orbit]
+fmu = "OrbitEnvironment"
+[instances.spin]
+fmu = "SpinDynamics.fmu"
+parameters = { rate = 0.02, nan_after = NAN_AFTER }
+[instances.truth]
+fmu = "AttitudeTruth"
+[instances.css]
+fmu = "CssAlbedo"
+parameters = { albedo_model = "lookup" }
+"""
+
+
+def test_a_users_own_fmu_drops_in_for_the_dynamics(tmp_path):
+    _user_fmu(tmp_path)
+    path = _scenario_file(tmp_path, USER_SCENARIO.replace("NAN_AFTER", "1e9"))
+    result = run_scenario(path, out=tmp_path / "user.mcap")
+    spin, css, orbit = result.instance("spin"), result.instance("css"), result.instance("orbit")
+    assert np.allclose(spin["sigma_BN"][10], [0, 0, math.tan(0.2 / 4)])
+    to_sun = orbit["r_SN_N"][10] - orbit["r_BN_N"][10]
+    assert np.allclose(css["sHat_B"][10], mrp_to_dcm(spin["sigma_BN"][10]) @ to_sun / np.linalg.norm(to_sun))
+
+
+def test_an_fmu_failing_at_step_k_keeps_the_log_and_names_instance_and_time(tmp_path):
+    _user_fmu(tmp_path)
+    path = _scenario_file(tmp_path, USER_SCENARIO.replace("NAN_AFTER", "7.5"))
+    log_path = tmp_path / "fail.mcap"
+    with pytest.raises(RunError) as info:
+        run_scenario(path, out=log_path)
+    message = str(info.value)
+    # spin's field turns NaN at t = 8 s (its step 7 -> 8); truth refuses its own step 7 -> 8
+    assert "instance 'truth'" in message and "at t=7 s" in message and "B_N[1] is nan" in message
+    assert "in the step from t=7.0 s to t=8.0 s" in message
+    assert info.value.instance == "truth" and info.value.step == 7
+    log = read_log(log_path)
+    assert log.complete and len(log.topics["/truth"].messages) == 8       # t = 0 .. 7 s
+    assert "albedo-cosim-failure" in log.metadata
+
+
+def test_a_loop_is_broken_with_a_one_step_delay_and_reported(tmp_path):
+    path = _scenario_file(tmp_path, """
+name = "loop"
+stop_time = 5.0
+connections = ["truth.sigma_BN -> css.sigma_BN", "css.y_css_B -> truth.torque_B",
+               "orbit.r_BN_N -> css.r_BN_N", "orbit.r_SN_N -> css.r_SN_N"]
+[instances.orbit]
+fmu = "OrbitEnvironment"
+[instances.truth]
+fmu = "AttitudeTruth"
+parameters = { I_B = [[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0]] }
+[instances.css]
+fmu = "CssAlbedo"
+parameters = { albedo_model = "none", noise_std = 0.0 }
+""")
+    notes = []
+    from cosim.master import run
+    summary = run(load(path), tmp_path / "loop.mcap", say=notes.append)
+    assert summary.order == ["orbit", "truth", "css"]
+    assert summary.delayed == ["css.y_css_B -> truth.torque_B"]
+    assert any("one-step delay" in n and "css.y_css_B -> truth.torque_B" in n for n in notes)
+    # truth's rate changes by the torque it got: the previous step's y_css_B (I = 1 kg m^2, 1 s)
+    log = read_log(tmp_path / "loop.mcap")
+    truth, css = log.instance("truth"), log.instance("css")
+    for k in (1, 2, 3):
+        dw = truth["omega_BN_B"][k + 1] - truth["omega_BN_B"][k]
+        assert np.allclose(dw, css["y_css_B"][k], rtol=1e-6, atol=1e-12), k
+
+
+@pytest.mark.parametrize("overrides, words", [
+    (["truht.seed=3"], "no instance 'truht' (did you mean 'truth'?)"),
+    (["truth.gyro_nosie_std=1e-4"], "did you mean 'gyro_noise_std'"),
+    (["truth.seed=abc"], "truth.seed takes an Integer; 'abc' (str) does not fit"),
+    (["truth.gyro_noise_std=true"], "takes a Real; True (bool)"),
+    (["css.I[1]=1.0"], "is an output and cannot be set"),
+])
+def test_bad_overrides_are_refused_with_suggestions(tmp_path, overrides, words):
+    sc = apply_overrides(load("demo", stop_time=2.0), overrides) if "truht" not in overrides[0] else None
+    if sc is None:
+        with pytest.raises(ScenarioError, match=words.replace("(", r"\(").replace(")", r"\)").replace("?", r"\?")):
+            apply_overrides(load("demo", stop_time=2.0), overrides)
+        return
+    from cosim.master import run
+    with pytest.raises(ScenarioError) as info:
+        run(sc, tmp_path / "x.mcap", say=lambda line: None)
+    assert words in str(info.value)
+
+
+def test_bad_connections_and_unknown_scenario(tmp_path):
+    with pytest.raises(ScenarioError, match="built-in: .*demo"):
+        load("paper-albedoo")
+    with pytest.raises(ScenarioError, match="did you mean 'paper-albedo'"):
+        load("paper-albedoo")
+    path = _scenario_file(tmp_path, """
+stop_time = 2.0
+connections = ["orbit.r_BN -> css.r_BN_N"]
+[instances.orbit]
+fmu = "OrbitEnvironment"
+[instances.css]
+fmu = "CssAlbedo"
+""")
+    from cosim.master import run
+    with pytest.raises(ScenarioError, match="has no output 'r_BN'.*did you mean 'r_BN_N'"):
+        run(load(path), None, say=lambda line: None)
+
+
+def test_missing_map_falls_back_only_where_allowed(tmp_path, monkeypatch):
+    monkeypatch.setenv("ALBEDO_COSIM_DATA", str(tmp_path))
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "xdg"))
+    sc = apply_overrides(load("demo", stop_time=2.0),
+                         ["css.albedo_model=map", "css.albedo_map_file=Earth_ALB_2018_CERES_Clear_1x1.csv"])
+    from cosim.master import run
+    with pytest.raises(ScenarioError, match="css.albedo_map_file: albedo map Earth_ALB"):
+        run(sc, tmp_path / "a.mcap", say=lambda line: None)
+    sc.allow_embedded_map = True
+    notes = []
+    run(sc, tmp_path / "b.mcap", say=notes.append)
+    assert any("is not at hand; this scenario allows the embedded map" in n for n in notes)
+    meta = read_log(tmp_path / "b.mcap").metadata["albedo-cosim"]
+    assert "allows the embedded map" in meta["notes"]
+
+
+def _cli(*args, **kwargs):
+    return subprocess.Popen([sys.executable, "-m", "cosim.cli", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, **kwargs)
+
+
+def _wait_for_size(path, size, proc, timeout=120):
+    t0 = time.time()
+    while time.time() - t0 < timeout:
+        if path.exists() and path.stat().st_size > size:
+            return
+        if proc.poll() is not None:
+            raise AssertionError(f"run ended early: {proc.communicate()}")
+        time.sleep(0.05)
+    raise AssertionError("the log did not grow")
+
+
+def test_a_killed_run_keeps_its_earlier_messages(tmp_path):
+    out = tmp_path / "killed.mcap"
+    proc = _cli("run", "demo", "--out", str(out), "--stop-time", "100000")
+    _wait_for_size(out, 400_000, proc)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    log = read_log(out)
+    assert not log.complete
+    counts = {t: len(d.messages) for t, d in log.topics.items()}
+    assert min(counts.values()) > 50, counts
+    times = log.topics["/truth"].log_times
+    assert times == sorted(times) and times[1] - times[0] == 10**9
+    assert "albedo-cosim" in log.metadata
+
+
+def test_ctrl_c_finishes_the_file_and_exits_130(tmp_path):
+    out = tmp_path / "interrupted.mcap"
+    proc = _cli("run", "demo", "--out", str(out), "--stop-time", "100000")
+    _wait_for_size(out, 200_000, proc)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, (stdout, stderr)
+    assert "interrupted after" in stderr and "is complete up to" in stderr
+    log = read_log(out)
+    assert log.complete and len(log.topics["/orbit"].messages) > 50
+
+
+def test_cli_refuses_to_overwrite_without_force(tmp_path):
+    out = tmp_path / "exists.mcap"
+    out.write_bytes(b"precious")
+    proc = _cli("run", "demo", "--out", str(out), "--stop-time", "2")
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 2 and "--force" in stderr
+    assert out.read_bytes() == b"precious"
+    proc = _cli("run", "demo", "--out", str(out), "--stop-time", "2", "--force")
+    stdout, stderr = proc.communicate(timeout=300)
+    assert proc.returncode == 0, stderr
+    assert read_log(out).complete
+
+
+def test_cli_scenarios_inspect_and_plot(tmp_path, demo_log):
+    proc = _cli("scenarios")
+    stdout, _ = proc.communicate(timeout=60)
+    assert "demo" in stdout and "paper-albedo" in stdout
+    proc = _cli("inspect", str(demo_log[0]))
+    stdout, _ = proc.communicate(timeout=60)
+    assert "complete" in stdout and "/css" in stdout and "61" in stdout and "time span" in stdout
+    png = tmp_path / "plot.png"
+    proc = _cli("plot", str(demo_log[0]), "--signal", "truth.omega_BN_B", "--signal", "css.I[13]",
+                "--out", str(png))
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 0, stderr
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    proc = _cli("plot", str(demo_log[0]), "--signal", "truth.omega", "--out", str(png))
+    _, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 2 and "no field 'omega'" in stderr
