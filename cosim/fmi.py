@@ -157,15 +157,15 @@ class FmuInstance:
         """Values of Real variables ``names`` as a list of floats."""
         return self.get_real(self.refs(names))
 
+    def _arrays(self, names):
+        refs = self.refs(names)
+        return (c_uint * len(refs))(*refs), (c_double * len(refs))(), len(refs)
+
     def reader(self, names):
         """A function returning the current values of the Real variables ``names`` as a ctypes
         array (indexable, sliceable), preallocated once: the fast path of the master."""
-        refs = self.refs(names)
-        vrs = (c_uint * len(refs))(*refs)
-        values = (c_double * len(refs))()
-        n = len(refs)
-        fmu = self._fmu
-        call = self._call
+        vrs, values, n = self._arrays(names)
+        fmu, call = self._fmu, self._call
 
         def read():
             call("fmi2GetReal", fmu.fmi2GetReal, fmu.component, vrs, n, values)
@@ -174,12 +174,8 @@ class FmuInstance:
 
     def writer(self, names):
         """A function setting the Real variables ``names`` from a sequence of floats (fast path)."""
-        refs = self.refs(names)
-        vrs = (c_uint * len(refs))(*refs)
-        values = (c_double * len(refs))()
-        n = len(refs)
-        fmu = self._fmu
-        call = self._call
+        vrs, values, n = self._arrays(names)
+        fmu, call = self._fmu, self._call
 
         def write(new_values):
             values[:] = new_values
