@@ -20,10 +20,12 @@ SLAVES = {
     "OrbitEnvironment": "orbit_env/fmu_orbit_environment.py",
     "AttitudeTruth": "orbit_env/fmu_attitude_truth.py",
     "CssAlbedo": "css_albedo/fmu_css_albedo.py",
+    "ArAlbedoEstimator": "estimators/fmu_ar_albedo_estimator.py",
+    "AttitudeFilter": "estimators/fmu_attitude_filter.py",
 }
 
 #: the FMUs that carry the constellation
-USES_CONSTELLATION = {"CssAlbedo"}
+USES_CONSTELLATION = {"CssAlbedo", "ArAlbedoEstimator", "AttitudeFilter"}
 
 DEFAULT_OUT = Path("build") / "fmus"
 
@@ -44,7 +46,7 @@ def _extras(model, folder, constellation, albedo_map):
         target = Path(folder) / CONSTELLATION_FILE
         target.write_text(source.to_toml())
         files.append(target)
-        if albedo_map:
+        if albedo_map and model == "CssAlbedo":
             AlbedoMap.from_file(albedo_map)              # refuse a bad map at build time
             from fmus.css_albedo.data import resolve
             path = resolve(albedo_map)

@@ -182,3 +182,22 @@ def mrp_compose_tuple(sigma_BN, sigma_CB):
     if cc > 1.0:
         return (-c1 / cc, -c2 / cc, -c3 / cc)
     return (c1, c2, c3)
+
+
+def mrp_advance(sigma_BN, omega_B, dt):
+    """(3,) MRP tuple after rotating for ``dt`` [s] at the constant body rate ``omega_B`` [rad/s]
+    (exact for a constant rate: the body turns by the rotation vector omega dt)."""
+    w1, w2, w3 = omega_B
+    return mrp_compose_tuple(tuple(sigma_BN), mrp_of_rotation_vector(w1 * dt, w2 * dt, w3 * dt))
+
+
+def mrp_rate(sigma, omega):
+    """(3,) tuple sigma_dot = 1/4 [(1 - s^2) I + 2 [s x] + 2 s s^T] omega, in scalar arithmetic."""
+    s1, s2, s3 = sigma
+    w1, w2, w3 = omega
+    ss = s1 * s1 + s2 * s2 + s3 * s3
+    sw = s1 * w1 + s2 * w2 + s3 * w3
+    c = 1.0 - ss
+    return (0.25 * (c * w1 + 2.0 * (s2 * w3 - s3 * w2) + 2.0 * s1 * sw),
+            0.25 * (c * w2 + 2.0 * (s3 * w1 - s1 * w3) + 2.0 * s2 * sw),
+            0.25 * (c * w3 + 2.0 * (s1 * w2 - s2 * w1) + 2.0 * s3 * sw))

@@ -23,6 +23,7 @@ OUTPUTS = {
     "v_BN_N": (3, "m/s", "spacecraft velocity in N (TEME)"),
     "r_SN_N": (3, "m", "sun position from the Earth's centre in N"),
     "sHat_N": (3, "1", "unit vector from the spacecraft to the sun in N"),
+    "sun_distance": (1, "m", "distance from the spacecraft to the sun"),
     "shadow": (1, "1", "visible fraction of the solar disc (0 umbra .. 1 sunlit), conical model"),
     "B_N": (3, "T", "IGRF-14 magnetic field at the spacecraft in N"),
     "gmst": (1, "rad", "Greenwich mean sidereal time (IAU-82), angle from N to E about z"),
@@ -74,6 +75,7 @@ class OrbitEnvironmentCore:
         out["v_BN_N"] = list(v)
         out["r_SN_N"] = list(r_sun)
         out["sHat_N"] = [d[0] / dn, d[1] / dn, d[2] / dn]
+        out["sun_distance"] = [dn]
         out["shadow"] = [shadow_fraction(r, r_sun)]
         out["B_N"] = [c * b_E[0] - s * b_E[1], s * b_E[0] + c * b_E[1], b_E[2]]
         out["gmst"] = [theta]

@@ -1,0 +1,68 @@
+"""Errors of a run, computed from its MCAP log (the paper's Table 4 and Table 5 metrics).
+
+Albedo (Table 4): the reference is the noise-free albedo part of the CSS vector of the CSS
+instance (``css.albedo_B``, in B). For each estimate e(t) (a model's albedo_B, an estimator's
+albedo_est_B, or the raw measurement albedo_meas_B) we report over t in (0, until]
+
+- ``rms_norm``: sqrt(mean |e - ref|^2), the RMS of the norm of the 3-vector error, and
+- ``rms_component``: sqrt(mean over t and the 3 components of (e - ref)^2).
+
+The paper does not say which it uses (nor its units); we give both.
+
+Attitude (Table 5): the principal angle between the estimated and the true attitude, its mean
+over [0, until] in degrees, and the part about the sun line |dtheta . s_B| (unobservable from
+sun vectors alone) and the rest.
+"""
+
+import math
+
+import numpy as np
+
+from fmus.common.attitude import mrp_to_dcm, dcm_to_quat
+
+
+def _window(data, until):
+    t = data["time"]
+    return (t > 0.0) & (t <= until + 1e-9)
+
+
+def albedo_errors(log, reference="css", estimates=(), until=1000.0):
+    """{name: {"rms_norm": .., "rms_component": ..}} for signals "instance.field" against the
+    reference instance's albedo_B."""
+    ref = log.instance(reference)
+    keep = _window(ref, until)
+    truth = ref["albedo_B"][keep]
+    out = {}
+    for spec in estimates:
+        t, values = log.signal(spec)
+        err = values[keep] - truth
+        out[spec] = {"rms_norm": float(math.sqrt(np.mean(np.sum(err ** 2, axis=1)))),
+                     "rms_component": float(math.sqrt(np.mean(err ** 2)))}
+    return out
+
+
+def attitude_errors(log, estimate="filter", truth="truth", css="css", until=1000.0):
+    """{"mean_deg", "rms_deg", "max_deg", "final_deg", "sun_line_mean_deg", "other_mean_deg",
+    "series_deg"} of the filter's attitude error."""
+    est = log.instance(estimate)
+    tru = log.instance(truth)
+    sun = log.instance(css)["sHat_B"] if css else None
+    keep = (tru["time"] >= 0.0) & (tru["time"] <= until + 1e-9)
+    angles, along, across = [], [], []
+    for k in np.flatnonzero(keep):
+        d = mrp_to_dcm(est["sigma_BN_est"][k]) @ mrp_to_dcm(tru["sigma_BN"][k]).T
+        q = dcm_to_quat(d)
+        angle = 2.0 * math.atan2(float(np.linalg.norm(q[:3])), float(q[3]))
+        vec = q[:3] / max(1e-300, math.sin(angle / 2.0)) * angle if angle > 1e-12 else 2.0 * q[:3]
+        angles.append(math.degrees(angle))
+        if sun is not None:
+            part = abs(float(vec @ sun[k]))
+            along.append(math.degrees(part))
+            across.append(math.degrees(math.sqrt(max(0.0, angle * angle - part * part))))
+    a = np.array(angles)
+    out = {"mean_deg": float(a.mean()), "rms_deg": float(math.sqrt(np.mean(a ** 2))),
+           "max_deg": float(a.max()), "final_deg": float(a[-1]), "series_deg": a}
+    if along:
+        out["sun_line_mean_deg"] = float(np.mean(along))
+        out["other_mean_deg"] = float(np.mean(across))
+    return out

@@ -1,0 +1,276 @@
+"""The two-stage AR albedo estimator (paper Sec. IV, Eq. 28-39) and model-driven albedo filtering.
+
+The albedo measurement is z = y_css - y_sun(s_B), the measured CSS vector less the noise-free
+direct-sun vector predicted from the constellation for the sun direction in B (the attitude input
+rotates sHat_N into B). Each of its three components is modelled as an AR(p) process
+
+    z_k = sum_{i=1..p} phi_i z_{k-i} + e_k                                        (Eq. 28)
+
+Stage 1 estimates phi by recursive least squares. The paper's Eq. 30-32 are RLS with
+Gamma_k = (Z^T Z)^-1 kept recursively; we write it as the standard RLS with the covariance update
+and an optional forgetting factor lam (lam = 1 is Eq. 30-32 exactly):
+
+    K     = Gamma x / (lam + x^T Gamma x)          x = [z_{k-1} .. z_{k-p}]
+    phi  <- phi + K (z_k - x^T phi)                                               (Eq. 30, 31)
+    Gamma <- (Gamma - K x^T Gamma) / lam                                          (Eq. 32)
+
+Stage 2 is a Kalman filter on the companion form X_k = [z_k .. z_{k-p+1}], X_k = F X_{k-1} + B U,
+Z_k = H X_k + V (Eq. 33-36), with the innovation, its covariance and the gain of Eq. 37-39. The
+albedo estimate is the first state, H X.
+
+In "model" mode the same Kalman filter is driven by an albedo model instead of the AR recursion
+(the paper's Fig. 16a): the state is the albedo component, predicted by the model's change over
+the step, x_k^- = x_{k-1} + (m_k - m_{k-1}), and corrected by z.
+
+There is no albedo measurement when the spacecraft cannot see sunlit ground (the cap it sees
+and the sunlit hemisphere do not meet): the filters are then held and the estimate is zero. A
+NaN or missing input skips the update, counted in ``skipped``.
+"""
+
+import math
+
+import numpy as np
+
+from ..common.attitude import mrp_advance, mrp_rotate, mrp_to_dcm
+from ..common.constants import R_EARTH_MEAN
+from ..common.errors import ConfigError
+from .css_model import flux_factor, predicted_vector
+
+MODES = ("ar", "model")
+
+
+# --- order selection --------------------------------------------------------------------------
+def ar_fit(z, p):
+    """Least-squares AR(p) fit of the series ``z`` (n,): (phi (p,), residual variance)."""
+    z = np.asarray(z, dtype=float)
+    if z.size <= 2 * p:
+        raise ValueError(f"an AR({p}) fit needs more than {2 * p} samples, got {z.size}")
+    x = np.column_stack([z[p - i - 1:z.size - i - 1] for i in range(p)])
+    target = z[p:]
+    phi, *_ = np.linalg.lstsq(x, target, rcond=None)
+    residual = target - x @ phi
+    return phi, float(residual @ residual / residual.size)
+
+
+def aic_order(z, p_max=8):
+    """AR order 1..p_max minimising Akaike's criterion n ln(sigma_p^2) + 2 p over the series ``z``
+    (each order fitted on the same samples, the last n - p_max)."""
+    z = np.asarray(z, dtype=float)
+    best, best_aic = 1, math.inf
+    n = z.size - p_max
+    for p in range(1, p_max + 1):
+        _, var = ar_fit(z[p_max - p:], p)
+        aic = n * math.log(max(var, 1e-300)) + 2 * p
+        if aic < best_aic:
+            best, best_aic = p, aic
+    return best
+
+
+# --- the two stages, for the three components at once ------------------------------------------
+class RecursiveLeastSquares:
+    """RLS estimates of AR(p) parameters (stage 1) for c independent series at once.
+
+    ``phi`` (c, p) starts at [1, 0, ...] (a random walk); ``gamma`` (c, p, p) at gamma0 I.
+    """
+
+    def __init__(self, p, forgetting=1.0, gamma0=1e3, components=3):
+        if not (0.0 < forgetting <= 1.0):
+            raise ConfigError(f"rls_forgetting={forgetting} must be in (0, 1]")
+        self.p = p
+        self.lam = float(forgetting)
+        self.phi = np.zeros((components, p))
+        self.phi[:, 0] = 1.0
+        self.gamma = np.repeat(np.eye(p)[None] * gamma0, components, axis=0)
+
+    def update(self, x, z):
+        """Measurements ``z`` (c,) with regressors ``x`` (c, p) = [z_{k-1} .. z_{k-p}]."""
+        gx = np.einsum("cij,cj->ci", self.gamma, x)
+        gain = gx / (self.lam + np.einsum("ci,ci->c", x, gx))[:, None]
+        self.phi += gain * (z - np.einsum("ci,ci->c", x, self.phi))[:, None]
+        self.gamma = (self.gamma - gain[:, :, None] * gx[:, None, :]) / self.lam
+
+
+class CompanionKalman:
+    """Kalman filters on the companion-form AR state (stage 2, Eq. 33-39), c of them at once.
+
+    ``x`` (c, p) = [z_k .. z_{k-p+1}]; ``P`` (c, p, p); process noise ``q`` on the first state
+    (B Q B^T with B of Eq. 36); measurement noise ``r`` (c,).
+    """
+
+    def __init__(self, p, q, r):
+        self.p = p
+        self.q = float(q)
+        self.r = np.asarray(r, dtype=float)
+        c = self.r.size
+        self.x = np.zeros((c, p))
+        self.P = np.repeat(np.eye(p)[None], c, axis=0) * self.r[:, None, None]
+        self.started = False
+
+    def reset(self, z):
+        self.x[:] = np.asarray(z, dtype=float)[:, None]
+        self.P = np.repeat(np.eye(self.p)[None], self.r.size, axis=0) * self.r[:, None, None]
+        self.started = True
+
+    def predict(self, phi):
+        """X^- = F X, P^- = F P F^T + B Q B^T with F the companion matrix of ``phi`` (c, p)."""
+        if self.p == 1:
+            self.x = self.x * phi
+            self.P = self.P * (phi * phi)[:, :, None]
+        else:
+            # F X: the first state from phi, the others shift down (Eq. 33, 35)
+            first = np.einsum("ci,ci->c", phi, self.x)
+            self.x = np.concatenate([first[:, None], self.x[:, :-1]], axis=1)
+            f = np.zeros((phi.shape[0], self.p, self.p))
+            f[:, 0, :] = phi
+            f[:, 1:, :-1] = np.eye(self.p - 1)
+            self.P = f @ self.P @ f.transpose(0, 2, 1)
+        self.P[:, 0, 0] += self.q
+
+    def update(self, z):
+        """Correct with ``z`` (c,); returns the innovations (c,) (Eq. 37-39, 19-20)."""
+        e = z - self.x[:, 0]                                           # Eq. 37
+        s = self.P[:, 0, 0] + self.r                                   # Eq. 38
+        k = self.P[:, :, 0] / s[:, None]                               # Eq. 39
+        self.x = self.x + k * e[:, None]
+        self.P = self.P - k[:, :, None] * k[:, None, :] * s[:, None, None]
+        return e
+
+
+def sees_sunlit_ground(r_BN_N, sHat_N, radius=R_EARTH_MEAN):
+    """True if the cap of the planet visible from ``r_BN_N`` [m] meets the sunlit hemisphere
+    (the sun direction ``sHat_N`` is the same for the planet to this accuracy)."""
+    r = np.asarray(r_BN_N, dtype=float)
+    rn = math.sqrt(r @ r)
+    if rn <= radius:
+        return False
+    cap = math.acos(radius / rn)
+    cos_angle = float(r @ np.asarray(sHat_N, dtype=float)) / rn
+    return cos_angle > math.cos(min(math.pi, cap + 0.5 * math.pi))
+
+
+class AlbedoEstimatorCore:
+    """Albedo estimation for the three components of the CSS vector.
+
+    ``AlbedoEstimatorCore(constellation, mode="ar", ar_order=2, rls_forgetting=1.0, q=1e-5, r=None,
+    noise_std=0.02, attitude_lag=0.0, gamma0=0.1, rls_input="estimate", frame="inertial")``:
+    ``q`` [A^2] process noise of each component per step,
+    ``r`` [A^2] measurement noise (default: noise_std^2 sum_i n_i n_i^T, the photodiode noise in
+    the vector); ``attitude_lag`` [s]: the attitude input is this old (a filter estimate fed back
+    around the loop) and is carried forward with the ``omega_B`` input before use; ``gamma0``:
+    the RLS starts from phi = [1, 0 ..] (a random walk) with covariance gamma0 I, a prior that
+    keeps stage 1 from shrinking phi towards 0 on noisy data; ``rls_input``: stage 1 learns from
+    stage 2's filtered values ("estimate") or from z ("measurement", Eq. 29 literally);
+    ``frame``: the components are filtered in N ("inertial"), where the albedo changes at the
+    orbital rate, or in B ("body", the paper's wording), where the tumbling turns it quickly.
+    """
+
+    def __init__(self, constellation, mode="ar", ar_order=2, rls_forgetting=1.0, q=1e-5,
+                 r=None, noise_std=0.02, attitude_lag=0.0, gamma0=0.1, rls_input="estimate",
+                 frame="inertial"):
+        if mode not in MODES:
+            raise ConfigError(f"mode={mode!r}: choose one of {', '.join(MODES)}")
+        if rls_input not in ("measurement", "estimate"):
+            raise ConfigError(f"rls_input={rls_input!r}: choose 'measurement' or 'estimate'")
+        self.rls_input = rls_input
+        if frame not in ("body", "inertial"):
+            raise ConfigError(f"ar_frame={frame!r}: choose 'body' (the paper) or 'inertial'")
+        self.frame = frame
+        if isinstance(ar_order, bool) or int(ar_order) != ar_order or not 1 <= ar_order <= 20:
+            raise ConfigError(f"ar_order={ar_order!r} must be an integer from 1 to 20")
+        if not (q > 0.0 and math.isfinite(q)):
+            raise ConfigError(f"process noise q={q} must be > 0")
+        if not (attitude_lag >= 0.0):
+            raise ConfigError(f"attitude_lag={attitude_lag} s must be >= 0")
+        self.constellation = constellation
+        self.mode = mode
+        self.p = int(ar_order) if mode == "ar" else 1
+        n = constellation.normals_B
+        r_diag = noise_std ** 2 * np.einsum("ki,ki->i", n, n) if r is None else np.full(3, float(r))
+        if not np.all(r_diag > 0):
+            raise ConfigError("measurement noise r must be > 0 (set noise_std or r)")
+        self.r = r_diag
+        self.rls = RecursiveLeastSquares(self.p, rls_forgetting, gamma0)
+        self.kf = CompanionKalman(self.p, q, r_diag)
+        self.history = np.zeros((3, self.p))       # [z_{k-1} .. z_{k-p}] per component
+        self.n_history = 0
+        self.attitude_lag = float(attitude_lag)
+        self.previous_model = None
+        self.skipped = 0
+        self.visible = False
+        self.values = {"albedo_meas_B": [0.0] * 3, "albedo_est_B": [0.0] * 3,
+                       "y_corr_B": [0.0] * 3, "ar_phi": [0.0] * 3, "skipped": [0.0],
+                       "albedo_visible": [0.0]}
+
+    def _attitude(self, sigma_BN, omega_B):
+        if self.attitude_lag <= 0.0:
+            return sigma_BN
+        # the attitude is attitude_lag old: carry it forward with the body rate
+        return mrp_advance(sigma_BN, omega_B, self.attitude_lag)
+
+    def step(self, y_css_B, sigma_BN, sHat_N, shadow, sun_distance, r_BN_N,
+             omega_B=(0.0, 0.0, 0.0), albedo_model_B=None):
+        """One sample; returns ``self.values`` (albedo_meas_B, albedo_est_B, y_corr_B, ...)."""
+        out = self.values
+        inputs = [*y_css_B, *sigma_BN, *sHat_N, shadow, sun_distance, *r_BN_N, *omega_B]
+        if albedo_model_B is not None:
+            inputs += list(albedo_model_B)
+        if not all(math.isfinite(v) for v in inputs):
+            self.skipped += 1
+            out["skipped"] = [float(self.skipped)]
+            out["y_corr_B"] = [float(v) for v in y_css_B]
+            return out
+        y = np.asarray(y_css_B, dtype=float)
+        sigma = self._attitude(sigma_BN, omega_B)
+        s_B = np.array(mrp_rotate(sigma, sHat_N))
+        z = y - predicted_vector(self.constellation, s_B, flux_factor(shadow, sun_distance))
+        out["albedo_meas_B"] = z.tolist()
+        self.visible = sees_sunlit_ground(r_BN_N, sHat_N)
+        out["albedo_visible"] = [1.0 if self.visible else 0.0]
+        if not self.visible:
+            # nothing to estimate: the albedo is zero; the filters wait for the next pass
+            self.kf.started = False
+            self.n_history = 0
+            self.previous_model = None
+            out["albedo_est_B"] = [0.0, 0.0, 0.0]
+            out["y_corr_B"] = y.tolist()
+            out["skipped"] = [float(self.skipped)]
+            return out
+        kf = self.kf
+        dcm_BN = None
+        if self.frame == "inertial":
+            # the albedo reaches the spacecraft from below: in N it varies at the orbital rate,
+            # in B at the tumbling rate; filter it in N and turn the estimate back into B
+            dcm_BN = mrp_to_dcm(sigma)
+            z = dcm_BN.T @ z
+        if self.mode == "ar":
+            if not kf.started:
+                kf.reset(z)
+            else:
+                kf.predict(self.rls.phi)
+                kf.update(z)
+            # stage 1 learns from the measurements (Eq. 29) or from stage 2's filtered values
+            sample = z if self.rls_input == "measurement" else kf.x[:, 0]
+            if self.n_history >= self.p:
+                self.rls.update(self.history.copy(), sample)
+            self.history[:, 1:] = self.history[:, :-1]
+            self.history[:, 0] = sample
+            self.n_history += 1
+            out["ar_phi"] = self.rls.phi.sum(axis=1).tolist()
+        else:
+            m = np.asarray(albedo_model_B, dtype=float)
+            if dcm_BN is not None:
+                m = dcm_BN.T @ m                   # the model's albedo in the filter's frame
+            if not kf.started or self.previous_model is None:
+                kf.reset(z)
+            else:
+                kf.x[:, 0] += m - self.previous_model
+                kf.P[:, 0, 0] += kf.q
+                kf.update(z)
+            self.previous_model = m
+        estimate = kf.x[:, 0].copy()
+        if dcm_BN is not None:
+            estimate = dcm_BN @ estimate
+        out["albedo_est_B"] = estimate.tolist()
+        out["y_corr_B"] = (y - estimate).tolist()
+        out["skipped"] = [float(self.skipped)]
+        return out

@@ -1,0 +1,78 @@
+"""ArAlbedoEstimator FMU: the two-stage AR albedo estimator, or the KF driven by an albedo model.
+
+The constellation is fixed when the FMU is built (``resources/css_constellation.toml``, the same
+file as CssAlbedo's). The slave only maps variables; the estimator is in
+:mod:`fmus.estimators.ar`.
+"""
+
+from fmus.common.constants import AU
+from fmus.css_albedo.constellation import Constellation
+from fmus.css_albedo.fmu_css_albedo import CONSTELLATION_FILE, bundled
+from fmus.estimators.ar import AlbedoEstimatorCore
+from fmus.slavekit import CoreSlave
+
+OUTPUTS = {
+    "albedo_meas_B": (3, "A", "albedo measurement z = y_css - predicted direct-sun vector, in B"),
+    "albedo_est_B": (3, "A", "estimated albedo part of the CSS vector, in B"),
+    "y_corr_B": (3, "A", "corrected CSS vector y_css - albedo_est, in B"),
+    "ar_phi": (3, "1", "sum of the AR parameters per filtered component (1: a random walk)"),
+    "skipped": (1, "1", "number of samples whose update was skipped (NaN or missing input)"),
+    "albedo_visible": (1, "1", "1 when the spacecraft sees sunlit ground, else 0"),
+}
+
+
+class ArAlbedoEstimator(CoreSlave):
+    """Albedo estimation from the CSS vector (paper Sec. IV, Fig. 16)."""
+
+    description = ("Two-stage AR albedo estimator (RLS + companion-form Kalman filter, "
+                   "Cilden-Guler et al. Eq. 28-39), or a Kalman filter driven by an albedo model")
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        path = bundled(self.resources, CONSTELLATION_FILE)
+        self.constellation = Constellation.from_toml(path) if path else Constellation.default()
+        self.add_param("mode", "ar", description="ar (the AR model, Fig. 16b) or model (a KF "
+                       "driven by the albedo_model_B input, Fig. 16a)")
+        self.add_param("ar_order", 2, description="AR order p (see fmus.estimators.ar.aic_order)")
+        self.add_param("rls_forgetting", 1.0, "1", "RLS forgetting factor in (0, 1]; 1 = Eq. 30-32")
+        self.add_param("rls_input", "estimate", description="what stage 1 learns from: estimate "
+                       "(stage 2's filtered values) or measurement (z itself)")
+        self.add_param("ar_frame", "inertial", description="frame the components are filtered "
+                       "in: inertial (N) or body (B, as the paper writes it)")
+        self.add_param("rls_gamma0", 0.1, "1", "initial RLS covariance (prior on phi = [1, 0 ..])")
+        self.add_param("q", 1e-5, "A2", "process noise variance per step of each component")
+        self.add_param("r", 0.0, "A2", "measurement noise variance per component; 0: "
+                       "noise_std^2 sum_i n_i n_i^T")
+        self.add_param("noise_std", 0.02, "A", "photodiode white noise, 1 sigma")
+        self.add_param("attitude_lag", 0.0, "s", "age of the attitude input (a filter estimate "
+                       "fed back): it is carried forward this long with omega_B")
+        self.add_input("y_css_B", 3, "A", "measured CSS vector (Eq. 25), in B")
+        self.add_input("sigma_BN", 3, "1", "attitude used for the sun model, MRP of B relative to N")
+        self.add_input("omega_B", 3, "rad/s", "body rate used with attitude_lag")
+        self.add_input("sHat_N", 3, "1", "unit sun vector in N", start=[1.0, 0.0, 0.0])
+        self.add_input("shadow", 1, "1", "visible fraction of the solar disc", start=1.0)
+        self.add_input("sun_distance", 1, "m", "distance to the sun", start=AU)
+        self.add_input("r_BN_N", 3, "m", "spacecraft position in N", start=[7.1e6, 0.0, 0.0])
+        self.add_input("albedo_model_B", 3, "A", "albedo vector of a model (mode model), in B")
+        for name, (size, unit, text) in OUTPUTS.items():
+            self.add_output(name, size, unit, text)
+
+    def make_core(self):
+        p = self.params
+        return AlbedoEstimatorCore(
+            self.constellation, mode=p["mode"], ar_order=p["ar_order"],
+            rls_forgetting=p["rls_forgetting"], q=p["q"], r=(p["r"] or None),
+            noise_std=p["noise_std"], attitude_lag=p["attitude_lag"], rls_input=p["rls_input"],
+            frame=p["ar_frame"], gamma0=p["rls_gamma0"])
+
+    def _evaluate(self):
+        i = self.inputs
+        self.publish(self.core.step(
+            i["y_css_B"], i["sigma_BN"], i["sHat_N"], i["shadow"][0], i["sun_distance"][0],
+            i["r_BN_N"], i["omega_B"], i["albedo_model_B"] if self.params["mode"] == "model" else None))
+
+    def initial_outputs(self):
+        self._evaluate()
+
+    def step_outputs(self, t_end, step_size):
+        self._evaluate()

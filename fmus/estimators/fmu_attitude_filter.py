@@ -1,0 +1,78 @@
+"""AttitudeFilter FMU: EKF with MRPs, SVD, or SVD-aided EKF on TAM + CSS or CSS alone.
+
+The constellation is fixed when the FMU is built (the same file as CssAlbedo's). The slave only
+maps variables; the filters are in :mod:`fmus.estimators.attitude_filter`.
+"""
+
+from fmus.common.constants import AU
+from fmus.css_albedo.constellation import Constellation
+from fmus.css_albedo.fmu_css_albedo import CONSTELLATION_FILE, bundled
+from fmus.estimators.attitude_filter import AttitudeFilterCore
+from fmus.slavekit import CoreSlave
+
+OUTPUTS = {
+    "sigma_BN_est": (3, "1", "estimated attitude, MRP of B relative to N"),
+    "omega_est_B": (3, "rad/s", "estimated body rate (gyro less the estimated bias), in B"),
+    "gyro_bias_est_B": (3, "rad/s", "estimated gyro bias, in B"),
+    "P_diag": (6, "1", "covariance diagonal: MRP (3, [1]) then bias (3, [rad2/s2])"),
+    "innov_css_B": (3, "A", "CSS innovation (SVD-aided EKF: the MRP innovation)"),
+    "innov_tam_B": (3, "T", "magnetometer innovation"),
+    "skipped": (1, "1", "updates skipped for NaN or missing measurements"),
+    "rejected": (1, "1", "updates refused by the innovation gate"),
+    "repairs": (1, "1", "times the covariance was repaired to stay positive definite"),
+}
+
+_PARAMS = {
+    "method": ("ekf", "", "ekf, svd or svd_ekf (SVD-aided EKF)"),
+    "sensors": ("tam_css", "", "tam_css (magnetometer and CSS) or css (CSS only, ekf)"),
+    "gyro_noise_std": (1e-4, "rad/s", "gyro white noise, 1 sigma per sample"),
+    "bias_rw_std": (1e-7, "rad/s/s0.5", "gyro bias random walk density"),
+    "tam_noise_std": (300e-9, "T", "magnetometer noise, 1 sigma per axis"),
+    "css_noise_std": (0.02, "A", "photodiode noise, 1 sigma"),
+    "css_model_std": (0.03, "A", "what the albedo correction leaves in the CSS vector, 1 sigma "
+                      "per component"),
+    "gate": (25.0, "1", "innovation gate, squared Mahalanobis distance (0: off)"),
+    "init_error_deg": (5.0, "deg", "initial attitude error about a seeded random axis"),
+    "bias_std0": (1e-3, "rad/s", "initial gyro bias uncertainty, 1 sigma"),
+    "shadow_min": (0.05, "1", "no sun update below this visible fraction of the sun"),
+    "seed": (0, "", "seed of the initial error axis"),
+}
+
+
+class AttitudeFilter(CoreSlave):
+    """Attitude estimation from gyro, magnetometer and corrected CSS (paper Sec. III, Fig. 19)."""
+
+    description = ("Attitude filters on MRPs: EKF, SVD (Wahba) and SVD-aided EKF, with TAM + CSS "
+                   "or CSS alone (Cilden-Guler et al. Sec. III)")
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        path = bundled(self.resources, CONSTELLATION_FILE)
+        self.constellation = Constellation.from_toml(path) if path else Constellation.default()
+        for name, (default, unit, text) in _PARAMS.items():
+            self.add_param(name, default, unit, text)
+        self.add_input("y_corr_B", 3, "A", "corrected CSS vector, in B")
+        self.add_input("albedo_B", 3, "A", "albedo vector to subtract from y_corr_B (a model's), in B")
+        self.add_input("B_meas_B", 3, "T", "magnetometer measurement, in B", start=[2e-5, 0.0, 0.0])
+        self.add_input("omega_meas_B", 3, "rad/s", "gyro measurement, in B")
+        self.add_input("sHat_N", 3, "1", "unit sun vector in N", start=[1.0, 0.0, 0.0])
+        self.add_input("B_N", 3, "T", "magnetic field model in N", start=[2e-5, 0.0, 0.0])
+        self.add_input("shadow", 1, "1", "visible fraction of the solar disc", start=1.0)
+        self.add_input("sun_distance", 1, "m", "distance to the sun", start=AU)
+        self.add_input("sigma_BN_ref", 3, "1", "reference attitude for the start (the truth in "
+                       "the paper's scenarios), read at initialisation only")
+        for name, (size, unit, text) in OUTPUTS.items():
+            self.add_output(name, size, unit, text)
+
+    def make_core(self):
+        p = dict(self.params)
+        return AttitudeFilterCore(self.constellation, **p)
+
+    def initial_outputs(self):
+        self.publish(self.core.start(self.inputs["sigma_BN_ref"], self.inputs["omega_meas_B"]))
+
+    def step_outputs(self, t_end, step_size):
+        i = self.inputs
+        self.publish(self.core.step(step_size, i["omega_meas_B"], i["y_corr_B"], i["B_meas_B"],
+                                    i["sHat_N"], i["B_N"], i["shadow"][0], i["sun_distance"][0],
+                                    i["albedo_B"]))
