@@ -123,6 +123,20 @@ def master_run(scenario, steps, log):
     return summary.loop_seconds / steps
 
 
+def basilisk_step():
+    """Seconds per step of Basilisk's albedo module for the default constellation at 730 km on
+    the CERES 1x1 map, or None without Basilisk or the data."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+    import basilisk_reference
+    from fmus.css_albedo.constellation import Constellation
+    data = Path(os.environ.get("ALBEDO_COSIM_DATA", Path(__file__).resolve().parents[2] / "shared" / "data" / "albedo"))
+    if not basilisk_reference.available() or not (data / "Earth_ALB_2018_CERES_Clear_1x1.csv").is_file():
+        return None
+    c = Constellation.default()
+    ref = basilisk_reference.BasiliskAlbedo(c.normals_B, c.fov, data, "Earth_ALB_2018_CERES_Clear_1x1.csv")
+    return ref.seconds_per_call([7.101e6, 0.0, 0.0], [1.2e11, 8e10, 3e10], calls=10)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default="demo")
@@ -140,6 +154,11 @@ def main():
     for k in ("direct", "master", "logged"):
         print(f"  {k:7s} {med[k] * 1e3:8.3f} ms/step")
     print(f"FMI+master overhead: master / direct = {med['master'] / med['direct']:.2f} (target < 1.5)")
+    basilisk = basilisk_step()
+    if basilisk is not None:
+        print(f"Basilisk's albedo module alone, the same 24 photodiodes, CERES 1x1: "
+              f"{basilisk * 1e3:.2f} ms/step; the whole logged step is "
+              f"{basilisk / med['logged']:.1f}x faster (target >= 10x)")
     print(f"master's own cost (FMI, connections, MCAP) per FMU per step: "
           f"{(med['logged'] - med['direct']) / n_inst * 1e6:.0f} us "
           f"(of which MCAP {(med['logged'] - med['master']) / n_inst * 1e6:.0f} us)")

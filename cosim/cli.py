@@ -102,9 +102,13 @@ def _cmd_run(args):
         print(f"albedo-cosim run: error: {exc}", file=sys.stderr)
         return 1
     progress.done()
-    print(f"{sc.name}: {summary.steps} steps of {sc.step_size:g} s in {summary.seconds:.1f} s "
-          f"({summary.loop_seconds / max(1, summary.steps) * 1e3:.2f} ms/step after "
-          f"{summary.seconds - summary.loop_seconds:.1f} s of set-up); wrote {out}")
+    print(f"{sc.name}: {summary.steps} steps of {sc.step_size:g} s; wrote {out}")
+    from .evaluate import summary_lines
+    from .mcapread import read_log
+    for line in summary_lines(read_log(out)):
+        print(line)
+    print(f"({summary.seconds:.1f} s, {summary.loop_seconds / max(1, summary.steps) * 1e3:.2f} "
+          f"ms/step after {summary.seconds - summary.loop_seconds:.1f} s of set-up)", file=sys.stderr)
     return 0
 
 

@@ -66,3 +66,30 @@ def attitude_errors(log, estimate="filter", truth="truth", css="css", until=1000
         out["sun_line_mean_deg"] = float(np.mean(along))
         out["other_mean_deg"] = float(np.mean(across))
     return out
+
+
+def summary_lines(log, until=None):
+    """Short result lines for a finished run: every attitude filter against the truth, every
+    albedo estimator against the CSS instance's albedo (when those instances are in the log)."""
+    topics = log.topics
+    models = {name[1:]: t.schema_name.split(".")[-1] for name, t in topics.items()}
+    truth = next((n for n, m in models.items() if m == "AttitudeTruth"), None)
+    css = next((n for n, m in models.items() if m == "CssAlbedo"), None)
+    end = until if until is not None else max(
+        (t.messages[-1]["time"] for t in topics.values() if t.messages and "time" in t.messages[-1]),
+        default=0.0)
+    lines = []
+    for name, model in models.items():
+        if model == "AttitudeFilter" and truth:
+            e = attitude_errors(log, name, truth, css, until=end)
+            text = (f"{name}: attitude error mean {e['mean_deg']:.3f} deg, final "
+                    f"{e['final_deg']:.3f} deg over {end:g} s")
+            if "sun_line_mean_deg" in e:
+                text += f" (about the sun line {e['sun_line_mean_deg']:.3f} deg)"
+            lines.append(text)
+        elif model == "ArAlbedoEstimator" and css and end > 0:
+            err = albedo_errors(log, css, [f"{name}.albedo_est_B", f"{name}.albedo_meas_B"], end)
+            est, raw = err[f"{name}.albedo_est_B"], err[f"{name}.albedo_meas_B"]
+            lines.append(f"{name}: albedo RMS error {est['rms_norm']:.4f} A (raw measurement "
+                         f"{raw['rms_norm']:.4f} A) over {end:g} s")
+    return lines

@@ -31,7 +31,7 @@ import math
 
 import numpy as np
 
-from ..common.attitude import mrp_advance, mrp_rotate, mrp_to_dcm
+from ..common.attitude import mrp_advance, mrp_rotate
 from ..common.constants import R_EARTH_MEAN
 from ..common.errors import ConfigError
 from .css_model import flux_factor, predicted_vector
@@ -67,6 +67,8 @@ def aic_order(z, p_max=8):
 
 
 # --- the two stages, for the three components at once ------------------------------------------
+# Plain Python floats: for p of a few and three components this is several times faster than
+# numpy, whose per-call cost dominates arrays this small. ``phi``, ``x`` and ``P`` read as arrays.
 class RecursiveLeastSquares:
     """RLS estimates of AR(p) parameters (stage 1) for c independent series at once.
 
@@ -78,16 +80,47 @@ class RecursiveLeastSquares:
             raise ConfigError(f"rls_forgetting={forgetting} must be in (0, 1]")
         self.p = p
         self.lam = float(forgetting)
-        self.phi = np.zeros((components, p))
-        self.phi[:, 0] = 1.0
-        self.gamma = np.repeat(np.eye(p)[None] * gamma0, components, axis=0)
+        self._phi = [[1.0] + [0.0] * (p - 1) for _ in range(components)]
+        self._gamma = [[[gamma0 if i == j else 0.0 for j in range(p)] for i in range(p)]
+                       for _ in range(components)]
+
+    @property
+    def phi(self):
+        return np.array(self._phi)
+
+    @property
+    def gamma(self):
+        return np.array(self._gamma)
 
     def update(self, x, z):
         """Measurements ``z`` (c,) with regressors ``x`` (c, p) = [z_{k-1} .. z_{k-p}]."""
-        gx = np.einsum("cij,cj->ci", self.gamma, x)
-        gain = gx / (self.lam + np.einsum("ci,ci->c", x, gx))[:, None]
-        self.phi += gain * (z - np.einsum("ci,ci->c", x, self.phi))[:, None]
-        self.gamma = (self.gamma - gain[:, :, None] * gx[:, None, :]) / self.lam
+        p, lam = self.p, self.lam
+        if p == 2:                                # the default order, written out
+            for c, (xc, zc) in enumerate(zip(x, z)):
+                x0, x1 = float(xc[0]), float(xc[1])
+                (g00, g01), (g10, g11) = self._gamma[c]
+                phi = self._phi[c]
+                a, b = g00 * x0 + g01 * x1, g10 * x0 + g11 * x1
+                denom = lam + x0 * a + x1 * b
+                k0, k1 = a / denom, b / denom
+                err = float(zc) - x0 * phi[0] - x1 * phi[1]
+                phi[0] += k0 * err
+                phi[1] += k1 * err
+                self._gamma[c] = [[(g00 - k0 * a) / lam, (g01 - k0 * b) / lam],
+                                  [(g10 - k1 * a) / lam, (g11 - k1 * b) / lam]]
+            return
+        for c, (xc, zc) in enumerate(zip(x, z)):
+            xc = [float(v) for v in xc]
+            g, phi = self._gamma[c], self._phi[c]
+            gx = [sum(g[i][j] * xc[j] for j in range(p)) for i in range(p)]
+            denom = lam + sum(xc[i] * gx[i] for i in range(p))
+            gain = [v / denom for v in gx]
+            err = float(zc) - sum(xc[i] * phi[i] for i in range(p))
+            for i in range(p):
+                phi[i] += gain[i] * err
+                row = g[i]
+                for j in range(p):
+                    row[j] = (row[j] - gain[i] * gx[j]) / lam
 
 
 class CompanionKalman:
@@ -100,52 +133,91 @@ class CompanionKalman:
     def __init__(self, p, q, r):
         self.p = p
         self.q = float(q)
-        self.r = np.asarray(r, dtype=float)
-        c = self.r.size
-        self.x = np.zeros((c, p))
-        self.P = np.repeat(np.eye(p)[None], c, axis=0) * self.r[:, None, None]
+        self.r = [float(v) for v in np.atleast_1d(r)]
+        self.started = False
+        self.reset([0.0] * len(self.r))
         self.started = False
 
+    @property
+    def x(self):
+        return np.array(self._x)
+
+    @property
+    def P(self):
+        return np.array(self._P)
+
+    def first(self):
+        """[z_k estimate] per component, as floats."""
+        return [xc[0] for xc in self._x]
+
     def reset(self, z):
-        self.x[:] = np.asarray(z, dtype=float)[:, None]
-        self.P = np.repeat(np.eye(self.p)[None], self.r.size, axis=0) * self.r[:, None, None]
+        p = self.p
+        self._x = [[float(v)] * p for v in z]
+        self._P = [[[r if i == j else 0.0 for j in range(p)] for i in range(p)] for r in self.r]
         self.started = True
+
+    def shift(self, delta):
+        """Add ``delta`` (c,) to the first state and q to its variance (the model-driven KF)."""
+        for c, d in enumerate(delta):
+            self._x[c][0] += float(d)
+            self._P[c][0][0] += self.q
 
     def predict(self, phi):
         """X^- = F X, P^- = F P F^T + B Q B^T with F the companion matrix of ``phi`` (c, p)."""
-        if self.p == 1:
-            self.x = self.x * phi
-            self.P = self.P * (phi * phi)[:, :, None]
-        else:
-            # F X: the first state from phi, the others shift down (Eq. 33, 35)
-            first = np.einsum("ci,ci->c", phi, self.x)
-            self.x = np.concatenate([first[:, None], self.x[:, :-1]], axis=1)
-            f = np.zeros((phi.shape[0], self.p, self.p))
-            f[:, 0, :] = phi
-            f[:, 1:, :-1] = np.eye(self.p - 1)
-            self.P = f @ self.P @ f.transpose(0, 2, 1)
-        self.P[:, 0, 0] += self.q
+        p = self.p
+        if p == 2:                                # the default order, written out
+            for c, (f0, f1) in enumerate(phi):
+                (x0, x1), ((p00, p01), (p10, p11)) = self._x[c], self._P[c]
+                self._x[c] = [f0 * x0 + f1 * x1, x0]
+                a0, a1 = f0 * p00 + f1 * p10, f0 * p01 + f1 * p11     # first row of F P
+                self._P[c] = [[f0 * a0 + f1 * a1 + self.q, a0], [f0 * p00 + f1 * p01, p00]]
+            return
+        for c, ph in enumerate(phi):
+            ph = [float(v) for v in ph]
+            x, P = self._x[c], self._P[c]
+            self._x[c] = [sum(ph[i] * x[i] for i in range(p))] + x[:-1]        # Eq. 33, 35
+            # F P: first row phi^T P, then rows 0..p-2 of P; then (F P) F^T the same on columns
+            fp = [[sum(ph[k] * P[k][j] for k in range(p)) for j in range(p)]] + P[:-1]
+            new = [[sum(ph[k] * row[k] for k in range(p))] + row[:-1] for row in fp]
+            new[0][0] += self.q
+            self._P[c] = new
 
     def update(self, z):
         """Correct with ``z`` (c,); returns the innovations (c,) (Eq. 37-39, 19-20)."""
-        e = z - self.x[:, 0]                                           # Eq. 37
-        s = self.P[:, 0, 0] + self.r                                   # Eq. 38
-        k = self.P[:, :, 0] / s[:, None]                               # Eq. 39
-        self.x = self.x + k * e[:, None]
-        self.P = self.P - k[:, :, None] * k[:, None, :] * s[:, None, None]
-        return e
+        p = self.p
+        out = []
+        if p == 2:                                # the default order, written out
+            for c, zc in enumerate(z):
+                (x0, x1), ((p00, p01), (p10, p11)) = self._x[c], self._P[c]
+                e = float(zc) - x0
+                s = p00 + self.r[c]
+                k0, k1 = p00 / s, p10 / s
+                self._x[c] = [x0 + k0 * e, x1 + k1 * e]
+                self._P[c] = [[p00 - k0 * k0 * s, p01 - k0 * k1 * s],
+                              [p10 - k1 * k0 * s, p11 - k1 * k1 * s]]
+                out.append(e)
+            return out
+        for c, zc in enumerate(z):
+            x, P = self._x[c], self._P[c]
+            e = float(zc) - x[0]                                               # Eq. 37
+            s = P[0][0] + self.r[c]                                            # Eq. 38
+            k = [P[i][0] / s for i in range(p)]                                # Eq. 39
+            self._x[c] = [x[i] + k[i] * e for i in range(p)]
+            self._P[c] = [[P[i][j] - k[i] * k[j] * s for j in range(p)] for i in range(p)]
+            out.append(e)
+        return out
 
 
 def sees_sunlit_ground(r_BN_N, sHat_N, radius=R_EARTH_MEAN):
     """True if the cap of the planet visible from ``r_BN_N`` [m] meets the sunlit hemisphere
     (the sun direction ``sHat_N`` is the same for the planet to this accuracy)."""
-    r = np.asarray(r_BN_N, dtype=float)
-    rn = math.sqrt(r @ r)
+    x, y, z = (float(v) for v in r_BN_N)
+    rn = math.sqrt(x * x + y * y + z * z)
     if rn <= radius:
         return False
-    cap = math.acos(radius / rn)
-    cos_angle = float(r @ np.asarray(sHat_N, dtype=float)) / rn
-    return cos_angle > math.cos(min(math.pi, cap + 0.5 * math.pi))
+    s1, s2, s3 = (float(v) for v in sHat_N)
+    # the caps meet when the angle between them is below cap + 90 deg: cos(angle) > -sin(cap)
+    return (x * s1 + y * s2 + z * s3) / rn > -math.sqrt(1.0 - (radius / rn) ** 2)
 
 
 class AlbedoEstimatorCore:
@@ -191,7 +263,7 @@ class AlbedoEstimatorCore:
         self.r = r_diag
         self.rls = RecursiveLeastSquares(self.p, rls_forgetting, gamma0)
         self.kf = CompanionKalman(self.p, q, r_diag)
-        self.history = np.zeros((3, self.p))       # [z_{k-1} .. z_{k-p}] per component
+        self.history = [[0.0] * self.p for _ in range(3)]   # [z_{k-1} .. z_{k-p}] per component
         self.n_history = 0
         self.attitude_lag = float(attitude_lag)
         self.previous_model = None
@@ -211,10 +283,9 @@ class AlbedoEstimatorCore:
              omega_B=(0.0, 0.0, 0.0), albedo_model_B=None):
         """One sample; returns ``self.values`` (albedo_meas_B, albedo_est_B, y_corr_B, ...)."""
         out = self.values
-        inputs = [*y_css_B, *sigma_BN, *sHat_N, shadow, sun_distance, *r_BN_N, *omega_B]
-        if albedo_model_B is not None:
-            inputs += list(albedo_model_B)
-        if not all(math.isfinite(v) for v in inputs):
+        total = (sum(y_css_B) + sum(sigma_BN) + sum(sHat_N) + shadow + sun_distance + sum(r_BN_N)
+                 + sum(omega_B) + (sum(albedo_model_B) if albedo_model_B is not None else 0.0))
+        if not math.isfinite(total):
             self.skipped += 1
             out["skipped"] = [float(self.skipped)]
             out["y_corr_B"] = [float(v) for v in y_css_B]
@@ -222,8 +293,8 @@ class AlbedoEstimatorCore:
         y = np.asarray(y_css_B, dtype=float)
         sigma = self._attitude(sigma_BN, omega_B)
         s_B = np.array(mrp_rotate(sigma, sHat_N))
-        z = y - predicted_vector(self.constellation, s_B, flux_factor(shadow, sun_distance))
-        out["albedo_meas_B"] = z.tolist()
+        z = (y - predicted_vector(self.constellation, s_B, flux_factor(shadow, sun_distance))).tolist()
+        out["albedo_meas_B"] = z
         self.visible = sees_sunlit_ground(r_BN_N, sHat_N)
         out["albedo_visible"] = [1.0 if self.visible else 0.0]
         if not self.visible:
@@ -236,41 +307,40 @@ class AlbedoEstimatorCore:
             out["skipped"] = [float(self.skipped)]
             return out
         kf = self.kf
-        dcm_BN = None
-        if self.frame == "inertial":
+        inertial = self.frame == "inertial"
+        if inertial:
             # the albedo reaches the spacecraft from below: in N it varies at the orbital rate,
-            # in B at the tumbling rate; filter it in N and turn the estimate back into B
-            dcm_BN = mrp_to_dcm(sigma)
-            z = dcm_BN.T @ z
+            # in B at the tumbling rate; filter it in N ([NB] = [BN(-sigma)]), return it in B
+            back = (-float(sigma[0]), -float(sigma[1]), -float(sigma[2]))
+            z = mrp_rotate(back, z)
+        z = [float(v) for v in z]
         if self.mode == "ar":
             if not kf.started:
                 kf.reset(z)
             else:
-                kf.predict(self.rls.phi)
+                kf.predict(self.rls._phi)
                 kf.update(z)
             # stage 1 learns from the measurements (Eq. 29) or from stage 2's filtered values
-            sample = z if self.rls_input == "measurement" else kf.x[:, 0]
+            sample = z if self.rls_input == "measurement" else kf.first()
             if self.n_history >= self.p:
-                self.rls.update(self.history.copy(), sample)
-            self.history[:, 1:] = self.history[:, :-1]
-            self.history[:, 0] = sample
+                self.rls.update(self.history, sample)
+            self.history = [[v] + h[:-1] for v, h in zip(sample, self.history)]
             self.n_history += 1
-            out["ar_phi"] = self.rls.phi.sum(axis=1).tolist()
+            out["ar_phi"] = [float(sum(ph)) for ph in self.rls._phi]
         else:
-            m = np.asarray(albedo_model_B, dtype=float)
-            if dcm_BN is not None:
-                m = dcm_BN.T @ m                   # the model's albedo in the filter's frame
+            m = [float(v) for v in albedo_model_B]
+            if inertial:
+                m = list(mrp_rotate(back, m))      # the model's albedo in the filter's frame
             if not kf.started or self.previous_model is None:
                 kf.reset(z)
             else:
-                kf.x[:, 0] += m - self.previous_model
-                kf.P[:, 0, 0] += kf.q
+                kf.shift([m[i] - self.previous_model[i] for i in range(3)])
                 kf.update(z)
             self.previous_model = m
-        estimate = kf.x[:, 0].copy()
-        if dcm_BN is not None:
-            estimate = dcm_BN @ estimate
-        out["albedo_est_B"] = estimate.tolist()
-        out["y_corr_B"] = (y - estimate).tolist()
+        estimate = kf.first()
+        if inertial:
+            estimate = list(mrp_rotate(tuple(float(v) for v in sigma), estimate))
+        out["albedo_est_B"] = [float(v) for v in estimate]
+        out["y_corr_B"] = [float(y[i] - estimate[i]) for i in range(3)]
         out["skipped"] = [float(self.skipped)]
         return out

@@ -25,6 +25,7 @@ derivations; :class:`AttitudeFilterCore` strings them together.
 import math
 
 import numpy as np
+from scipy.linalg.lapack import dposv as _dposv, dpotrf as _dpotrf
 
 from ..common.attitude import (dcm_to_quat, mrp_compose_tuple, mrp_kinematics,
                                mrp_of_rotation_vector, mrp_rate, mrp_rotate, mrp_to_dcm,
@@ -131,18 +132,21 @@ _Q_BIAS = np.diag([0.0, 0.0, 0.0, 1.0, 1.0, 1.0])
 
 def kalman_update(x, P, innovation, H, R, gate=0.0):
     """Kalman update P = (I - K H) P, symmetrised (the covariance is checked for positive
-    definiteness after every step, see repair_covariance). Returns (x, P, accepted, d2) with d2 the squared Mahalanobis distance;
-    with ``gate`` > 0 an update whose d2 exceeds it is refused (x, P returned unchanged)."""
+    definiteness after every step, see repair_covariance). Returns (x, P, accepted, d2) with d2
+    the squared Mahalanobis distance; with ``gate`` > 0 an update whose d2 exceeds it is refused
+    (x, P returned unchanged). S is solved by its Cholesky factor (one LAPACK call)."""
     PHt = P @ H.T
     S = H @ PHt + R
-    try:
-        S_inv = np.linalg.inv(S)
-    except np.linalg.LinAlgError:
+    rhs = np.empty((S.shape[0], PHt.shape[0] + 1))
+    rhs[:, :-1] = PHt.T
+    rhs[:, -1] = innovation
+    _, solved, info = _dposv(S, rhs)
+    if info != 0:
         return x, P, False, math.inf
-    d2 = float(innovation @ S_inv @ innovation)
+    d2 = float(innovation @ solved[:, -1])
     if gate > 0.0 and d2 > gate:
         return x, P, False, d2
-    K = PHt @ S_inv
+    K = solved[:, :-1].T                         # (S^-1 H P)^T = P H^T S^-1
     x = x + K @ innovation
     P = P - K @ PHt.T                            # (I - K H) P, kept symmetric below
     return x, 0.5 * (P + P.T), True, d2
@@ -151,11 +155,8 @@ def kalman_update(x, P, innovation, H, R, gate=0.0):
 def repair_covariance(P, floor=1e-14):
     """(P, repaired): P symmetrised, and its eigenvalues raised to ``floor`` if any fell below
     (a Cholesky factorisation decides: it exists exactly when P is positive definite)."""
-    try:
-        np.linalg.cholesky(P)
+    if _dpotrf(P, lower=1, clean=0)[1] == 0:
         return P, False
-    except np.linalg.LinAlgError:
-        pass
     P = 0.5 * (P + P.T)
     values, vectors = np.linalg.eigh(P)
     values = np.maximum(values, floor)
