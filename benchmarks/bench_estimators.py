@@ -5,25 +5,15 @@
 Inputs are a realistic sunlit sample (24 photodiodes); medians of 5 repeats of 2000 steps.
 """
 
-import statistics
-import time
-
 import numpy as np
 
 from fmus.css_albedo.constellation import Constellation
 from fmus.estimators.ar import AlbedoEstimatorCore
 from fmus.estimators.attitude_filter import AttitudeFilterCore
 from fmus.estimators.css_model import predicted_vector
+from timing import per_step
 
 
-def per_step(func, steps=2000):
-    samples = []
-    for _ in range(5):
-        t0 = time.perf_counter()
-        for k in range(steps):
-            func(k)
-        samples.append((time.perf_counter() - t0) / steps * 1e6)
-    return statistics.median(samples)
 
 
 def main():
@@ -37,18 +27,18 @@ def main():
     for frame in ("inertial", "body"):
         ar = AlbedoEstimatorCore(c, frame=frame)
         rows.append((f"AR albedo estimator, {frame} frame",
-                     per_step(lambda k: ar.step(y, sigma, s_N, 1.0, 1.496e11, r)), 30))
+                     per_step(lambda k: ar.step(y, sigma, s_N, 1.0, 1.496e11, r), 2000), 30))
     model = AlbedoEstimatorCore(c, mode="model")
     rows.append(("model-driven albedo KF",
                  per_step(lambda k: model.step(y, sigma, s_N, 1.0, 1.496e11, r,
-                                               albedo_model_B=[0.1, 0.0, 0.0])), 30))
+                                               albedo_model_B=[0.1, 0.0, 0.0]), 2000), 30))
     for method in ("ekf", "svd_ekf", "svd"):
         for sensors in (("tam_css", "css") if method == "ekf" else ("tam_css",)):
             flt = AttitudeFilterCore(c, method=method, sensors=sensors, seed=1)
             flt.start(sigma, [0.05, -0.03, 0.02])
             rows.append((f"attitude filter {method} {sensors}", per_step(
                 lambda k: flt.step(1.0, [0.05, -0.03, 0.02], y, [2e-5, 1e-5, -3e-5], s_N,
-                                   [1e-5, 2e-5, 3e-5], 1.0, 1.496e11)), 100))
+                                   [1e-5, 2e-5, 3e-5], 1.0, 1.496e11), 2000), 100))
     width = max(len(r[0]) for r in rows)
     print(f"{'what':<{width}}  us/step  target")
     for name, us, target in rows:

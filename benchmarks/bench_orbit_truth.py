@@ -8,10 +8,8 @@ step). The machine is shared: compare the numbers of one run with each other.
 
 import argparse
 import os
-import statistics
 import sys
 import tempfile
-import time
 
 from fmus.orbit_env.environment import OrbitEnvironmentCore
 from fmus.orbit_env.igrf import Igrf
@@ -20,19 +18,11 @@ from fmus.orbit_env.shadow import shadow_fraction
 from fmus.orbit_env.sun import sun_position_N
 from fmus.orbit_env.truth import AttitudeTruthCore
 from fmus.common.utc import UtcEpoch
+from timing import per_step
 
 BUDGET_US = 50.0
 
 
-def per_step(func, steps, repeats=5):
-    """Median over ``repeats`` of the mean time per call of ``func(k)`` for k in range(steps) [us]."""
-    samples = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        for k in range(steps):
-            func(k)
-        samples.append((time.perf_counter() - t0) / steps * 1e6)
-    return statistics.median(samples)
 
 
 def main():

@@ -25,6 +25,12 @@ def bundled(resources, name):
     return path if path.is_file() else None
 
 
+def bundled_constellation(resources):
+    """The constellation bundled in an FMU's resources, or the default one."""
+    path = bundled(resources, CONSTELLATION_FILE)
+    return Constellation.from_toml(path) if path else Constellation.default()
+
+
 def bundled_map(resources):
     if not resources:
         return None
@@ -40,8 +46,7 @@ class CssAlbedo(CoreSlave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        path = bundled(self.resources, CONSTELLATION_FILE)
-        self.constellation = Constellation.from_toml(path) if path else Constellation.default()
+        self.constellation = bundled_constellation(self.resources)
         k = len(self.constellation)
         self.add_param("albedo_model", "map", description="albedo model: map (albedo_map_file, "
                        "else the bundled map, else the embedded Table 1), lookup (the paper's "

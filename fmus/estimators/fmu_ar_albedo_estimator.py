@@ -6,8 +6,7 @@ file as CssAlbedo's). The slave only maps variables; the estimator is in
 """
 
 from fmus.common.constants import AU
-from fmus.css_albedo.constellation import Constellation
-from fmus.css_albedo.fmu_css_albedo import CONSTELLATION_FILE, bundled
+from fmus.css_albedo.fmu_css_albedo import bundled_constellation
 from fmus.estimators.ar import AlbedoEstimatorCore
 from fmus.slavekit import CoreSlave
 
@@ -29,8 +28,7 @@ class ArAlbedoEstimator(CoreSlave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        path = bundled(self.resources, CONSTELLATION_FILE)
-        self.constellation = Constellation.from_toml(path) if path else Constellation.default()
+        self.constellation = bundled_constellation(self.resources)
         self.add_param("mode", "ar", description="ar (the AR model, Fig. 16b) or model (a KF "
                        "driven by the albedo_model_B input, Fig. 16a)")
         self.add_param("ar_order", 2, description="AR order p (see fmus.estimators.ar.aic_order)")

@@ -5,8 +5,7 @@ maps variables; the filters are in :mod:`fmus.estimators.attitude_filter`.
 """
 
 from fmus.common.constants import AU
-from fmus.css_albedo.constellation import Constellation
-from fmus.css_albedo.fmu_css_albedo import CONSTELLATION_FILE, bundled
+from fmus.css_albedo.fmu_css_albedo import bundled_constellation
 from fmus.estimators.attitude_filter import AttitudeFilterCore
 from fmus.slavekit import CoreSlave
 
@@ -47,8 +46,7 @@ class AttitudeFilter(CoreSlave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        path = bundled(self.resources, CONSTELLATION_FILE)
-        self.constellation = Constellation.from_toml(path) if path else Constellation.default()
+        self.constellation = bundled_constellation(self.resources)
         for name, (default, unit, text) in _PARAMS.items():
             self.add_param(name, default, unit, text)
         self.add_input("y_corr_B", 3, "A", "corrected CSS vector, in B")
