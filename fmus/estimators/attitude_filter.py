@@ -109,7 +109,7 @@ def propagate(sigma, bias, P, omega_start, omega_end, dt, gyro_noise_std, bias_r
     h, q = 0.5 * dt, -0.25 * dt
     # A dt with d sigma_dot / d sigma = 1/2 (s w^T - w s^T - [w x] + (s . w) I) and
     # d sigma_dot / d bias = -1/4 B(sigma)
-    Ad = np.array([
+    Ad = _array([
         [h * sw, h * (s1 * m2 - m1 * s2 + m3), h * (s1 * m3 - m1 * s3 - m2),
          q * (c + 2 * s1 * s1), q * 2 * (s1 * s2 - s3), q * 2 * (s1 * s3 + s2)],
         [h * (s2 * m1 - m2 * s1 - m3), h * sw, h * (s2 * m3 - m2 * s3 + m1),
@@ -119,14 +119,17 @@ def propagate(sigma, bias, P, omega_start, omega_end, dt, gyro_noise_std, bias_r
         [0.0] * 6, [0.0] * 6, [0.0] * 6])
     Phi = _EYE6 + Ad + 0.5 * (Ad @ Ad)
     P_new = Phi @ P @ Phi.T
-    P_new += (gyro_noise_std * dt * (1.0 + ss) / 4.0) ** 2 * _Q_ATT + bias_rw_std ** 2 * dt * _Q_BIAS
-    s_new, P_new = shadow_switch(s_new, 0.5 * (P_new + P_new.T))
+    q_att = (gyro_noise_std * dt * (1.0 + ss) / 4.0) ** 2
+    P_new.flat[_DIAG_ATT] += q_att
+    P_new.flat[_DIAG_BIAS] += bias_rw_std ** 2 * dt
+    s_new, P_new = shadow_switch(s_new, P_new)
     return s_new, P_new
 
 
 _EYE6 = np.eye(6)
-_Q_ATT = np.diag([1.0, 1.0, 1.0, 0.0, 0.0, 0.0])
-_Q_BIAS = np.diag([0.0, 0.0, 0.0, 1.0, 1.0, 1.0])
+_DIAG_ATT = np.array([0, 7, 14])            # flat indices of P[0,0], P[1,1], P[2,2]
+_DIAG_BIAS = np.array([21, 28, 35])
+_array = np.array
 
 
 
@@ -254,13 +257,14 @@ class AttitudeFilterCore:
         return self.values
 
     # --- measurements ---------------------------------------------------------------------------
-    def _css_model(self, sigma, sHat_N, factor):
-        s_B = np.array(mrp_rotate(sigma, sHat_N))
-        h, M = vector_and_jacobian(self.constellation, s_B, factor)
-        return h, M @ rotated_jacobian(sigma, sHat_N)
+    def _css_model(self, sigma, sHat_N, factor, G):
+        s_B = mrp_rotate(sigma, sHat_N)
+        h, M = vector_and_jacobian(self.constellation, np.array(s_B), factor)
+        return h, M @ (_tilde(*s_B) @ G)
 
-    def _tam_model(self, sigma, B_N):
-        return np.array(mrp_rotate(sigma, B_N)), rotated_jacobian(sigma, B_N)
+    def _tam_model(self, sigma, B_N, G):
+        b_B = mrp_rotate(sigma, B_N)
+        return np.array(b_B), _tilde(*b_B) @ G
 
     def _svd(self, y, factor, B_meas, B_N, sHat_N):
         s_B = self.sun_from_css(y, factor)
@@ -325,13 +329,16 @@ class AttitudeFilterCore:
                 innov = np.empty(rows)
                 i = 0
                 sigma = tuple(float(v) for v in self.sigma)
+                ss = sigma[0] ** 2 + sigma[1] ** 2 + sigma[2] ** 2
+                # d([BN] v)/d sigma = [w x] G, G = 4 B^T / (1 + s^2)^2 (see rotated_jacobian)
+                G = _b_matrix(*sigma).T * (4.0 / (1.0 + ss) ** 2)
                 if sun_ok:
-                    h, H[0:3, :3] = self._css_model(sigma, s_N, factor)
+                    h, H[0:3, :3] = self._css_model(sigma, s_N, factor, G)
                     innov[0:3] = y - h
                     R[0:3, 0:3] = self.R_css
                     i = 3
                 if tam_ok:
-                    h, H[i:i + 3, :3] = self._tam_model(sigma, B_ref)
+                    h, H[i:i + 3, :3] = self._tam_model(sigma, B_ref, G)
                     innov[i:i + 3] = B_meas - h
                     R[i:i + 3, i:i + 3] = self.R_tam
                 x, self.P, ok, _ = kalman_update(x, self.P, innov, H, R, self.gate)
