@@ -77,14 +77,74 @@ def build_fmu(model, out_dir=DEFAULT_OUT, constellation=None, albedo_map=None):
         files = _extras(model, extras, constellation, albedo_map)
         try:
             built = FmuBuilder.build_FMU(script, dest=Path(tmp) / "out",
-                                         project_files=[FMUS_DIR, *files])
+                                         project_files=[FMUS_DIR, *files],
+                                         canGetAndSetFMUstate=True, canSerializeFMUstate=True)
         except Exception as exc:
             raise BuildError(f"building {model} from {script} failed: {exc}") from exc
         finally:
             sys.path[:] = saved_path
+        complete_model_description(built)
         target = out_dir / f"{model}.fmu"
         shutil.move(str(built), str(target))
     return target
+
+
+def complete_model_description(fmu_path):
+    """Rewrite the FMU's modelDescription.xml with what pythonfmu 0.7.0 leaves out:
+    UnitDefinitions and a ``unit`` on every Real (from the ``[unit]`` its description starts
+    with, checked against :data:`fmus.common.units.UNITS`), and ModelStructure/InitialUnknowns
+    (every output is calculated during initialisation)."""
+    import xml.etree.ElementTree as ET
+    import zipfile
+
+    from fmus.common.units import UNITS, unit_of_description
+
+    fmu_path = Path(fmu_path)
+    with zipfile.ZipFile(fmu_path) as z:
+        members = {info.filename: z.read(info.filename) for info in z.infolist()}
+    root = ET.fromstring(members["modelDescription.xml"])
+    variables = root.find("ModelVariables")
+    used, outputs = [], []
+    for index, var in enumerate(variables.findall("ScalarVariable"), start=1):
+        real = var.find("Real")
+        if var.get("causality") == "output":
+            outputs.append(index)
+        if real is None:
+            continue
+        unit = unit_of_description(var.get("description"))
+        if unit not in UNITS:
+            raise BuildError(f"{fmu_path.name}: variable {var.get('name')} has unit {unit!r}, "
+                             f"which fmus/common/units.py does not define")
+        real.set("unit", unit)
+        if unit not in used:
+            used.append(unit)
+    definitions = ET.Element("UnitDefinitions")
+    for unit in used:
+        exponents, factor = UNITS[unit]
+        element = ET.SubElement(definitions, "Unit", name=unit)
+        if exponents is not None:
+            base = ET.SubElement(element, "BaseUnit", {k: str(v) for k, v in exponents.items()})
+            if factor != 1.0:
+                base.set("factor", repr(factor))
+    children = list(root)
+    # FMI 2.0 order: CoSimulation, UnitDefinitions, TypeDefinitions, LogCategories, ...
+    position = next(i for i, child in enumerate(children) if child.tag == "CoSimulation") + 1
+    root.insert(position, definitions)
+    structure = root.find("ModelStructure")
+    for old in structure.findall("InitialUnknowns"):
+        structure.remove(old)
+    if outputs:
+        initial = ET.SubElement(structure, "InitialUnknowns")
+        for index in outputs:
+            ET.SubElement(initial, "Unknown", index=str(index))
+    ET.indent(root)
+    members["modelDescription.xml"] = (b'<?xml version="1.0" encoding="UTF-8"?>\n'
+                                       + ET.tostring(root, encoding="utf-8"))
+    tmp = fmu_path.with_suffix(".tmp")
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+        for name, data in members.items():
+            z.writestr(name, data)
+    tmp.replace(fmu_path)
 
 
 def build_all(out_dir=DEFAULT_OUT, constellation=None, albedo_map=None):

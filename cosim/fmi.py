@@ -182,6 +182,24 @@ class FmuInstance:
             call("fmi2SetReal", fmu.fmi2SetReal, fmu.component, vrs, n, values)
         return write
 
+    # --- state ---------------------------------------------------------------------------------
+    def get_state(self):
+        """An opaque FMU state (fmi2GetFMUstate)."""
+        return self._call("fmi2GetFMUstate", self._fmu.getFMUstate)
+
+    def set_state(self, state):
+        self._call("fmi2SetFMUstate", self._fmu.setFMUstate, state)
+
+    def serialize_state(self, state):
+        """bytes of a state (fmi2SerializeFMUstate)."""
+        return bytes(self._call("fmi2SerializeFMUstate", self._fmu.serializeFMUstate, state))
+
+    def deserialize_state(self, blob):
+        return self._call("fmi2DeSerializeFMUstate", self._fmu.deSerializeFMUstate, blob)
+
+    def free_state(self, state):
+        self._call("fmi2FreeFMUstate", self._fmu.freeFMUstate, state)
+
     # --- life cycle ----------------------------------------------------------------------------
     def initialize(self, start_time=0.0, stop_time=None, enter_only=False):
         self.time = start_time

@@ -10,6 +10,7 @@ Every variable's description starts with its unit in brackets, e.g. ``[m] spacec
 N, x``; the unit is also kept in ``UNITS`` so that the build can write ``unit`` attributes.
 """
 
+import copy
 import traceback
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
@@ -160,6 +161,60 @@ class CoreSlave(Fmi2Slave):
                        exc)
             return False
         return True
+
+    # --- state save / restore (fmi2GetFMUstate, fmi2SerializeFMUstate, ...) -----------------------
+    def _get_fmu_state(self):
+        """Everything a restored instance needs to replay: parameters, inputs, outputs, times and
+        the core's mutable state (its random generator included), as plain data."""
+        from fmus import __version__
+        return {"albedo_cosim_state": 1, "model": self.modelName, "version": __version__,
+                "params": copy.deepcopy(self.params), "inputs": copy.deepcopy(self.inputs),
+                "outputs": copy.deepcopy(self.outputs), "start_time": self.start_time,
+                "stop_time": self.stop_time,
+                "core": None if self.core is None else self.core.snapshot()}
+
+    def _set_fmu_state(self, state):
+        from fmus import __version__
+        if not isinstance(state, dict) or state.get("albedo_cosim_state") != 1:
+            raise ValueError(f"{self.modelName} '{self.instance_name}': this FMU state was not "
+                             "saved by an albedo-cosim FMU; refusing to restore it")
+        if state["model"] != self.modelName or state["version"] != __version__:
+            raise ValueError(f"{self.modelName} '{self.instance_name}': the FMU state comes from "
+                             f"{state['model']} {state['version']}, not {self.modelName} "
+                             f"{__version__}; refusing to restore it")
+        if set(state["inputs"]) != set(self.inputs) or set(state["outputs"]) != set(self.outputs):
+            raise ValueError(f"{self.modelName} '{self.instance_name}': the FMU state has other "
+                             "variables (another build of the FMU); refusing to restore it")
+        # in place: the FMI getters and setters hold these very lists and dicts
+        for name, value in state["params"].items():
+            if isinstance(value, list):
+                if value and isinstance(value[0], list):
+                    for row, saved in zip(self.params[name], value):
+                        row[:] = saved
+                else:
+                    self.params[name][:] = value
+            else:
+                self.params[name] = value
+        for name, value in state["inputs"].items():
+            self.inputs[name][:] = value
+        for name, value in state["outputs"].items():
+            self.outputs[name] = list(value)
+        self.start_time, self.stop_time = state["start_time"], state["stop_time"]
+        if state["core"] is None:
+            self.core = None
+        else:
+            self.core = self.make_core()
+            self.core.restore(state["core"])
+
+    @staticmethod
+    def _fmu_state_to_bytes(state):
+        from fmus.common.state import dumps
+        return dumps(state)
+
+    @staticmethod
+    def _fmu_state_from_bytes(blob):
+        from fmus.common.state import loads
+        return loads(blob)
 
     # helper for subclasses: copy a core's name -> list dict into the outputs
     def publish(self, values):

@@ -11,6 +11,7 @@ from ..common.attitude import mrp_to_dcm
 from ..common.constants import AU, R_EARTH_MEAN
 from ..common.earth import dcm_EN
 from ..common.errors import ConfigError, require_finite
+from ..common.state import Stateful
 from .constellation import Constellation
 from .maps import AlbedoMap, default_map
 
@@ -46,13 +47,15 @@ def make_albedo_map(albedo_model, albedo_map=None, albedo_constant=0.29, lookup_
     return default_map(months.get(int(lookup_season), 7), say=say)
 
 
-class CssAlbedoCore:
+class CssAlbedoCore(Stateful):
     """Currents of a CSS constellation with albedo (paper Eq. 5-8, 25).
 
     ``CssAlbedoCore(constellation, albedo_map, planet_radius=R_EARTH_MEAN, noise_std=0.02, seed=0)``:
     a :class:`Constellation`; an :class:`AlbedoMap` or ``None`` (no albedo); radius [m]; white
     noise [A] per photodiode and sample; seed of the noise.
     """
+
+    STATE = ("rng", "values")
 
     def __init__(self, constellation, albedo_map, planet_radius=R_EARTH_MEAN, noise_std=0.02,
                  seed=0):

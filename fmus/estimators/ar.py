@@ -34,6 +34,7 @@ import numpy as np
 from ..common.attitude import mrp_advance, mrp_rotate
 from ..common.constants import R_EARTH_MEAN
 from ..common.errors import ConfigError
+from ..common.state import Stateful
 from .css_model import flux_factor, predicted_vector
 
 MODES = ("ar", "model")
@@ -220,7 +221,7 @@ def sees_sunlit_ground(r_BN_N, sHat_N, radius=R_EARTH_MEAN):
     return (x * s1 + y * s2 + z * s3) / rn > -math.sqrt(1.0 - (radius / rn) ** 2)
 
 
-class AlbedoEstimatorCore:
+class AlbedoEstimatorCore(Stateful):
     """Albedo estimation for the three components of the CSS vector.
 
     ``AlbedoEstimatorCore(constellation, mode="ar", ar_order=2, rls_forgetting=1.0, q=1e-5, r=None,
@@ -235,6 +236,9 @@ class AlbedoEstimatorCore:
     ``frame``: the components are filtered in N ("inertial"), where the albedo changes at the
     orbital rate, or in B ("body", the paper's wording), where the tumbling turns it quickly.
     """
+
+    STATE = ("rls", "kf", "history", "n_history", "previous_model", "skipped", "visible",
+             "values")
 
     def __init__(self, constellation, mode="ar", ar_order=2, rls_forgetting=1.0, q=1e-5,
                  r=None, noise_std=0.02, attitude_lag=0.0, gamma0=0.1, rls_input="estimate",

@@ -31,6 +31,7 @@ from ..common.attitude import (dcm_to_quat, mrp_compose_tuple, mrp_kinematics,
                                mrp_of_rotation_vector, mrp_rate, mrp_rotate, mrp_to_dcm,
                                quat_to_mrp)
 from ..common.errors import ConfigError
+from ..common.state import Stateful
 from .css_model import SunFromCss, flux_factor, vector_and_jacobian
 
 METHODS = ("ekf", "svd", "svd_ekf")
@@ -190,7 +191,7 @@ def attitude_error(sigma_est, sigma_true):
     return angle, vec
 
 
-class AttitudeFilterCore:
+class AttitudeFilterCore(Stateful):
     """One attitude estimator. Keywords (defaults in parentheses):
 
     ``method`` ekf | svd | svd_ekf; ``sensors`` tam_css | css; ``constellation``;
@@ -202,6 +203,8 @@ class AttitudeFilterCore:
     random axis; ``bias_std0`` [rad/s] (1e-3) initial bias uncertainty; ``shadow_min`` (0.05) no
     sun update below this visible sun fraction.
     """
+
+    STATE = ("sigma", "bias", "P", "omega_prev", "skipped", "rejected", "repairs", "rng", "values")
 
     def __init__(self, constellation, method="ekf", sensors="tam_css", gyro_noise_std=1e-4,
                  bias_rw_std=1e-7, tam_noise_std=300e-9, css_noise_std=0.02, css_model_std=0.03,
@@ -238,7 +241,8 @@ class AttitudeFilterCore:
         self.omega_prev = None
         self.skipped = self.rejected = self.repairs = 0
         self.values = {"sigma_BN_est": [0.0] * 3, "omega_est_B": [0.0] * 3,
-                       "gyro_bias_est_B": [0.0] * 3, "P_diag": [0.0] * 6,
+                       "gyro_bias_est_B": [0.0] * 3, "P_sigma_diag": [0.0] * 3,
+                       "P_bias_diag": [0.0] * 3,
                        "innov_css_B": [0.0] * 3, "innov_tam_B": [0.0] * 3,
                        "skipped": [0.0], "rejected": [0.0], "repairs": [0.0]}
 
@@ -359,7 +363,8 @@ class AttitudeFilterCore:
         w = self.omega_prev if self.omega_prev is not None else np.zeros(3)
         out["omega_est_B"] = (w - self.bias).tolist()
         out["gyro_bias_est_B"] = self.bias.tolist()
-        out["P_diag"] = np.diag(self.P).tolist()
+        diag = np.diag(self.P).tolist()
+        out["P_sigma_diag"], out["P_bias_diag"] = diag[:3], diag[3:]
         out["innov_css_B"] = list(map(float, innov_css))
         out["innov_tam_B"] = list(map(float, innov_tam))
         out["skipped"] = [float(self.skipped)]

@@ -7,6 +7,7 @@ import math
 
 from ..common.earth import gmst as gmst_angle
 from ..common.errors import ConfigError
+from ..common.state import Stateful
 from ..common.utc import UtcEpoch
 from .igrf import Igrf
 from .orbit import Orbit, tle_from_elements
@@ -30,13 +31,15 @@ OUTPUTS = {
 }
 
 
-class OrbitEnvironmentCore:
+class OrbitEnvironmentCore(Stateful):
     """Environment at the spacecraft.
 
     ``OrbitEnvironmentCore(epoch_utc, tle_line1="", tle_line2="", **elements)``: the run epoch
     (ISO 8601 UTC); a TLE, or, when both lines are empty, SGP4 mean elements at the run epoch
     (keywords of :func:`tle_from_elements`; the paper's orbit by default).
     """
+
+    STATE = ("values",)
 
     def __init__(self, epoch_utc, tle_line1="", tle_line2="", stop_time=None, **elements):
         self.epoch = UtcEpoch.parse(epoch_utc, "epoch_utc")

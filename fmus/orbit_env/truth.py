@@ -12,6 +12,7 @@ import numpy as np
 
 from ..common.attitude import mrp_switch, random_mrp
 from ..common.errors import ConfigError, require_finite
+from ..common.state import Stateful
 from .rigid_body import RigidBody
 from .sensors import gyro_sample, magnetometer_sample, star_tracker_sample
 
@@ -51,7 +52,7 @@ def _nonnegative(name, value):
     return value
 
 
-class AttitudeTruthCore:
+class AttitudeTruthCore(Stateful):
     """Truth attitude and sensors. Keywords as in ``_DEFAULTS`` (the paper's Scenario 2 values):
 
     ``I_B`` [kg m^2] (3, 3); ``sigma_BN_0`` [-]; ``omega_BN_B_0`` [rad/s]; ``random_attitude_0``:
@@ -60,6 +61,8 @@ class AttitudeTruthCore:
     [rad/s/sqrt(s)]; ``tam_noise_std`` [T]; ``tam_bias_B`` [T]; ``st_noise_std`` [rad] per axis;
     ``seed``; ``max_substep`` [s] of the RK4 integrator.
     """
+
+    STATE = ("sigma", "omega", "bias", "rng", "values")
 
     def __init__(self, **params):
         unknown = set(params) - set(_DEFAULTS)
