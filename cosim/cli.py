@@ -188,6 +188,22 @@ def _cmd_plot(args):
     return 0
 
 
+def _cmd_export_ssp(args):
+    from pathlib import Path
+
+    from .scenario import apply_overrides, load
+    from .ssp import export_ssp
+
+    out = Path(args.out)
+    if out.exists() and not args.force:
+        print(f"albedo-cosim export-ssp: {out} exists; pass --force to overwrite it", file=sys.stderr)
+        return 2
+    sc = apply_overrides(load(args.scenario, seed=args.seed, stop_time=args.stop_time), args.set)
+    export_ssp(sc, out, say=lambda line: print(line, file=sys.stderr))
+    print(f"wrote {out} ({len(sc.instances)} components, {out.stat().st_size / 1024:.0f} KiB)")
+    return 0
+
+
 def make_parser():
     parser = argparse.ArgumentParser(
         prog="albedo-cosim",
@@ -212,6 +228,15 @@ def make_parser():
                    help="override a parameter (repeatable); VALUE is read as TOML")
     p.add_argument("--force", action="store_true", help="overwrite --out if it exists")
     p.set_defaults(func=_cmd_run)
+
+    p = sub.add_parser("export-ssp", help="export a scenario as an SSP 1.0 archive")
+    p.add_argument("scenario")
+    p.add_argument("--out", required=True, help="the .ssp file to write")
+    p.add_argument("--stop-time", type=float)
+    p.add_argument("--seed", type=int)
+    p.add_argument("--set", action="append", default=[], metavar="INSTANCE.PARAM=VALUE")
+    p.add_argument("--force", action="store_true")
+    p.set_defaults(func=_cmd_export_ssp)
 
     p = sub.add_parser("scenarios", help="list the built-in scenarios")
     p.set_defaults(func=_cmd_scenarios)

@@ -126,7 +126,13 @@ class Master:
     (execution order, delays, fall-backs), by default on stderr.
     """
 
-    def __init__(self, scenario, log_path=None, progress=None, say=None, instance_factory=None):
+    def __init__(self, scenario, log_path=None, progress=None, say=None, instance_factory=None,
+                 stepping="gauss-seidel"):
+        if stepping not in ("gauss-seidel", "jacobi"):
+            raise ScenarioError(f"stepping={stepping!r}: choose 'gauss-seidel' or 'jacobi'")
+        # jacobi: every instance steps on the outputs all instances had at the start of the step
+        # (the semantics of libcosim's fixed-step algorithm and FMPy's simulate_ssp)
+        self.stepping = stepping
         self.scenario = scenario
         # FmuInstance by default; the benchmark passes one that calls the slave classes directly
         self.instance_factory = instance_factory or FmuInstance
@@ -377,13 +383,21 @@ class Master:
             report_every = max(1, steps // 200)
             summary = RunSummary(str(self.log_path), 0, steps, order, delayed, self.notes)
             loop_start = time.perf_counter()
+            jacobi = self.stepping == "jacobi"
             for k in range(steps):
                 t = k * h
+                if jacobi:
+                    for n in writers:
+                        writers[n](gather(n))
                 for n in order:
-                    if n in writers:
+                    if n in writers and not jacobi:
                         writers[n](gather(n))
                     self.instances[n].step(t, h)
-                    values[n] = readers[n]()[:]
+                    if not jacobi:
+                        values[n] = readers[n]()[:]
+                if jacobi:
+                    for n in order:
+                        values[n] = readers[n]()[:]
                 record(k + 1)
                 summary.steps = k + 1
                 if self.progress is not None and (k + 1) % report_every == 0:
@@ -413,9 +427,9 @@ class Master:
                 summary.seconds = time.perf_counter() - started
 
 
-def run(scenario, out=None, progress=None, say=None):
+def run(scenario, out=None, progress=None, say=None, stepping="gauss-seidel"):
     """Run a loaded scenario, logging to ``out`` (an .mcap path, or None); returns RunSummary."""
-    return Master(scenario, out, progress, say).run()
+    return Master(scenario, out, progress, say, stepping=stepping).run()
 
 
 __all__ = ["Master", "RunError", "RunSummary", "Interrupted", "run"]

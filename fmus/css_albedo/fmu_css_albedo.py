@@ -88,6 +88,15 @@ class CssAlbedo(CoreSlave):
                                         i["gmst"][0]))
 
     def initial_outputs(self):
+        # Masters that do not pass outputs along during initialisation (libcosim, FMPy's
+        # simulate_ssp) leave the position inputs at 0 here; the first step then has real ones
+        i = self.inputs
+        r2 = sum(v * v for v in i["r_BN_N"])
+        if sum(v * v for v in i["r_SN_N"]) == 0.0 or r2 <= self.params["planet_radius"] ** 2:
+            self.log("initial inputs r_BN_N / r_SN_N are not a position outside the planet yet; "
+                     "the outputs start at 0 and are computed from the first step on",
+                     Fmi2Status.warning)
+            return
         self._evaluate()
 
     def step_outputs(self, t_end, step_size):

@@ -1,0 +1,119 @@
+"""Export a scenario as an SSP 1.0 archive (System Structure and Parameterization).
+
+The archive holds ``SystemStructure.ssd`` (one component per instance, the connected variables as
+connectors, every parameter the master would apply as an inline parameter set, the connections,
+the default experiment) and the FMUs under ``resources/``. Importers choose their own stepping:
+libcosim's fixed-step algorithm and FMPy's ``simulate_ssp`` hand every input the value its source
+had at the start of the step (Jacobi), while our master steps Gauss-Seidel; ``albedo-cosim run``
+does Jacobi too with ``Master(..., stepping="jacobi")``, which is how the exports are checked.
+"""
+
+import shutil
+import tempfile
+import xml.etree.ElementTree as ET
+import zipfile
+from pathlib import Path
+
+from fmpy import read_model_description
+
+from .master import Master, resolve_fmu
+from .scenario import ScenarioError
+
+NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+      "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+      "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues"}
+for _prefix, _uri in NS.items():
+    ET.register_namespace(_prefix, _uri)
+
+
+def _q(prefix, tag):
+    return f"{{{NS[prefix]}}}{tag}"
+
+
+class _Described:
+    """What Master._parameters needs of an instance, from the model description alone."""
+
+    def __init__(self, path):
+        self.model_description = read_model_description(str(path))
+        self.variables = {v.name: v for v in self.model_description.modelVariables}
+
+
+def export_ssp(scenario, out, say=print):
+    """Write ``scenario`` (loaded) to the SSP archive ``out``; returns the notes (list of str)."""
+    out = Path(out)
+    notes = []
+    master = Master(scenario, None, say=notes.append)
+    paths = {name: resolve_fmu(scenario, spec.fmu) for name, spec in scenario.instances.items()}
+    described = {name: _Described(path) for name, path in paths.items()}
+    master.instances = described
+    params = {name: master._parameters(name, d) for name, d in described.items()}
+    connections = master._connections()
+    if scenario.tf:
+        notes.append(f"not exported: [log] tf {sorted(scenario.tf)} (MCAP frames; SSP has none)")
+    for name, values in params.items():
+        kinds = {described[name].variables[v].type for v in values}
+        unsupported = kinds - {"Real", "Integer", "Boolean", "String"}
+        if unsupported:
+            raise ScenarioError(f"export-ssp: {name} has parameters of type {sorted(unsupported)}, "
+                                "which SSP 1.0 parameter sets cannot carry")
+    root = ET.Element(_q("ssd", "SystemStructureDescription"),
+                      {"version": "1.0", "name": scenario.name,
+                       "generationTool": "albedo-cosim"})
+    system = ET.SubElement(root, _q("ssd", "System"), name=scenario.name)
+    elements = ET.SubElement(system, _q("ssd", "Elements"))
+    connected = {name: {"input": [], "output": []} for name in scenario.instances}
+    for src, src_vars, dst, dst_vars, _ in connections:
+        for v in src_vars:
+            if v not in connected[src]["output"]:
+                connected[src]["output"].append(v)
+        connected[dst]["input"].extend(v for v in dst_vars if v not in connected[dst]["input"])
+    sources = {}
+    for name, path in paths.items():
+        source = sources.setdefault(str(path), f"resources/{Path(path).stem}.fmu")
+        if list(sources.values()).count(source) > 1:           # two FMUs with one file name
+            source = sources[str(path)] = f"resources/{name}_{Path(path).stem}.fmu"
+        component = ET.SubElement(elements, _q("ssd", "Component"),
+                                  {"name": name, "source": source,
+                                   "type": "application/x-fmu-sharedlibrary"})
+        connectors = ET.SubElement(component, _q("ssd", "Connectors"))
+        for kind in ("input", "output"):
+            for v in connected[name][kind]:
+                c = ET.SubElement(connectors, _q("ssd", "Connector"), name=v, kind=kind)
+                ET.SubElement(c, _q("ssc", "Real"))
+        if params[name]:
+            bindings = ET.SubElement(component, _q("ssd", "ParameterBindings"))
+            binding = ET.SubElement(bindings, _q("ssd", "ParameterBinding"))
+            values = ET.SubElement(binding, _q("ssd", "ParameterValues"))
+            pset = ET.SubElement(values, _q("ssv", "ParameterSet"), version="1.0", name=name)
+            plist = ET.SubElement(pset, _q("ssv", "Parameters"))
+            for var, value in params[name].items():
+                kind = described[name].variables[var].type
+                p = ET.SubElement(plist, _q("ssv", "Parameter"), name=var)
+                text = (("true" if value else "false") if kind == "Boolean"
+                        else repr(float(value)) if kind == "Real" else str(value))
+                ET.SubElement(p, _q("ssv", kind), value=text)
+    links = ET.SubElement(system, _q("ssd", "Connections"))
+    for src, src_vars, dst, dst_vars, _ in connections:
+        for a, b in zip(src_vars, dst_vars):
+            ET.SubElement(links, _q("ssd", "Connection"),
+                          {"startElement": src, "startConnector": a, "endElement": dst,
+                           "endConnector": b})
+    ET.SubElement(root, _q("ssd", "DefaultExperiment"),
+                  {"startTime": "0.0", "stopTime": repr(scenario.stop_time)})
+    ET.indent(root)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.NamedTemporaryFile(dir=out.parent, suffix=".ssp.tmp", delete=False) as tmp:
+        tmp_path = Path(tmp.name)
+    try:
+        with zipfile.ZipFile(tmp_path, "w", zipfile.ZIP_DEFLATED) as z:
+            z.writestr("SystemStructure.ssd", b'<?xml version="1.0" encoding="UTF-8"?>\n'
+                       + ET.tostring(root, encoding="utf-8"))
+            for path, source in sources.items():
+                z.write(path, source)
+        shutil.move(str(tmp_path), str(out))
+    finally:
+        if tmp_path.exists():
+            tmp_path.unlink()
+    for line in notes:
+        say(line)
+    return notes

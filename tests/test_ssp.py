@@ -1,0 +1,97 @@
+"""SSP export, run by libcosim and by FMPy's simulate_ssp, against our master in Jacobi stepping."""
+
+import subprocess
+import sys
+import zipfile
+
+import numpy as np
+import pytest
+
+from cosim.master import run
+from cosim.mcapread import read_log
+from cosim.scenario import ScenarioError, load
+from cosim.ssp import export_ssp
+
+libcosim = pytest.importorskip("libcosimpy.CosimExecution")
+
+
+@pytest.fixture(autouse=True)
+def fmu_cache(tmp_path_factory, monkeypatch):
+    monkeypatch.setenv("ALBEDO_COSIM_FMU_CACHE", str(tmp_path_factory.getbasetemp() / "fmu_cache"))
+
+
+def _master_jacobi(scenario, path):
+    run(scenario, path, say=lambda line: None, stepping="jacobi")
+    return read_log(path)
+
+
+def test_the_exported_ssp_runs_in_libcosim_and_matches_our_master(tmp_path):
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+
+    log_output_level(CosimLogLevel.ERROR)
+    scenario = load("demo", stop_time=20.0)
+    ssp = tmp_path / "demo.ssp"
+    notes = export_ssp(scenario, ssp, say=lambda line: None)
+    assert any("not exported: [log] tf" in n for n in notes)
+    with zipfile.ZipFile(ssp) as z:
+        names = z.namelist()
+    assert "SystemStructure.ssd" in names and "resources/CssAlbedo.fmu" in names
+    execution = libcosim.CosimExecution.from_ssp_file(str(ssp), step_size=10**9)
+    observer = CosimObserver.create_last_value()
+    execution.add_observer(observer)
+    execution.simulate_until(20 * 10**9)
+    log = _master_jacobi(load("demo", stop_time=20.0), tmp_path / "jacobi.mcap")
+    checks = {"orbit": ["r_BN_N", "B_N"], "truth": ["sigma_BN", "omega_meas_B", "B_meas_B"],
+              "css": ["sHat_B", "I_albedo"], "model4": ["I"]}
+    for instance, fields in checks.items():
+        index = execution.slave_index_from_instance_name(instance)
+        refs = {v.name.decode(): v.reference for v in execution.slave_variables(index)}
+        ours = log.instance(instance)
+        for field in fields:
+            names = sorted((n for n in refs if n.split("[")[0] == field),
+                           key=lambda n: int(n[n.index("[") + 1:-1]))
+            theirs = observer.last_real_values(index, [refs[n] for n in names])
+            assert np.allclose(theirs, ours[field][-1], rtol=1e-12, atol=1e-15), (instance, field)
+
+
+def test_fmpy_simulate_ssp_runs_an_export_and_matches_after_its_zero_start(tmp_path):
+    from fmpy.ssp.simulation import simulate_ssp
+
+    body = """
+name = "orbit-truth"
+stop_time = 30.0
+connections = ["orbit.B_N -> truth.B_N"]
+[instances.orbit]
+fmu = "OrbitEnvironment"
+[instances.truth]
+fmu = "AttitudeTruth"
+parameters = { seed = 0 }
+"""
+    path = tmp_path / "orbit_truth.toml"
+    path.write_text(body)
+    ssp = tmp_path / "orbit_truth.ssp"
+    export_ssp(load(path), ssp, say=lambda line: None)
+    result = simulate_ssp(str(ssp), stop_time=30.0, step_size=1.0)
+    log = _master_jacobi(load(path), tmp_path / "jacobi.mcap")
+    orbit, truth = log.instance("orbit"), log.instance("truth")
+    # FMPy labels the values after the step from t to t + h with t (row k holds t_{k+1}), and
+    # starts every connector at 0.0 (its first magnetometer sample sees no field)
+    for k in range(0, 29):
+        for end in ("orbit", "truth"):
+            got = [result[f"{end}.B_N[{i}]"][k] for i in (1, 2, 3)]
+            assert np.allclose(got, orbit["B_N"][k + 1], rtol=1e-12), (end, k)
+    assert len(result) == 30 and np.all(np.isfinite(truth["sigma_BN"]))
+
+
+def test_export_refuses_unknown_names_and_the_cli_writes_the_archive(tmp_path):
+    scenario = load("demo", stop_time=5.0)
+    scenario.connections[0].source_var = "B_NN"
+    with pytest.raises(ScenarioError, match="did you mean 'B_N'"):
+        export_ssp(scenario, tmp_path / "x.ssp", say=lambda line: None)
+    assert not (tmp_path / "x.ssp").exists()
+    out = tmp_path / "cli.ssp"
+    run_ = subprocess.run([sys.executable, "-m", "cosim.cli", "export-ssp", "demo", "--out",
+                           str(out)], capture_output=True, text=True, timeout=300)
+    assert run_.returncode == 0, run_.stderr
+    assert "wrote" in run_.stdout and zipfile.is_zipfile(out)
