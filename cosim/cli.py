@@ -204,6 +204,34 @@ def _cmd_export_ssp(args):
     return 0
 
 
+def _cmd_montecarlo(args):
+    from .montecarlo import run_campaign
+
+    progress = _Progress()
+    summary = run_campaign(args.scenario, args.runs, args.out, workers=args.workers,
+                           scheduler=args.scheduler, master_seed=args.seed,
+                           overrides=args.set, stop_time=args.stop_time, keep_mcap=args.mcap,
+                           progress=progress)
+    progress.done()
+    print(f"{summary['scenario']}: {summary['ok']} of {summary['runs']} runs ok, "
+          f"{summary['failed']} failed; wrote {args.out}/summary.json")
+    for key, value in summary["mean"].items():
+        print(f"  mean {key}: {value:.4g}")
+    return 0 if summary["failed"] == 0 else 1
+
+
+def _cmd_reproduce(args):
+    from .reproduce import reproduce
+
+    seeds = tuple(int(v) for v in args.seeds.split(",") if v.strip())
+    if args.runs < 1:
+        raise ValueError(f"--runs {args.runs}: the Monte Carlo needs at least 1 run")
+    report = reproduce(args.out, runs=args.runs, seeds=seeds, workers=args.workers,
+                       orbits=args.orbits, say=lambda line: print(line, file=sys.stderr))
+    print(f"wrote {report}")
+    return 0
+
+
 def make_parser():
     parser = argparse.ArgumentParser(
         prog="albedo-cosim",
@@ -237,6 +265,26 @@ def make_parser():
     p.add_argument("--set", action="append", default=[], metavar="INSTANCE.PARAM=VALUE")
     p.add_argument("--force", action="store_true")
     p.set_defaults(func=_cmd_export_ssp)
+
+    p = sub.add_parser("montecarlo", help="a seeded Monte Carlo campaign on Dask (resumable)")
+    p.add_argument("scenario")
+    p.add_argument("--runs", type=int, required=True)
+    p.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
+    p.add_argument("--scheduler", help="address of an existing Dask scheduler (tcp://host:port)")
+    p.add_argument("--seed", type=int, default=0, help="master seed of the campaign")
+    p.add_argument("--stop-time", type=float)
+    p.add_argument("--set", action="append", default=[], metavar="INSTANCE.PARAM=VALUE")
+    p.add_argument("--mcap", action="store_true", help="keep each run's MCAP log in OUT/runs/")
+    p.add_argument("--out", required=True, help="campaign folder (resumed if it holds this campaign)")
+    p.set_defaults(func=_cmd_montecarlo)
+
+    p = sub.add_parser("reproduce", help="the paper's tables and figures in one command")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--runs", type=int, default=100, help="Monte Carlo runs per case (default 100)")
+    p.add_argument("--seeds", default="1,2,3", help="seeds of Tables 4 and 5 (default 1,2,3)")
+    p.add_argument("--workers", type=int, default=2, help="Dask worker processes (default 2)")
+    p.add_argument("--orbits", type=float, default=3.0, help="orbits in Fig. 17 (default 3)")
+    p.set_defaults(func=_cmd_reproduce)
 
     p = sub.add_parser("scenarios", help="list the built-in scenarios")
     p.set_defaults(func=_cmd_scenarios)

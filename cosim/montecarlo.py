@@ -1,0 +1,212 @@
+"""Monte Carlo campaigns on Dask: many seeded runs of one scenario, resumable, with a summary.
+
+Run i has the seed ``run_seed(master_seed, i)``. Each run is one task: it runs the scenario through
+the master (its own FMU instances, in the worker's own process) into an MCAP file, computes its
+metrics from the log, and the client writes ``runs/run_00012.json`` as soon as it is back, so a
+campaign that stops half-way resumes where it was and skips finished runs. ``campaign.json`` pins
+what the folder holds (scenario text, overrides, master seed); another campaign in the same
+folder is refused. ``summary.json`` lists every run with its seed and metrics, and their means.
+
+Dask: a local cluster of ``workers`` processes (one thread each) by default, or an existing
+cluster at ``scheduler`` (``dask scheduler`` / ``dask worker ADDRESS`` on other machines, which
+need only this package installed; each worker builds the FMUs into its own cache once). A run
+whose worker dies is retried by Dask on another worker (``distributed.scheduler.allowed-failures``
+times); if it keeps failing it is reported failed and the campaign goes on.
+"""
+
+import hashlib
+import json
+import math
+import os
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .scenario import ScenarioError, apply_overrides, load
+
+
+class CampaignError(ValueError):
+    """A campaign cannot start: bad arguments, an unreachable scheduler, a folder in use."""
+
+
+def run_seed(master_seed, index):
+    """Seed of run ``index`` of a campaign with ``master_seed`` (stable across machines)."""
+    state = np.random.SeedSequence([int(master_seed), int(index)]).generate_state(1, np.uint32)
+    return int(state[0] & 0x7FFFFFFF)
+
+
+def nrms_percent(estimate, truth):
+    """NRMS [%] of an estimated MRP series against the truth: 100 sqrt(sum |s_est - s|^2 / sum |s|^2)
+    over the samples, with each estimate taken in the MRP set (or shadow set) closest to the truth."""
+    est = np.asarray(estimate, dtype=float).copy()
+    tru = np.asarray(truth, dtype=float)
+    norms = np.sum(tru * tru, axis=1)
+    shadow = -tru / np.maximum(norms, 1e-300)[:, None]
+    use = np.sum((est - shadow) ** 2, axis=1) < np.sum((est - tru) ** 2, axis=1)
+    ref = np.where(use[:, None], shadow, tru)
+    return float(100.0 * math.sqrt(np.sum((est - ref) ** 2) / np.sum(ref * ref)))
+
+
+def run_metrics(log, until):
+    """Metrics of one run from its log: per attitude filter the mean error [deg], its NRMS [%] and
+    the part about the sun line; per albedo estimator the RMS error [A]."""
+    from .evaluate import albedo_errors, attitude_errors
+
+    models = {name[1:]: t.schema_name.split(".")[-1] for name, t in log.topics.items()}
+    truth = next((n for n, m in models.items() if m == "AttitudeTruth"), None)
+    css = next((n for n, m in models.items() if m == "CssAlbedo"), None)
+    out = {}
+    for name, model in models.items():
+        if model == "AttitudeFilter" and truth:
+            e = attitude_errors(log, name, truth, css, until=until)
+            est, tru = log.instance(name), log.instance(truth)
+            keep = tru["time"] <= until + 1e-9
+            out[f"{name}.mean_deg"] = e["mean_deg"]
+            out[f"{name}.nrms_percent"] = nrms_percent(est["sigma_BN_est"][keep], tru["sigma_BN"][keep])
+            if "sun_line_mean_deg" in e:
+                out[f"{name}.sun_line_mean_deg"] = e["sun_line_mean_deg"]
+        elif model == "ArAlbedoEstimator" and css:
+            err = albedo_errors(log, css, [f"{name}.albedo_est_B"], until)
+            out[f"{name}.albedo_rms"] = err[f"{name}.albedo_est_B"]["rms_norm"]
+    return out
+
+
+def run_one(scenario_text, scenario_path, seed, overrides, stop_time, mcap_path=None):
+    """One run (a Dask task): returns {"seed", "metrics", "seconds", "host", "pid"}."""
+    import socket
+
+    from .master import run
+    from .mcapread import read_log
+
+    start = time.perf_counter()
+    path = Path(scenario_path)
+    if not path.is_file() or path.read_text() != scenario_text:
+        folder = Path(tempfile.mkdtemp(prefix="albedo_cosim_scenario_"))
+        path = folder / "scenario.toml"
+        path.write_text(scenario_text)
+    sc = apply_overrides(load(path, seed=seed, stop_time=stop_time), list(overrides))
+    keep = mcap_path is not None
+    if not keep:
+        mcap_path = os.path.join(tempfile.mkdtemp(prefix="albedo_cosim_mc_"), "run.mcap")
+    elif os.path.exists(mcap_path):
+        os.unlink(mcap_path)
+    try:
+        run(sc, mcap_path, say=lambda line: None)
+        metrics = run_metrics(read_log(mcap_path), sc.stop_time)
+    finally:
+        if not keep and os.path.exists(mcap_path):
+            os.unlink(mcap_path)
+            os.rmdir(os.path.dirname(mcap_path))
+    return {"seed": seed, "metrics": metrics, "seconds": time.perf_counter() - start,
+            "host": socket.gethostname(), "pid": os.getpid()}
+
+
+def _identity(scenario, overrides, master_seed, stop_time):
+    return {"scenario": scenario.name, "scenario_sha256": hashlib.sha256(scenario.text.encode()).hexdigest(),
+            "overrides": list(overrides), "master_seed": int(master_seed),
+            "stop_time": float(stop_time)}
+
+
+def _write_json(path, data):
+    tmp = Path(str(path) + ".tmp")
+    tmp.write_text(json.dumps(data, indent=1, sort_keys=True))
+    tmp.replace(path)
+
+
+def run_campaign(scenario, runs, out_dir, workers=2, scheduler=None, master_seed=0,
+                 overrides=(), stop_time=None, keep_mcap=False, progress=None, task=run_one,
+                 connect_timeout=10.0, client=None):
+    """Run (or resume) a campaign; returns the summary dict (also in ``out_dir/summary.json``).
+
+    ``client``: an existing ``distributed.Client`` to use (then ``workers``/``scheduler`` are not).
+    """
+    if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
+        raise CampaignError(f"--runs {runs!r}: a campaign needs at least 1 run")
+    if scheduler is None and (not isinstance(workers, int) or workers < 1):
+        raise CampaignError(f"--workers {workers!r}: at least 1 worker")
+    sc = apply_overrides(load(scenario, stop_time=stop_time), list(overrides))
+    stop = sc.stop_time
+    out = Path(out_dir)
+    (out / "runs").mkdir(parents=True, exist_ok=True)
+    identity = _identity(sc, overrides, master_seed, stop)
+    marker = out / "campaign.json"
+    if marker.exists():
+        held = json.loads(marker.read_text())
+        if held != identity:
+            raise CampaignError(f"{out} holds another campaign ({held['scenario']}, master seed "
+                                f"{held['master_seed']}, overrides {held['overrides']}); choose "
+                                "another --out")
+    else:
+        _write_json(marker, identity)
+    done = {}
+    for i in range(runs):
+        path = out / "runs" / f"run_{i:05d}.json"
+        if path.exists():
+            record = json.loads(path.read_text())
+            if record.get("status") == "ok":
+                done[i] = record
+    todo = [i for i in range(runs) if i not in done]
+    failed = {}
+    if todo:
+        from distributed import Client, LocalCluster, as_completed
+
+        cluster = None
+        own_client = client is None
+        try:
+            if not own_client:
+                pass
+            elif scheduler:
+                try:
+                    client = Client(scheduler, timeout=connect_timeout)
+                except (OSError, TimeoutError) as exc:
+                    raise CampaignError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
+            else:
+                cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                       dashboard_address=None)
+                client = Client(cluster)
+            try:
+                futures = {}
+                for i in todo:
+                    seed = run_seed(master_seed, i)
+                    mcap = str((out / "runs" / f"run_{i:05d}.mcap").resolve()) if keep_mcap else None
+                    future = client.submit(task, sc.text, str(sc.path), seed, list(overrides),
+                                           stop, mcap, key=f"run-{identity['scenario_sha256'][:8]}-{master_seed}-{i}",
+                                           pure=False)
+                    futures[future] = (i, seed)
+                finished = len(done)
+                for future in as_completed(futures):
+                    i, seed = futures[future]
+                    try:
+                        result = future.result()
+                        record = {"run": i, "status": "ok", **result}
+                        done[i] = record
+                    except Exception as exc:            # the task raised, or its worker died
+                        record = {"run": i, "seed": seed, "status": "failed",
+                                  "error": f"{type(exc).__name__}: {exc}"}
+                        failed[i] = record
+                    _write_json(out / "runs" / f"run_{i:05d}.json", record)
+                    finished += 1
+                    if progress is not None:
+                        progress(finished, runs)
+            finally:
+                if own_client:
+                    client.close()
+        finally:
+            if cluster is not None:
+                cluster.close()
+    records = [done.get(i) or failed.get(i) for i in range(runs)]
+    ok = [r for r in records if r and r["status"] == "ok"]
+    keys = sorted({k for r in ok for k in r["metrics"]})
+    means = {k: float(np.mean([r["metrics"][k] for r in ok if k in r["metrics"]])) for k in keys}
+    summary = {**identity, "runs": runs, "ok": len(ok), "failed": len(records) - len(ok),
+               "mean": means,
+               "records": [{"run": r["run"], "seed": r["seed"], "status": r["status"],
+                            "metrics": r.get("metrics", {}), "error": r.get("error", "")}
+                           for r in records if r]}
+    _write_json(out / "summary.json", summary)
+    return summary
+
+
+__all__ = ["run_campaign", "run_one", "run_seed", "nrms_percent", "CampaignError", "ScenarioError"]

@@ -1,0 +1,410 @@
+"""``albedo-cosim reproduce``: the paper's tables and figures in one command.
+
+Writes into DIR: ``report.md``; ``fig14_altitude.png``, ``fig15_longitude.png`` (Scenario 1),
+``fig17_reference_albedo.png``, ``fig18_models_ref1.png``, ``fig18_models_ref2.png``,
+``fig20a_tam_css_model4.png``, ``fig20b_tam_css_ar.png``, ``fig21a_css_model4.png``,
+``fig21b_css_ar.png``; ``table4``, ``table5``, ``table6`` as ``.json`` and ``.csv``; the CSVs of
+the sweeps; and the Monte Carlo campaigns under ``montecarlo/``.
+"""
+
+import csv
+import json
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import evaluate, sweeps
+from .master import run
+from .mcapread import read_log
+from .montecarlo import run_campaign
+from .paper import PAPER_TABLE4, PAPER_TABLE5, table5
+from .scenario import apply_overrides, load
+
+PAPER_TABLE6 = {  # (sensors, method): (Model 4, AR) attitude NRMS [%]
+    ("tam_css", "svd"): (1.20, 1.82), ("tam_css", "svd_ekf"): (0.53, 1.01),
+    ("tam_css", "ekf"): (0.38, 0.38), ("css", "ekf"): (2.34, 1.70),
+}
+REFERENCES = {"Ref 1": ("2018-03-01T00:00:00Z", 2), "Ref 2": ("2018-07-01T00:00:00Z", 3)}
+METHOD_NAMES = {"svd": "SVD", "svd_ekf": "SVD-aided EKF", "ekf": "EKF"}
+
+
+def _plt():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def _write_table(out, name, header, rows, data):
+    with open(out / f"{name}.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(header)
+        w.writerows(rows)
+    (out / f"{name}.json").write_text(json.dumps(data, indent=1))
+
+
+def _albedo_runs(out, seeds, say):
+    """paper-albedo for both references and each seed: logs, Table 4 numbers, figure data."""
+    results = {}
+    logs = {}
+    for ref, (epoch, season) in REFERENCES.items():
+        rows = {}
+        for seed in seeds:
+            sc = apply_overrides(load("paper-albedo", seed=seed),
+                                 [f"model3.lookup_season={season}"])
+            sc.epoch_utc = epoch
+            path = out / "logs" / f"paper-albedo_{ref.replace(' ', '')}_seed{seed}.mcap"
+            if path.exists():
+                path.unlink()
+            run(sc, path, say=lambda line: None)
+            log = read_log(path)
+            logs.setdefault(ref, log)
+            specs = [f"model{i}.albedo_B" for i in range(1, 6)] + \
+                    [f"kf{i}.albedo_est_B" for i in range(1, 6)] + ["ar.albedo_est_B", "ar.albedo_meas_B"]
+            err = evaluate.albedo_errors(log, "css", specs, 1000.0)
+            for i in range(1, 6):
+                rows.setdefault(f"Model {i}", {"model_only": [], "estimation": []})
+                rows[f"Model {i}"]["model_only"].append(err[f"model{i}.albedo_B"]["rms_norm"])
+                rows[f"Model {i}"]["estimation"].append(err[f"kf{i}.albedo_est_B"]["rms_norm"])
+            rows.setdefault("AR Model", {"model_only": [], "estimation": []})["estimation"].append(
+                err["ar.albedo_est_B"]["rms_norm"])
+            rows.setdefault("raw measurement", {"model_only": [], "estimation": []})["estimation"].append(
+                err["ar.albedo_meas_B"]["rms_norm"])
+        results[ref] = {k: {kk: (float(np.mean(v)) if v else None) for kk, v in r.items()}
+                        for k, r in rows.items()}
+        say(f"Table 4, {ref}: done ({len(seeds)} seed(s))")
+    return results, logs
+
+
+def _computation_times(repeats=200):
+    """Table 4's computation-time columns, measured here: the data processing of each model (map
+    read and precomputed) and the per-step cost of model + estimation."""
+    from fmus.common.attitude import mrp_rotate
+    from fmus.css_albedo import AlbedoMap
+    from fmus.css_albedo.constellation import Constellation
+    from fmus.css_albedo.core import CssAlbedoCore
+    from fmus.estimators.ar import AlbedoEstimatorCore
+    from fmus.estimators.css_model import predicted_vector
+
+    c = Constellation.default()
+    makers = {"Model 1": lambda: AlbedoMap.from_file("Earth_ALB_2018_CERES_All_1x1.csv"),
+              "Model 2": lambda: AlbedoMap.from_file("Earth_ALB_2018_CERES_Clear_10x10.csv"),
+              "Model 3": lambda: AlbedoMap.lookup_table("clear", 2),
+              "Model 4": lambda: AlbedoMap.constant(0.29),
+              "Model 5": lambda: AlbedoMap.constant(0.15)}
+    r = np.array([6.9e6, 1.0e6, 1.5e6])
+    s = np.array([1.2e11, 8e10, 3e10])
+    sigma = [0.1, 0.2, 0.3]
+    s_N = (s - r) / np.linalg.norm(s - r)
+    y = (predicted_vector(c, np.array(mrp_rotate(sigma, s_N))) + 0.1).tolist()
+    out = {}
+    for name, make in makers.items():
+        try:
+            t0 = time.perf_counter()
+            amap = make()
+            core = CssAlbedoCore(c, amap, noise_std=0.0)
+            data = time.perf_counter() - t0
+        except Exception as exc:                       # a map not at hand
+            out[name] = {"data_processing_s": None, "per_step_s": None, "note": str(exc)}
+            continue
+        kf = AlbedoEstimatorCore(c, mode="model")
+        t0 = time.perf_counter()
+        for _ in range(repeats):
+            m = core.evaluate(r, s, sigma, 1.0, 0.3)["albedo_B"]
+            kf.step(y, sigma, s_N, 1.0, 1.496e11, r, albedo_model_B=m)
+        out[name] = {"data_processing_s": data, "per_step_s": (time.perf_counter() - t0) / repeats}
+    ar = AlbedoEstimatorCore(c)
+    t0 = time.perf_counter()
+    for _ in range(repeats):
+        ar.step(y, sigma, s_N, 1.0, 1.496e11, r)
+    out["AR Model"] = {"data_processing_s": 0.0, "per_step_s": (time.perf_counter() - t0) / repeats}
+    return out
+
+
+def _fig17(out, orbits, say):
+    """Three orbits of the reference albedo seen by the CSS, for both reference epochs."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(9, 4))
+    text = """
+stop_time = {stop}
+seed = 1
+allow_embedded_map = true
+connections = ["orbit.B_N -> truth.B_N", "orbit.r_BN_N -> css.r_BN_N", "orbit.r_SN_N -> css.r_SN_N",
+  "orbit.shadow -> css.shadow", "orbit.gmst -> css.gmst", "truth.sigma_BN -> css.sigma_BN"]
+[instances.orbit]
+fmu = "OrbitEnvironment"
+[instances.truth]
+fmu = "AttitudeTruth"
+parameters = {{ random_attitude_0 = true }}
+[instances.css]
+fmu = "CssAlbedo"
+parameters = {{ albedo_model = "map", albedo_map_file = "Earth_ALB_2018_CERES_Clear_1x1.csv", noise_std = 0.0 }}
+"""
+    stop = round(orbits * 5940.0)
+    folder = Path(tempfile.mkdtemp(prefix="fig17_"))
+    try:
+        for ref, (epoch, _) in REFERENCES.items():
+            path = folder / "scenario.toml"
+            path.write_text(f'epoch_utc = "{epoch}"\n' + text.format(stop=stop))
+            log_path = folder / f"{ref}.mcap"
+            run(load(path), log_path, say=lambda line: None)
+            css = read_log(log_path).instance("css")
+            ax.plot(css["time"], np.linalg.norm(css["albedo_B"], axis=1), label=f"{ref} ({epoch[:10]})")
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("|albedo part of y_css| [A]")
+    ax.set_title("Fig. 17: reference albedo on the CSS, CERES 2018 clear sky")
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out / "fig17_reference_albedo.png", dpi=110)
+    plt.close(fig)
+    say("Fig. 17: done")
+
+
+def _fig18(out, logs):
+    plt = _plt()
+    for ref, log in logs.items():
+        fig, ax = plt.subplots(figsize=(9, 4.5))
+        css = log.instance("css")
+        keep = css["time"] <= 1000
+        ax.plot(css["time"][keep], np.linalg.norm(css["albedo_B"][keep], axis=1), "k", lw=2,
+                label="reference")
+        for i in range(1, 6):
+            m = log.instance(f"model{i}")
+            ax.plot(m["time"][keep], np.linalg.norm(m["albedo_B"][keep], axis=1), label=f"Model {i}")
+        ar = log.instance("ar")
+        ax.plot(ar["time"][keep], np.linalg.norm(ar["albedo_est_B"][keep], axis=1), "--", label="AR")
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("|albedo vector| [A]")
+        ax.set_title(f"Fig. 18: albedo models against {ref}")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8, ncol=2)
+        fig.tight_layout()
+        fig.savefig(out / f"fig18_models_{ref.replace(' ', '').lower()}.png", dpi=110)
+        plt.close(fig)
+
+
+def _attitude_figures(out, logs_dir):
+    plt = _plt()
+    figures = {"fig20a_tam_css_model4": ("tam_css", "model4", ("svd", "svd_ekf", "ekf")),
+               "fig20b_tam_css_ar": ("tam_css", "ar", ("svd", "svd_ekf", "ekf")),
+               "fig21a_css_model4": ("css", "model4", ("ekf",)),
+               "fig21b_css_ar": ("css", "ar", ("ekf",))}
+    for name, (sensors, correction, methods) in figures.items():
+        fig, ax = plt.subplots(figsize=(9, 4))
+        for method in methods:
+            scenario = "paper-attitude-ar" if correction == "ar" else "paper-attitude-model4"
+            sc = apply_overrides(load(scenario, seed=1), [f'filter.method="{method}"',
+                                                          f'filter.sensors="{sensors}"'])
+            path = logs_dir / f"{name}_{method}.mcap"
+            if path.exists():
+                path.unlink()
+            run(sc, path, say=lambda line: None)
+            e = evaluate.attitude_errors(read_log(path))
+            ax.semilogy(np.arange(len(e["series_deg"])), np.maximum(e["series_deg"], 1e-4),
+                        label=f"{METHOD_NAMES[method]} (mean {e['mean_deg']:.2f} deg)")
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("attitude error [deg]")
+        ax.set_title(f"{name.split('_')[0].replace('fig', 'Fig. ')}: {sensors.upper()}, "
+                     f"{'AR model' if correction == 'ar' else 'Model 4'} (seed 1)")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend()
+        fig.tight_layout()
+        fig.savefig(out / f"{name}.png", dpi=110)
+        plt.close(fig)
+
+
+def _table6(out, runs, workers, say):
+    from distributed import Client, LocalCluster
+
+    cases = [("tam_css", "svd"), ("tam_css", "svd_ekf"), ("tam_css", "ekf"), ("css", "ekf")]
+    result = {}
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                           dashboard_address=None)
+    client = Client(cluster)
+    try:
+        for sensors, method in cases:
+            for correction, scenario in (("model4", "paper-attitude-model4"), ("ar", "paper-attitude-ar")):
+                folder = out / "montecarlo" / f"{sensors}_{method}_{correction}"
+                summary = run_campaign(scenario, runs, folder, master_seed=1,
+                                       overrides=[f'filter.method="{method}"',
+                                                  f'filter.sensors="{sensors}"'], client=client)
+                result[f"{sensors} {method} {correction}"] = {
+                    "nrms_percent": summary["mean"].get("filter.nrms_percent"),
+                    "mean_deg": summary["mean"].get("filter.mean_deg"),
+                    "runs": summary["ok"], "failed": summary["failed"]}
+                say(f"Table 6: {sensors} {method} {correction}: {summary['ok']} runs")
+    finally:
+        client.close()
+        cluster.close()
+    return result
+
+
+def reproduce(out_dir, runs=100, seeds=(1, 2, 3), workers=2, orbits=3.0, say=print):
+    """Run everything and write the report; returns the path of report.md."""
+    out = Path(out_dir)
+    (out / "logs").mkdir(parents=True, exist_ok=True)
+    started = time.perf_counter()
+    timings = {}
+
+    t0 = time.perf_counter()
+    maps = sweeps.load_maps(say=say)
+    sweeps.altitude_sweep(out, maps)
+    _, _, stds = sweeps.longitude_sweep(out, maps)
+    timings["Scenario 1"] = time.perf_counter() - t0
+    say("Fig. 14, 15: done")
+
+    t0 = time.perf_counter()
+    t4, albedo_logs = _albedo_runs(out, seeds, say)
+    cost = _computation_times()
+    _fig17(out, orbits, say)
+    _fig18(out, albedo_logs)
+    timings["albedo scenario"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    t5 = table5(seeds)
+    _attitude_figures(out, out / "logs")
+    timings["attitude scenarios"] = time.perf_counter() - t0
+    say("Table 5, Fig. 20, 21: done")
+
+    t0 = time.perf_counter()
+    t6 = _table6(out, runs, workers, say)
+    timings[f"Monte Carlo ({runs} runs x 8 cases)"] = time.perf_counter() - t0
+
+    # tables as CSV and JSON
+    rows4, data4 = [], {}
+    for name in list(PAPER_TABLE4) + ["raw measurement"]:
+        paper = PAPER_TABLE4.get(name, (None, None, None, None))
+        r1, r2 = t4["Ref 1"].get(name, {}), t4["Ref 2"].get(name, {})
+        c = cost.get(name, {})
+        rows4.append([name, r1.get("model_only"), r2.get("model_only"), r1.get("estimation"),
+                      r2.get("estimation"), c.get("data_processing_s"), c.get("per_step_s"),
+                      *paper])
+        data4[name] = {"ours": {"ref1": r1, "ref2": r2, "computation": c},
+                       "paper": dict(zip(["model_only_ref1", "model_only_ref2", "estimation_ref1",
+                                          "estimation_ref2"], paper))}
+    _write_table(out, "table4", ["model", "model_only_ref1", "model_only_ref2", "estimation_ref1",
+                                 "estimation_ref2", "data_processing_s", "per_step_s",
+                                 "paper_model_only_ref1", "paper_model_only_ref2",
+                                 "paper_estimation_ref1", "paper_estimation_ref2"], rows4, data4)
+    rows5, data5 = [], {}
+    for key, value in t5.items():
+        rows5.append([*key, value["mean_deg"], value["sun_line_mean_deg"], PAPER_TABLE5[key]])
+        data5[" ".join(key)] = {**value, "paper_deg": PAPER_TABLE5[key]}
+    _write_table(out, "table5", ["sensors", "correction", "method", "mean_deg",
+                                 "sun_line_mean_deg", "paper_deg"], rows5, data5)
+    rows6, data6 = [], {}
+    for (sensors, method), paper in PAPER_TABLE6.items():
+        m4, ar = t6[f"{sensors} {method} model4"], t6[f"{sensors} {method} ar"]
+        rows6.append([sensors, method, m4["nrms_percent"], ar["nrms_percent"], paper[0], paper[1],
+                      m4["runs"], ar["runs"]])
+        data6[f"{sensors} {method}"] = {"model4": m4, "ar": ar,
+                                        "paper": {"model4": paper[0], "ar": paper[1]}}
+    _write_table(out, "table6", ["sensors", "method", "nrms_model4_percent", "nrms_ar_percent",
+                                 "paper_model4", "paper_ar", "runs_model4", "runs_ar"], rows6, data6)
+    timings["total"] = time.perf_counter() - started
+    report = _report(out, t4, cost, t5, t6, stds, runs, seeds, timings, maps)
+    return report
+
+
+def _f(v, digits=4):
+    return "-" if v is None else f"{v:.{digits}f}"
+
+
+def _report(out, t4, cost, t5, t6, stds, runs, seeds, timings, maps):
+    lines = ["# albedo-cosim: the paper reproduced", "",
+             "Cilden-Guler, Schaub, Hajiyev, Kaymaz, *Attitude Estimation with Albedo Interference on "
+             "Sun Sensor Measurements*: every table beside the paper's numbers, and the figures. "
+             f"Seeds {list(seeds)} for Tables 4 and 5; {runs} Monte Carlo runs per case for Table 6.", "",
+             "## Assumptions (what the paper leaves open; DESIGN.md)", "",
+             "- CSS: 24 photodiodes, CSS platforms on all six faces with four photodiodes each, tilted "
+             "30 deg from the face normal (our reading of Fig. 10), 60 deg half field of view, 1 A in "
+             "full sun; white noise 2 % of 1 A on every photodiode and sample; 1 Hz.",
+             "- Magnetometer 300 nT (1 sigma per axis); gyro 1e-4 rad/s per sample and a constant bias "
+             "drawn from N(0, (1e-3 rad/s)^2) per axis; star tracker 1 arcsec.",
+             "- Truth: I = diag(0.055, 0.055, 0.017) kg m^2, random initial attitude from the seed, "
+             "initial rate [0.05, -0.03, 0.02] rad/s, torque-free; orbit 730 km, 96.5 deg, e = 0.001, "
+             "RAAN 60 deg (our choice), SGP4.",
+             "- Reference albedo (both references): CERES 2018 yearly clear sky 1x1 (the paper's "
+             "monthly March 2018 and July 2008-2018 maps are not among the public files we have); "
+             "Ref 1 starts 2018-03-01, Ref 2 2018-07-01. Model 1 = CERES 2018 all sky, Model 2 = clear "
+             "sky at 10x10, Model 3 = Table 1 lookup (season 2 for Ref 1, 3 for Ref 2), Model 4 = 0.29, "
+             "Model 5 = 0.15.",
+             f"- Maps used here: clear sky {maps['clear'].name}, all sky {maps['all'].name}.",
+             "- Filters: start 5 deg off the truth about a seeded axis, bias 0; CSS measurement noise "
+             "includes 0.3 A per component for the albedo the correction leaves (Model 4's albedo is "
+             "0.43 A off on average).", "",
+             "## Metrics", "",
+             "- Albedo RMS error: over the first 1000 s, the RMS of the norm of the error of the albedo "
+             "vector in B [A] (the paper does not state its metric or units).",
+             "- Mean attitude error: the mean over the first 1000 s of the principal angle between "
+             "the estimated and the true attitude [deg].",
+             "- NRMS (Table 6): 100 sqrt(sum_k |sigma_est,k - sigma_k|^2 / sum_k |sigma_k|^2) [%] over "
+             "the first 1000 s, the estimate taken in the MRP set closest to the truth; averaged over "
+             "the runs.", "",
+             "## Scenario 1 (Fig. 14, 15)", "",
+             "![Fig. 14](fig14_altitude.png)", "", "![Fig. 15](fig15_longitude.png)", "",
+             "Standard deviation over longitude of the face-4 CSS-1 albedo current [A]:", "",
+             "| latitude | clear: ours | clear: paper | all: ours | all: paper |", "|---|---|---|---|---|"]
+    for j, lat in enumerate(sweeps.LATITUDES):
+        lines.append(f"| {lat:+.0f} | {stds['clear'][j]:.4f} | {sweeps.PAPER_STD['clear'][j]:.3f} | "
+                     f"{stds['all'][j]:.4f} | {sweeps.PAPER_STD['all'][j]:.3f} |")
+    lines += ["", "## Albedo estimation (Fig. 17, 18, Table 4)", "",
+              "![Fig. 17](fig17_reference_albedo.png)", "",
+              "![Fig. 18, Ref 1](fig18_models_ref1.png)", "", "![Fig. 18, Ref 2](fig18_models_ref2.png)", "",
+              "| model | model only Ref 1 / Ref 2 (paper) | estimation Ref 1 / Ref 2 (paper) | "
+              "data processing [s] | model + estimation per step [ms] |", "|---|---|---|---|---|"]
+    for name, paper in PAPER_TABLE4.items():
+        r1, r2, c = t4["Ref 1"].get(name, {}), t4["Ref 2"].get(name, {}), cost.get(name, {})
+        lines.append(f"| {name} | {_f(r1.get('model_only'))} / {_f(r2.get('model_only'))} "
+                     f"({_f(paper[0])} / {_f(paper[1])}) | {_f(r1.get('estimation'))} / "
+                     f"{_f(r2.get('estimation'))} ({_f(paper[2])} / {_f(paper[3])}) | "
+                     f"{_f(c.get('data_processing_s'), 3)} | "
+                     f"{_f(None if c.get('per_step_s') is None else c['per_step_s'] * 1e3, 3)} |")
+    raw1, raw2 = t4["Ref 1"]["raw measurement"]["estimation"], t4["Ref 2"]["raw measurement"]["estimation"]
+    lines += [f"| raw measurement z | | {_f(raw1)} / {_f(raw2)} | | |", "",
+              "The paper's computation times are for its own code and machine; ours are measured here "
+              "(the data processing is reading the map and precomputing the integral).", "",
+              "## Attitude estimation (Fig. 20, 21, Table 5)", ""]
+    for fig in ("fig20a_tam_css_model4", "fig20b_tam_css_ar", "fig21a_css_model4", "fig21b_css_ar"):
+        lines += [f"![{fig}]({fig}.png)", ""]
+    lines += ["| sensors | correction | method | mean error [deg] | about the sun line [deg] | paper [deg] |",
+              "|---|---|---|---|---|---|"]
+    for key, value in t5.items():
+        lines.append(f"| {key[0]} | {key[1]} | {METHOD_NAMES[key[2]]} | {value['mean_deg']:.3f} | "
+                     f"{value['sun_line_mean_deg']:.3f} | {PAPER_TABLE5[key]} |")
+    lines += ["", f"## Monte Carlo (Table 6, {runs} runs per case)", "",
+              "| sensors | method | NRMS Model 4 [%] (paper) | NRMS AR [%] (paper) |", "|---|---|---|---|"]
+    for (sensors, method), paper in PAPER_TABLE6.items():
+        m4, ar = t6[f"{sensors} {method} model4"], t6[f"{sensors} {method} ar"]
+        lines.append(f"| {sensors} | {METHOD_NAMES[method]} | {_f(m4['nrms_percent'], 2)} ({paper[0]}) | "
+                     f"{_f(ar['nrms_percent'], 2)} ({paper[1]}) |")
+    lines += ["", "## Where and why our numbers differ", "",
+              "- The albedo errors are larger in absolute terms than the paper's: under our noise model "
+              "the raw albedo measurement has about 0.056 A of noise per component; the ratios (AR against "
+              "Model 4 alone, AR against the raw measurement) are what compare.",
+              "- The single-frame SVD is an order of magnitude worse than the paper's: one CSS vector "
+              "with 2 % noise on all 24 photodiodes gives the sun direction only to about 3.5 deg "
+              "(median) even with the albedo removed exactly, and near-parallel field and sun make the "
+              "rotation about them ill-determined. The paper's noise model must have left a much "
+              "cleaner sun vector.",
+              "- The filters' errors depend on the gyro (1e-4 rad/s) and magnetometer (300 nT) noise, "
+              "which are ours, not the paper's (it does not state them). Rows of Table 5 where ours "
+              "exceed the paper's: " + (", ".join(
+                  f"{k[0]} {k[1]} {METHOD_NAMES[k[2]]} ({v['mean_deg']:.2f} > {PAPER_TABLE5[k]})"
+                  for k, v in t5.items() if v["mean_deg"] > PAPER_TABLE5[k]) or "none") + ".",
+              "- Scenario 1 uses the 2018 yearly maps and our photodiode tilt; the paper used its own maps.",
+              "", "## Run time", ""]
+    for name, seconds in timings.items():
+        lines.append(f"- {name}: {seconds:.0f} s")
+    path = out / "report.md"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+__all__ = ["reproduce"]
