@@ -155,14 +155,12 @@ def run_campaign(scenario, runs, out_dir, workers=2, scheduler=None, master_seed
         cluster = None
         own_client = client is None
         try:
-            if not own_client:
-                pass
-            elif scheduler:
+            if own_client and scheduler:
                 try:
                     client = Client(scheduler, timeout=connect_timeout)
                 except (OSError, TimeoutError) as exc:
                     raise CampaignError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
-            else:
+            elif own_client:
                 cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                        dashboard_address=None)
                 client = Client(cluster)

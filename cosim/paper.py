@@ -39,16 +39,15 @@ def _run(name, seed, overrides=(), stop_time=None, keep_dir=None):
     return log
 
 
-def table4(seeds=(1, 2, 3), epoch=None, until=1000.0, keep_dir=None):
-    """Albedo RMS errors of paper-albedo, averaged over ``seeds``.
+def table4(seeds=(1, 2, 3), until=1000.0, keep_dir=None):
+    """Albedo RMS errors of paper-albedo (Ref 1, from 2018-03-01), averaged over ``seeds``.
 
     Returns {row: {"model_only": (norm, component) or None, "estimation": (norm, component)}} with
     rows "Model 1" .. "Model 5", "AR Model" and "raw measurement".
     """
     rows = {}
     for seed in seeds:
-        overrides = [] if epoch is None else []
-        log = _run("paper-albedo", seed, overrides, keep_dir=keep_dir)
+        log = _run("paper-albedo", seed, [], keep_dir=keep_dir)
         specs = [f"model{i}.albedo_B" for i in range(1, 6)] + \
                 [f"kf{i}.albedo_est_B" for i in range(1, 6)] + ["ar.albedo_est_B", "ar.albedo_meas_B"]
         err = evaluate.albedo_errors(log, "css", specs, until)
