@@ -6,6 +6,7 @@ The FMUs that model the CSS are built from one constellation file, copied into t
 ``css_constellation.toml``; an albedo map given at build time is bundled as ``albedo_map.<ext>``.
 """
 
+import os
 import shutil
 import sys
 import tempfile
@@ -56,16 +57,49 @@ def _extras(model, folder, constellation, albedo_map):
     return files
 
 
+def _shadowed():
+    """True when the ``pythonfmu`` this process would build with is not the installed package.
+
+    Every pythonfmu FMU carries a copy of pythonfmu (without its binaries) in its resources and
+    puts that folder first on sys.path when it is loaded; a process that loaded an FMU (or was
+    spawned by one and inherited its sys.path, as Dask workers are) may import that copy, which
+    would build FMUs with no binaries. Such a process builds in a fresh interpreter instead."""
+    import importlib.util
+    from importlib import metadata
+
+    spec = importlib.util.find_spec("pythonfmu")
+    try:
+        installed = Path(str(metadata.distribution("pythonfmu").locate_file("pythonfmu"))).resolve()
+    except metadata.PackageNotFoundError:
+        raise BuildError("pythonfmu is not installed: pip install pythonfmu==0.7.0") from None
+    return spec is None or Path(spec.origin).resolve().parent != installed
+
+
+def _build_in_subprocess(model, out_dir, constellation, albedo_map):
+    import subprocess
+
+    command = [sys.executable, "-m", "cosim.build", model, str(out_dir),
+               constellation or "", str(albedo_map or "")]
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    done = subprocess.run(command, capture_output=True, text=True, env=env,
+                          cwd=tempfile.gettempdir())
+    if done.returncode != 0:
+        raise BuildError(f"building {model} in a fresh interpreter failed: {done.stderr.strip()}")
+    return Path(out_dir) / f"{model}.fmu"
+
+
 def build_fmu(model, out_dir=DEFAULT_OUT, constellation=None, albedo_map=None):
     """Build one FMU (a key of :data:`SLAVES`) into ``out_dir``; return the path of the .fmu file.
 
     ``constellation``: a constellation TOML file or bundled name (default: 'paper-6x4');
     ``albedo_map``: a map file or catalogue name to bundle into CssAlbedo (default: none).
     """
-    from pythonfmu.builder import FmuBuilder
-
     if model not in SLAVES:
         raise BuildError(f"unknown FMU {model!r}; the project builds {sorted(SLAVES)}")
+    if _shadowed():
+        return _build_in_subprocess(model, out_dir, constellation, albedo_map)
+    from pythonfmu.builder import FmuBuilder
+
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     script = FMUS_DIR / SLAVES[model]
@@ -103,6 +137,9 @@ def complete_model_description(fmu_path):
     with zipfile.ZipFile(fmu_path) as z:
         members = {info.filename: z.read(info.filename) for info in z.infolist()}
     root = ET.fromstring(members["modelDescription.xml"])
+    identifier = root.find("CoSimulation").get("modelIdentifier")
+    if f"binaries/linux64/{identifier}.so" not in members:
+        raise BuildError(f"{fmu_path.name}: pythonfmu wrote no binaries/linux64/{identifier}.so")
     variables = root.find("ModelVariables")
     used, outputs = [], []
     for index, var in enumerate(variables.findall("ScalarVariable"), start=1):
@@ -150,3 +187,8 @@ def complete_model_description(fmu_path):
 def build_all(out_dir=DEFAULT_OUT, constellation=None, albedo_map=None):
     """Build every FMU of the project into ``out_dir``; return {model: path}."""
     return {model: build_fmu(model, out_dir, constellation, albedo_map) for model in SLAVES}
+
+
+if __name__ == "__main__":          # python -m cosim.build MODEL OUT_DIR [CONSTELLATION] [MAP]
+    args = sys.argv[1:] + ["", ""]
+    print(build_fmu(args[0], args[1], args[2] or None, args[3] or None))

@@ -8,6 +8,7 @@ the FMU's own log lines.
 
 import os
 import shutil
+import sys
 import tempfile
 import zipfile
 from ctypes import c_double, c_uint
@@ -238,8 +239,12 @@ class FmuInstance:
             except Exception:
                 pass
         self.state = "closed"
-        if self._dir and os.path.isdir(self._dir):
-            shutil.rmtree(self._dir, ignore_errors=True)
+        if self._dir:
+            # pythonfmu put this FMU's resources first on sys.path; a copy of pythonfmu lies there
+            resources = os.path.join(self._dir, "resources")
+            sys.path[:] = [p for p in sys.path if os.path.normpath(p) != os.path.normpath(resources)]
+            if os.path.isdir(self._dir):
+                shutil.rmtree(self._dir, ignore_errors=True)
         self._dir = None
 
     def __enter__(self):

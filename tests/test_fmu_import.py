@@ -77,3 +77,31 @@ def test_a_state_from_another_fmu_is_refused(fmu_dir):
         with pytest.raises(FmuError) as info:
             css.set_state(css.deserialize_state(blob))
         assert "comes from OrbitEnvironment" in str(info.value), info.value.log
+
+
+SHADOW = """
+import os, sys, tempfile, zipfile
+from cosim.build import build_fmu
+good = build_fmu("OrbitEnvironment", tempfile.mkdtemp())
+folder = tempfile.mkdtemp()
+zipfile.ZipFile(good).extractall(folder)
+# what a process that loaded an FMU (or a Dask worker spawned by one) sees: the FMU's bundled
+# copy of pythonfmu first on sys.path, not yet imported
+sys.path.insert(0, os.path.join(folder, "resources"))
+for name in [m for m in sys.modules if m.startswith("pythonfmu")]:
+    del sys.modules[name]
+out = build_fmu("AttitudeFilter", tempfile.mkdtemp())
+print(sorted(n for n in zipfile.ZipFile(out).namelist() if n.startswith("binaries/linux64/")))
+sys.stdout.flush()
+os._exit(0)
+"""
+
+
+def test_builds_in_a_process_whose_sys_path_holds_an_fmus_copy_of_pythonfmu_have_binaries():
+    import subprocess
+    import sys
+
+    run = subprocess.run([sys.executable, "-c", SHADOW], capture_output=True, text=True,
+                         timeout=300)
+    assert run.returncode == 0, run.stderr
+    assert "binaries/linux64/AttitudeFilter.so" in run.stdout, run.stdout
