@@ -83,10 +83,15 @@ def run_one(scenario_text, scenario_path, seed, overrides, stop_time, mcap_path=
     start = time.perf_counter()
     path = Path(scenario_path)
     if not path.is_file() or path.read_text() != scenario_text:
-        folder = Path(tempfile.mkdtemp(prefix="albedo_cosim_scenario_"))
-        path = folder / "scenario.toml"
-        path.write_text(scenario_text)
-    sc = apply_overrides(load(path, seed=seed, stop_time=stop_time), list(overrides))
+        # a worker on another machine: the scenario travels as text (relative FMU paths in it
+        # then refer to that worker's current folder)
+        with tempfile.TemporaryDirectory(prefix="albedo_cosim_scenario_") as folder:
+            copy = Path(folder) / "scenario.toml"
+            copy.write_text(scenario_text)
+            sc = load(copy, seed=seed, stop_time=stop_time)
+    else:
+        sc = load(path, seed=seed, stop_time=stop_time)
+    sc = apply_overrides(sc, list(overrides))
     keep = mcap_path is not None
     if not keep:
         mcap_path = os.path.join(tempfile.mkdtemp(prefix="albedo_cosim_mc_"), "run.mcap")
