@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from fmus.common.attitude import mrp_to_dcm, dcm_to_quat
+from fmus.estimators.attitude_filter import attitude_error
 
 
 def _window(data, until):
@@ -50,10 +50,7 @@ def attitude_errors(log, estimate="filter", truth="truth", css="css", until=1000
     keep = (tru["time"] >= 0.0) & (tru["time"] <= until + 1e-9)
     angles, along, across = [], [], []
     for k in np.flatnonzero(keep):
-        d = mrp_to_dcm(est["sigma_BN_est"][k]) @ mrp_to_dcm(tru["sigma_BN"][k]).T
-        q = dcm_to_quat(d)
-        angle = 2.0 * math.atan2(float(np.linalg.norm(q[:3])), float(q[3]))
-        vec = q[:3] / max(1e-300, math.sin(angle / 2.0)) * angle if angle > 1e-12 else 2.0 * q[:3]
+        angle, vec = attitude_error(est["sigma_BN_est"][k], tru["sigma_BN"][k])
         angles.append(math.degrees(angle))
         if sun is not None:
             part = abs(float(vec @ sun[k]))

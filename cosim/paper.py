@@ -25,8 +25,10 @@ PAPER_TABLE5 = {  # (sensors, correction, method): mean attitude error [deg]
 }
 
 
-def _run(name, seed, overrides=(), stop_time=None, keep_dir=None):
+def _run(name, seed, overrides=(), stop_time=None, keep_dir=None, epoch=None):
     sc = apply_overrides(load(name, seed=seed, stop_time=stop_time), list(overrides))
+    if epoch is not None:
+        sc.epoch_utc = epoch
     folder = keep_dir or tempfile.mkdtemp(prefix="albedo_cosim_paper_")
     path = os.path.join(folder, f"{name}_seed{seed}_{abs(hash(tuple(overrides))) % 10**8}.mcap")
     if os.path.exists(path):
@@ -39,15 +41,20 @@ def _run(name, seed, overrides=(), stop_time=None, keep_dir=None):
     return log
 
 
-def table4(seeds=(1, 2, 3), until=1000.0, keep_dir=None):
-    """Albedo RMS errors of paper-albedo (Ref 1, from 2018-03-01), averaged over ``seeds``.
+def table4(seeds=(1, 2, 3), until=1000.0, keep_dir=None, epoch=None, season=None, logs=None):
+    """Albedo RMS errors of paper-albedo, averaged over ``seeds``: Ref 1 (the scenario's
+    2018-03-01) by default, or from ``epoch`` with Model 3 in ``season``; each seed's log is
+    appended to ``logs`` if given.
 
     Returns {row: {"model_only": (norm, component) or None, "estimation": (norm, component)}} with
     rows "Model 1" .. "Model 5", "AR Model" and "raw measurement".
     """
     rows = {}
+    overrides = [] if season is None else [f"model3.lookup_season={season}"]
     for seed in seeds:
-        log = _run("paper-albedo", seed, [], keep_dir=keep_dir)
+        log = _run("paper-albedo", seed, overrides, keep_dir=keep_dir, epoch=epoch)
+        if logs is not None:
+            logs.append(log)
         specs = [f"model{i}.albedo_B" for i in range(1, 6)] + \
                 [f"kf{i}.albedo_est_B" for i in range(1, 6)] + ["ar.albedo_est_B", "ar.albedo_meas_B"]
         err = evaluate.albedo_errors(log, "css", specs, until)

@@ -20,7 +20,7 @@ from . import evaluate, sweeps
 from .master import run
 from .mcapread import read_log
 from .montecarlo import run_campaign
-from .paper import PAPER_TABLE4, PAPER_TABLE5, table5
+from .paper import PAPER_TABLE4, PAPER_TABLE5, table4, table5
 from .scenario import apply_overrides, load
 
 PAPER_TABLE6 = {  # (sensors, method): (Model 4, AR) attitude NRMS [%]
@@ -47,34 +47,14 @@ def _write_table(out, name, header, rows, data):
 
 
 def _albedo_runs(out, seeds, say):
-    """paper-albedo for both references and each seed: logs, Table 4 numbers, figure data."""
-    results = {}
-    logs = {}
+    """paper-albedo for both references: Table 4 norms per row, and a log of each for Fig. 18."""
+    results, logs = {}, {}
     for ref, (epoch, season) in REFERENCES.items():
-        rows = {}
-        for seed in seeds:
-            sc = apply_overrides(load("paper-albedo", seed=seed),
-                                 [f"model3.lookup_season={season}"])
-            sc.epoch_utc = epoch
-            path = out / "logs" / f"paper-albedo_{ref.replace(' ', '')}_seed{seed}.mcap"
-            if path.exists():
-                path.unlink()
-            run(sc, path, say=lambda line: None)
-            log = read_log(path)
-            logs.setdefault(ref, log)
-            specs = [f"model{i}.albedo_B" for i in range(1, 6)] + \
-                    [f"kf{i}.albedo_est_B" for i in range(1, 6)] + ["ar.albedo_est_B", "ar.albedo_meas_B"]
-            err = evaluate.albedo_errors(log, "css", specs, 1000.0)
-            for i in range(1, 6):
-                rows.setdefault(f"Model {i}", {"model_only": [], "estimation": []})
-                rows[f"Model {i}"]["model_only"].append(err[f"model{i}.albedo_B"]["rms_norm"])
-                rows[f"Model {i}"]["estimation"].append(err[f"kf{i}.albedo_est_B"]["rms_norm"])
-            rows.setdefault("AR Model", {"model_only": [], "estimation": []})["estimation"].append(
-                err["ar.albedo_est_B"]["rms_norm"])
-            rows.setdefault("raw measurement", {"model_only": [], "estimation": []})["estimation"].append(
-                err["ar.albedo_meas_B"]["rms_norm"])
-        results[ref] = {k: {kk: (float(np.mean(v)) if v else None) for kk, v in r.items()}
-                        for k, r in rows.items()}
+        kept = []
+        rows = table4(seeds, keep_dir=str(out / "logs"), epoch=epoch, season=season, logs=kept)
+        logs[ref] = kept[0]
+        results[ref] = {name: {k: (None if v is None else v[0]) for k, v in row.items()}
+                        for name, row in rows.items()}
         say(f"Table 4, {ref}: done ({len(seeds)} seed(s))")
     return results, logs
 

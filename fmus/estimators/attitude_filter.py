@@ -52,12 +52,17 @@ def _tilde(w1, w2, w3):
     return np.array([[0.0, -w3, w2], [w3, 0.0, -w1], [-w2, w1, 0.0]])
 
 
+def _rotation_gain(s1, s2, s3):
+    """G = 4 B(sigma)^T / (1 + |sigma|^2)^2: a change d sigma turns B by the angle G d sigma."""
+    ss = s1 * s1 + s2 * s2 + s3 * s3
+    return _b_matrix(s1, s2, s3).T * (4.0 / (1.0 + ss) ** 2)
+
+
 def rotated_jacobian(sigma, v_N):
-    """(3, 3) d([BN(sigma)] v_N)/d sigma."""
+    """(3, 3) d([BN(sigma)] v_N)/d sigma = [w x] G with w = [BN] v_N."""
     s1, s2, s3 = (float(v) for v in sigma)
     w = mrp_rotate((s1, s2, s3), tuple(float(v) for v in v_N))
-    ss = s1 * s1 + s2 * s2 + s3 * s3
-    return _tilde(*w) @ (_b_matrix(s1, s2, s3).T * (4.0 / (1.0 + ss) ** 2))
+    return _tilde(*w) @ _rotation_gain(s1, s2, s3)
 
 
 def kinematics_jacobian(sigma, omega):
@@ -333,9 +338,7 @@ class AttitudeFilterCore(Stateful):
                 innov = np.empty(rows)
                 i = 0
                 sigma = tuple(float(v) for v in self.sigma)
-                ss = sigma[0] ** 2 + sigma[1] ** 2 + sigma[2] ** 2
-                # d([BN] v)/d sigma = [w x] G, G = 4 B^T / (1 + s^2)^2 (see rotated_jacobian)
-                G = _b_matrix(*sigma).T * (4.0 / (1.0 + ss) ** 2)
+                G = _rotation_gain(*sigma)    # shared by both Jacobians, see rotated_jacobian
                 if sun_ok:
                     h, H[0:3, :3] = self._css_model(sigma, s_N, factor, G)
                     innov[0:3] = y - h

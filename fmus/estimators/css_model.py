@@ -8,7 +8,7 @@ factor. The platform vector is
 
 y is not parallel to s unless the lit photodiodes are isotropic, which is why a normalised y_css
 is a poor sun direction; the filters compare y_css with y(s) instead, and the SVD recovers s by
-inverting the model (:func:`sun_from_vector`).
+inverting the model (:class:`SunFromCss`).
 """
 
 import numpy as np
@@ -33,14 +33,6 @@ def predicted_vector(constellation, s_B, factor=1.0):
     return weights @ constellation.normals_B
 
 
-def vector_jacobian(constellation, s_B, factor=1.0):
-    """(3, 3) dy/ds at ``s_B`` with the lit set held fixed (the set changes only on FOV edges)."""
-    on = lit(constellation, s_B)
-    n = constellation.normals_B[on]
-    w = (constellation.i_max * constellation.scale)[on] * factor
-    return (n * w[:, None]).T @ n
-
-
 def vector_and_jacobian(constellation, s_B, factor=1.0):
     """(y(s) (3,), dy/ds (3, 3)) in one pass (the filter's measurement model and its Jacobian)."""
     n = constellation.normals_B
@@ -54,33 +46,6 @@ def vector_and_jacobian(constellation, s_B, factor=1.0):
 def flux_factor(shadow, sun_distance):
     """k = f (AU / d)^2 for the shadow fraction ``shadow`` and the distance [m] to the sun."""
     return float(shadow) * (AU / float(sun_distance)) ** 2
-
-
-def sun_from_vector(constellation, y_B, factor=1.0, iterations=4):
-    """Unit sun vector (3,) whose model y(s) best matches the measured CSS vector ``y_B`` [A].
-
-    Starts from y/|y| and solves y = k M(s) s for s with the lit set of the current s, a few
-    times. Returns ``None`` when y is too small or the lit set cannot be inverted.
-    """
-    y = np.asarray(y_B, dtype=float)
-    norm = float(np.linalg.norm(y))
-    if not (norm > 1e-9 and factor > 0.0):
-        return None
-    s = y / norm
-    for _ in range(iterations):
-        m = vector_jacobian(constellation, s, factor)
-        if abs(np.linalg.det(m)) < 1e-12:
-            return None
-        new = np.linalg.solve(m, y)
-        n = float(np.linalg.norm(new))
-        if not n > 0:
-            return None
-        new /= n
-        if float(new @ s) > 1.0 - 1e-15:
-            s = new
-            break
-        s = new
-    return s
 
 
 def _sphere(n):
