@@ -2,7 +2,10 @@
 
     python benchmarks/bench_estimators.py
 
-Inputs are a realistic sunlit sample (24 photodiodes); medians of 5 repeats of 2000 steps.
+Inputs are a realistic sunlit sample (24 photodiodes), passed as the FMUs pass them (lists of
+floats), with measurements close to the model (every filter update is taken, checked) and a still
+spacecraft, so that the estimate stays where the measurements are; medians of 5 repeats of 2000
+steps.
 """
 
 import numpy as np
@@ -11,34 +14,44 @@ from fmus.css_albedo.constellation import Constellation
 from fmus.estimators.ar import AlbedoEstimatorCore
 from fmus.estimators.attitude_filter import AttitudeFilterCore
 from fmus.estimators.css_model import predicted_vector
+from fmus.common.attitude import mrp_rotate
 from timing import per_step
-
-
 
 
 def main():
     c = Constellation.default()
-    s_N = np.array([0.6, 0.7, 0.38]) / np.linalg.norm([0.6, 0.7, 0.38])
+    # inputs as the FMUs pass them: lists of Python floats
+    s_N = (np.array([0.6, 0.7, 0.38]) / np.linalg.norm([0.6, 0.7, 0.38])).tolist()
     sigma = [0.1, 0.2, 0.3]
-    from fmus.common.attitude import mrp_rotate
-    y = (predicted_vector(c, np.array(mrp_rotate(sigma, s_N))) + 0.1).tolist()
+    omega = [0.05, -0.03, 0.02]
+    y = (np.array(predicted_vector(c, mrp_rotate(sigma, s_N))) + 0.1).tolist()
     r = [7.1e6 * s_N[0], 7.1e6 * s_N[1], 7.1e6 * s_N[2]]
     rows = []
     for frame in ("inertial", "body"):
-        ar = AlbedoEstimatorCore(c, frame=frame)
+        # as in paper-attitude-ar: the filter's attitude, one step old, carried forward
+        ar = AlbedoEstimatorCore(c, frame=frame, attitude_lag=1.0)
         rows.append((f"AR albedo estimator, {frame} frame",
-                     per_step(lambda k: ar.step(y, sigma, s_N, 1.0, 1.496e11, r), 2000), 30))
+                     per_step(lambda k: ar.step(y, sigma, s_N, 1.0, 1.496e11, r, omega), 2000),
+                     30))
     model = AlbedoEstimatorCore(c, mode="model")
     rows.append(("model-driven albedo KF",
                  per_step(lambda k: model.step(y, sigma, s_N, 1.0, 1.496e11, r,
                                                albedo_model_B=[0.1, 0.0, 0.0]), 2000), 30))
+    # measurements consistent with the attitude (small errors), so that every update is taken
+    B_N = [1e-5, 2e-5, 3e-5]
+    B_meas = (np.array(mrp_rotate(sigma, B_N)) + 1e-7).tolist()
+    y_meas = (np.array(predicted_vector(c, mrp_rotate(sigma, s_N))) + 0.01).tolist()
+    w = [0.0, 0.0, 0.0]                   # a still spacecraft: the estimate stays at the truth
     for method in ("ekf", "svd_ekf", "svd"):
         for sensors in (("tam_css", "css") if method == "ekf" else ("tam_css",)):
-            flt = AttitudeFilterCore(c, method=method, sensors=sensors, seed=1)
-            flt.start(sigma, [0.05, -0.03, 0.02])
+            flt = AttitudeFilterCore(c, method=method, sensors=sensors, seed=1,
+                                     init_error_deg=0.5)
+            flt.start(sigma, w)
             rows.append((f"attitude filter {method} {sensors}", per_step(
-                lambda k: flt.step(1.0, [0.05, -0.03, 0.02], y, [2e-5, 1e-5, -3e-5], s_N,
-                                   [1e-5, 2e-5, 3e-5], 1.0, 1.496e11), 2000), 100))
+                lambda k: flt.step(1.0, w, y_meas, B_meas, s_N, B_N, 1.0, 1.496e11), 2000), 100))
+            if flt.rejected:
+                raise RuntimeError(f"{method} {sensors}: {flt.rejected} updates refused: the "
+                                   "benchmark would not time the update")
     width = max(len(r[0]) for r in rows)
     print(f"{'what':<{width}}  us/step  target")
     for name, us, target in rows:

@@ -79,7 +79,7 @@ def _computation_times(repeats=200):
     s = np.array([1.2e11, 8e10, 3e10])
     sigma = [0.1, 0.2, 0.3]
     s_N = (s - r) / np.linalg.norm(s - r)
-    y = (predicted_vector(c, np.array(mrp_rotate(sigma, s_N))) + 0.1).tolist()
+    y = (np.array(predicted_vector(c, mrp_rotate(sigma, s_N))) + 0.1).tolist()
     out = {}
     for name, make in makers.items():
         try:

@@ -51,6 +51,24 @@ def test_css_model_jacobian_against_finite_differences_away_from_fov_edges():
     assert np.allclose(M, _fd(lambda v: predicted_vector(C, v, 0.97), s, 1e-6), atol=1e-6)
 
 
+@pytest.mark.parametrize("i", range(5))
+def test_css_measurement_jacobian_in_sigma_against_finite_differences(i):
+    """The filter's CSS row block H = k M [s x] G against finite differences of
+    h(sigma) = y([BN(sigma)] sHat_N), at attitudes where no photodiode is at its fov edge."""
+    gen = np.random.default_rng(100 + i)
+    while True:
+        sigma = att.random_mrp(gen) * 0.9
+        s_N = gen.standard_normal(3)
+        s_N /= np.linalg.norm(s_N)
+        cosines = C.normals_B @ (att.mrp_to_dcm(sigma) @ s_N)
+        if np.min(np.abs(cosines - np.maximum(C.cos_fov, 0.0))) > 1e-3:
+            break
+    h, H = af.css_measurement(C, sigma, s_N, 0.9)
+    assert np.allclose(h, predicted_vector(C, att.mrp_to_dcm(sigma) @ s_N, 0.9))
+    numeric = _fd(lambda s: predicted_vector(C, att.mrp_to_dcm(s) @ s_N, 0.9), sigma, 1e-7)
+    assert np.abs(H - numeric).max() < 1e-5 * max(1.0, np.abs(numeric).max()), (H, numeric)
+
+
 def test_propagation_of_the_mrp_matches_the_exact_constant_rate_rotation():
     sigma = np.array([0.2, -0.1, 0.4])
     omega = np.array([0.05, -0.03, 0.02])
@@ -64,6 +82,23 @@ def test_propagation_of_the_mrp_matches_the_exact_constant_rate_rotation():
                          omega, 1.0, 0.0, 0.0)
     # Phi from the Jacobian at the start of the step: the flow's own Jacobian to 0.1 % in 1 s
     assert np.allclose(P1[:3, :3], numeric @ numeric.T, rtol=1e-3, atol=1e-4)
+
+
+def test_propagation_across_the_shadow_set_boundary_maps_the_covariance():
+    """A step that carries |sigma| over 1 returns the shadow set, and P mapped with it: P1 equals
+    F P0 F^T with F the finite-difference Jacobian of the (switched) flow."""
+    sigma = np.array([0.0, 0.0, 0.99])                # 178 deg about z
+    omega = np.array([0.01, -0.02, 0.06])             # turning further about z: |sigma| passes 1
+    def flow(s0):
+        return af.propagate(s0, np.zeros(3), np.eye(6), omega, omega, 1.0, 0.0, 0.0)[0]
+    s1 = flow(sigma)
+    assert np.linalg.norm(s1) < 1.0 and s1[2] < 0, s1            # the shadow set
+    assert af.attitude_error(s1, att.mrp_advance(sigma, omega, 1.0))[0] < 1e-9
+    numeric = _fd(flow, sigma, 1e-6)
+    _, P1 = af.propagate(sigma, np.zeros(3), np.diag([1.0, 1.0, 1.0, 0.0, 0.0, 0.0]), omega,
+                         omega, 1.0, 0.0, 0.0)
+    assert np.allclose(P1[:3, :3], numeric @ numeric.T, rtol=2e-3, atol=1e-4), (P1[:3, :3],
+                                                                                numeric @ numeric.T)
 
 
 def test_shadow_switch_keeps_the_attitude_and_maps_the_covariance():
@@ -96,6 +131,28 @@ def test_svd_solution_matches_scipy_align_vectors_and_its_covariance_is_right():
         errors.append(Rotation.from_matrix(C_svd @ C_true.T).as_rotvec())
     empirical = np.cov(np.array(errors).T)
     assert np.allclose(np.diag(empirical), np.diag(P), rtol=0.25), (np.diag(empirical), np.diag(P))
+
+
+def test_sun_from_noisy_css_is_the_least_squares_fit_of_the_full_model():
+    """With 2 % photodiode noise the inversion must match a general-purpose minimiser of
+    |y - y(s)|^2 over the sphere (Nelder-Mead on the full model, started from our answer)."""
+    from scipy.optimize import minimize
+    inverse = SunFromCss(C)
+    gen = np.random.default_rng(7)
+    ours, general = [], []
+    for _ in range(150):
+        s = gen.standard_normal(3)
+        s /= np.linalg.norm(s)
+        y = (C.direct(s) + 0.02 * gen.standard_normal(len(C))) @ C.normals_B
+        a = inverse(y)
+        cost = lambda p: float(np.sum((y - np.array(predicted_vector(C, p / np.linalg.norm(p))))
+                                      ** 2))
+        b = minimize(cost, a, method="Nelder-Mead", options=dict(xatol=1e-9, fatol=1e-14)).x
+        b /= np.linalg.norm(b)
+        ours.append(math.degrees(math.acos(min(1.0, a @ s))))
+        general.append(math.degrees(math.acos(min(1.0, b @ s))))
+    assert np.mean(ours) < np.mean(general) + 0.15, (np.mean(ours), np.mean(general))
+    assert np.mean(ours) < 3.5, np.mean(ours)
 
 
 def test_sun_from_the_css_vector_is_exact_without_noise_unlike_a_normalised_vector():

@@ -56,33 +56,24 @@ def quat_to_mrp(q):
 
 def dcm_to_quat(dcm):
     """(4,) quaternion (x, y, z, w), w >= 0, of the (3, 3) DCM [BN] (Shepperd's method)."""
-    c = np.asarray(dcm, dtype=float)
-    tr = c[0, 0] + c[1, 1] + c[2, 2]
+    (c00, c01, c02), (c10, c11, c12), (c20, c21, c22) = np.asarray(dcm, dtype=float).tolist()
+    tr = c00 + c11 + c22
     # the largest of the four squared components gives the best-conditioned square root
-    b2 = np.array([(1 + 2 * c[0, 0] - tr), (1 + 2 * c[1, 1] - tr), (1 + 2 * c[2, 2] - tr), (1 + tr)]) / 4
-    i = int(np.argmax(b2))
-    b = np.empty(4)
+    b2 = ((1 + 2 * c00 - tr) / 4, (1 + 2 * c11 - tr) / 4, (1 + 2 * c22 - tr) / 4, (1 + tr) / 4)
+    i = max(range(4), key=b2.__getitem__)
     if i == 3:
-        b[3] = math.sqrt(b2[3])
-        b[0] = (c[1, 2] - c[2, 1]) / (4 * b[3])
-        b[1] = (c[2, 0] - c[0, 2]) / (4 * b[3])
-        b[2] = (c[0, 1] - c[1, 0]) / (4 * b[3])
+        w = math.sqrt(b2[3])
+        b = ((c12 - c21) / (4 * w), (c20 - c02) / (4 * w), (c01 - c10) / (4 * w), w)
     elif i == 0:
-        b[0] = math.sqrt(b2[0])
-        b[3] = (c[1, 2] - c[2, 1]) / (4 * b[0])
-        b[1] = (c[0, 1] + c[1, 0]) / (4 * b[0])
-        b[2] = (c[2, 0] + c[0, 2]) / (4 * b[0])
+        x = math.sqrt(b2[0])
+        b = (x, (c01 + c10) / (4 * x), (c20 + c02) / (4 * x), (c12 - c21) / (4 * x))
     elif i == 1:
-        b[1] = math.sqrt(b2[1])
-        b[3] = (c[2, 0] - c[0, 2]) / (4 * b[1])
-        b[0] = (c[0, 1] + c[1, 0]) / (4 * b[1])
-        b[2] = (c[1, 2] + c[2, 1]) / (4 * b[1])
+        y = math.sqrt(b2[1])
+        b = ((c01 + c10) / (4 * y), y, (c12 + c21) / (4 * y), (c20 - c02) / (4 * y))
     else:
-        b[2] = math.sqrt(b2[2])
-        b[3] = (c[0, 1] - c[1, 0]) / (4 * b[2])
-        b[0] = (c[2, 0] + c[0, 2]) / (4 * b[2])
-        b[1] = (c[1, 2] + c[2, 1]) / (4 * b[2])
-    return b if b[3] >= 0.0 else -b
+        z = math.sqrt(b2[2])
+        b = ((c20 + c02) / (4 * z), (c12 + c21) / (4 * z), z, (c01 - c10) / (4 * z))
+    return np.array(b) if b[3] >= 0.0 else -np.array(b)
 
 
 def dcm_to_mrp(dcm):

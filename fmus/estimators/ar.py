@@ -212,11 +212,11 @@ class CompanionKalman:
 def sees_sunlit_ground(r_BN_N, sHat_N, radius=R_EARTH_MEAN):
     """True if the cap of the planet visible from ``r_BN_N`` [m] meets the sunlit hemisphere
     (the sun direction ``sHat_N`` is the same for the planet to this accuracy)."""
-    x, y, z = (float(v) for v in r_BN_N)
+    x, y, z = r_BN_N
     rn = math.sqrt(x * x + y * y + z * z)
     if rn <= radius:
         return False
-    s1, s2, s3 = (float(v) for v in sHat_N)
+    s1, s2, s3 = sHat_N
     # the caps meet when the angle between them is below cap + 90 deg: cos(angle) > -sin(cap)
     return (x * s1 + y * s2 + z * s3) / rn > -math.sqrt(1.0 - (radius / rn) ** 2)
 
@@ -287,19 +287,26 @@ class AlbedoEstimatorCore(Stateful):
              omega_B=(0.0, 0.0, 0.0), albedo_model_B=None):
         """One sample; returns ``self.values`` (albedo_meas_B, albedo_est_B, y_corr_B, ...)."""
         out = self.values
-        total = (sum(y_css_B) + sum(sigma_BN) + sum(sHat_N) + shadow + sun_distance + sum(r_BN_N)
-                 + sum(omega_B) + (sum(albedo_model_B) if albedo_model_B is not None else 0.0))
+        # plain floats from here on: numpy scalars make every operation below several times slower
+        y = [float(v) for v in y_css_B]
+        sigma = tuple(float(v) for v in sigma_BN)
+        s_N = tuple(float(v) for v in sHat_N)
+        r_N = tuple(float(v) for v in r_BN_N)
+        omega = tuple(float(v) for v in omega_B)
+        shadow, sun_distance = float(shadow), float(sun_distance)
+        total = (sum(y) + sum(sigma) + sum(s_N) + shadow + sun_distance + sum(r_N) + sum(omega)
+                 + (sum(albedo_model_B) if albedo_model_B is not None else 0.0))
         if not math.isfinite(total):
             self.skipped += 1
             out["skipped"] = [float(self.skipped)]
-            out["y_corr_B"] = [float(v) for v in y_css_B]
+            out["y_corr_B"] = y
             return out
-        y = np.asarray(y_css_B, dtype=float)
-        sigma = self._attitude(sigma_BN, omega_B)
-        s_B = np.array(mrp_rotate(sigma, sHat_N))
-        z = (y - predicted_vector(self.constellation, s_B, flux_factor(shadow, sun_distance))).tolist()
+        sigma = self._attitude(sigma, omega)
+        h = predicted_vector(self.constellation, mrp_rotate(sigma, s_N),
+                             flux_factor(shadow, sun_distance))
+        z = [y[0] - h[0], y[1] - h[1], y[2] - h[2]]
         out["albedo_meas_B"] = z
-        self.visible = sees_sunlit_ground(r_BN_N, sHat_N)
+        self.visible = sees_sunlit_ground(r_N, s_N)
         out["albedo_visible"] = [1.0 if self.visible else 0.0]
         if not self.visible:
             # nothing to estimate: the albedo is zero; the filters wait for the next pass
@@ -307,7 +314,7 @@ class AlbedoEstimatorCore(Stateful):
             self.n_history = 0
             self.previous_model = None
             out["albedo_est_B"] = [0.0, 0.0, 0.0]
-            out["y_corr_B"] = y.tolist()
+            out["y_corr_B"] = y
             out["skipped"] = [float(self.skipped)]
             return out
         kf = self.kf
@@ -315,9 +322,8 @@ class AlbedoEstimatorCore(Stateful):
         if inertial:
             # the albedo reaches the spacecraft from below: in N it varies at the orbital rate,
             # in B at the tumbling rate; filter it in N ([NB] = [BN(-sigma)]), return it in B
-            back = (-float(sigma[0]), -float(sigma[1]), -float(sigma[2]))
-            z = mrp_rotate(back, z)
-        z = [float(v) for v in z]
+            back = (-sigma[0], -sigma[1], -sigma[2])
+            z = list(mrp_rotate(back, z))
         if self.mode == "ar":
             if not kf.started:
                 kf.reset(z)
@@ -343,8 +349,8 @@ class AlbedoEstimatorCore(Stateful):
             self.previous_model = m
         estimate = kf.first()
         if inertial:
-            estimate = list(mrp_rotate(tuple(float(v) for v in sigma), estimate))
-        out["albedo_est_B"] = [float(v) for v in estimate]
-        out["y_corr_B"] = [float(y[i] - estimate[i]) for i in range(3)]
+            estimate = mrp_rotate(sigma, estimate)
+        out["albedo_est_B"] = list(estimate)
+        out["y_corr_B"] = [y[0] - estimate[0], y[1] - estimate[1], y[2] - estimate[2]]
         out["skipped"] = [float(self.skipped)]
         return out

@@ -28,7 +28,7 @@ import numpy as np
 from scipy.linalg.lapack import dposv as _dposv, dpotrf as _dpotrf
 
 from ..common.attitude import (dcm_to_quat, mrp_compose_tuple, mrp_kinematics,
-                               mrp_of_rotation_vector, mrp_rate, mrp_rotate, mrp_to_dcm,
+                               mrp_of_rotation_vector, mrp_rotate, mrp_to_dcm,
                                quat_to_mrp)
 from ..common.errors import ConfigError
 from ..common.state import Stateful
@@ -39,30 +39,54 @@ SENSORS = ("tam_css", "css")
 
 
 # --- kinematics and Jacobians -----------------------------------------------------------------
-def _b_matrix(s1, s2, s3):
-    """[B(sigma)] of the MRP kinematics from scalars (as fmus.common.attitude.mrp_kinematics)."""
-    ss = s1 * s1 + s2 * s2 + s3 * s3
-    c = 1.0 - ss
-    return np.array([[c + 2 * s1 * s1, 2 * (s1 * s2 - s3), 2 * (s1 * s3 + s2)],
-                     [2 * (s2 * s1 + s3), c + 2 * s2 * s2, 2 * (s2 * s3 - s1)],
-                     [2 * (s3 * s1 - s2), 2 * (s3 * s2 + s1), c + 2 * s3 * s3]])
-
-
+# The per-step path works on 3x3 nested lists of floats: numpy's per-call cost exceeds the
+# arithmetic of matrices this small. The public functions return arrays for the tests.
 def _tilde(w1, w2, w3):
     return np.array([[0.0, -w3, w2], [w3, 0.0, -w1], [-w2, w1, 0.0]])
 
 
+def _cross_rows(w, G):
+    """[w x] G for a 3-vector ``w`` and a 3x3 nested list ``G`` (nested list)."""
+    w1, w2, w3 = w
+    (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = G
+    return [[w2 * c0 - w3 * b0, w2 * c1 - w3 * b1, w2 * c2 - w3 * b2],
+            [w3 * a0 - w1 * c0, w3 * a1 - w1 * c1, w3 * a2 - w1 * c2],
+            [w1 * b0 - w2 * a0, w1 * b1 - w2 * a1, w1 * b2 - w2 * a2]]
+
+
+def _matmul3(A, B):
+    """A B for 3x3 nested lists."""
+    (b00, b01, b02), (b10, b11, b12), (b20, b21, b22) = B
+    return [[a0 * b00 + a1 * b10 + a2 * b20, a0 * b01 + a1 * b11 + a2 * b21,
+             a0 * b02 + a1 * b12 + a2 * b22] for a0, a1, a2 in A]
+
+
 def _rotation_gain(s1, s2, s3):
-    """G = 4 B(sigma)^T / (1 + |sigma|^2)^2: a change d sigma turns B by the angle G d sigma."""
+    """G = 4 B(sigma)^T / (1 + |sigma|^2)^2 (nested list): a change d sigma turns B by the angle
+    G d sigma."""
     ss = s1 * s1 + s2 * s2 + s3 * s3
-    return _b_matrix(s1, s2, s3).T * (4.0 / (1.0 + ss) ** 2)
+    k = 4.0 / ((1.0 + ss) * (1.0 + ss))
+    c = (1.0 - ss) * k
+    k2 = 2.0 * k
+    return [[c + k2 * s1 * s1, k2 * (s1 * s2 + s3), k2 * (s1 * s3 - s2)],
+            [k2 * (s2 * s1 - s3), c + k2 * s2 * s2, k2 * (s2 * s3 + s1)],
+            [k2 * (s3 * s1 + s2), k2 * (s3 * s2 - s1), c + k2 * s3 * s3]]
 
 
 def rotated_jacobian(sigma, v_N):
     """(3, 3) d([BN(sigma)] v_N)/d sigma = [w x] G with w = [BN] v_N."""
-    s1, s2, s3 = (float(v) for v in sigma)
-    w = mrp_rotate((s1, s2, s3), tuple(float(v) for v in v_N))
-    return _tilde(*w) @ _rotation_gain(s1, s2, s3)
+    s = tuple(map(float, sigma))
+    w = mrp_rotate(s, tuple(map(float, v_N)))
+    return np.array(_cross_rows(w, _rotation_gain(*s)))
+
+
+def css_measurement(constellation, sigma, sHat_N, factor):
+    """(h (3,) [A], H (3, 3) [A]) of the CSS vector model h(sigma) = k M(s) s, s = [BN] sHat_N:
+    dh/d sigma = k M [s x] G (the lit set is constant away from field-of-view edges)."""
+    s = tuple(map(float, sigma))
+    s_B = mrp_rotate(s, tuple(map(float, sHat_N)))
+    h, M = vector_and_jacobian(constellation, s_B, factor)
+    return np.array(h), np.array(_matmul3(M, _cross_rows(s_B, _rotation_gain(*s))))
 
 
 def kinematics_jacobian(sigma, omega):
@@ -74,10 +98,11 @@ def kinematics_jacobian(sigma, omega):
 
 def shadow_switch(sigma, P):
     """(sigma, P) after switching to the shadow set when |sigma| > 1, else unchanged."""
-    s = np.asarray(sigma, dtype=float)
-    ss = s @ s
+    s1, s2, s3 = sigma.tolist() if isinstance(sigma, np.ndarray) else map(float, sigma)
+    ss = s1 * s1 + s2 * s2 + s3 * s3
     if ss <= 1.0:
-        return s, P
+        return np.array([s1, s2, s3]), P
+    s = np.array([s1, s2, s3])
     J = (2.0 * np.outer(s, s) - ss * np.eye(3)) / (ss * ss)
     P = P.copy()
     P[:3, :3] = J @ P[:3, :3] @ J.T
@@ -89,76 +114,95 @@ def shadow_switch(sigma, P):
 def propagate(sigma, bias, P, omega_start, omega_end, dt, gyro_noise_std, bias_rw_std):
     """Propagate the state and covariance over ``dt`` [s] with the gyro samples at both ends.
 
-    The rate omega(t) - bias is linear between the samples; the MRP is integrated with RK4 and the
-    covariance with Phi = exp(A dt) (second order) and Q from the gyro noise (an angle error of
+    The rate omega(t) - bias is linear between the samples, w0 to w1; the body turns by the
+    rotation vector phi = (w0 + w1) dt / 2 + (w0 x w1) dt^2 / 12 (the mean rate and the coning
+    term of phi_dot = omega + phi x omega / 2, exact for a constant rate). The covariance uses
+    Phi = exp(A dt) to second order and Q from the gyro noise (an angle error of
     gyro_noise_std dt per step; 1/16 B B^T = (1 + s^2)^2 / 16 I) and the bias random walk
-    (bias_rw_std^2 dt).
+    (bias_rw_std^2 dt). Returns (sigma (3,), P (6, 6)), sigma switched to the shadow set (and P
+    mapped) when |sigma| > 1.
     """
-    b1, b2, b3 = (float(v) for v in bias)
-    o0 = [float(v) for v in omega_start]
-    o1 = [float(v) for v in omega_end]
-    w0 = (o0[0] - b1, o0[1] - b2, o0[2] - b3)
-    w1 = (o1[0] - b1, o1[1] - b2, o1[2] - b3)
-    wm = (0.5 * (w0[0] + w1[0]), 0.5 * (w0[1] + w1[1]), 0.5 * (w0[2] + w1[2]))
-    s = tuple(float(v) for v in sigma)
-    half = 0.5 * dt
-    k1 = mrp_rate(s, w0)
-    k2 = mrp_rate(tuple(s[i] + half * k1[i] for i in range(3)), wm)
-    k3 = mrp_rate(tuple(s[i] + half * k2[i] for i in range(3)), wm)
-    k4 = mrp_rate(tuple(s[i] + dt * k3[i] for i in range(3)), w1)
-    s_new = np.array([s[i] + dt / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]) for i in range(3)])
-    s1, s2, s3 = s
-    m1, m2, m3 = wm
+    b1, b2, b3 = map(float, bias)
+    o0 = tuple(map(float, omega_start))
+    o1 = tuple(map(float, omega_end))
+    a1, a2, a3 = o0[0] - b1, o0[1] - b2, o0[2] - b3
+    c1, c2, c3 = o1[0] - b1, o1[1] - b2, o1[2] - b3
+    m1, m2, m3 = 0.5 * (a1 + c1), 0.5 * (a2 + c2), 0.5 * (a3 + c3)
+    k = dt * dt / 12.0
+    s1, s2, s3 = map(float, sigma)
+    s_new = mrp_compose_tuple((s1, s2, s3), mrp_of_rotation_vector(
+        m1 * dt + k * (a2 * c3 - a3 * c2), m2 * dt + k * (a3 * c1 - a1 * c3),
+        m3 * dt + k * (a1 * c2 - a2 * c1)))
     sw = s1 * m1 + s2 * m2 + s3 * m3
     ss = s1 * s1 + s2 * s2 + s3 * s3
     c = 1.0 - ss
     h, q = 0.5 * dt, -0.25 * dt
-    # A dt with d sigma_dot / d sigma = 1/2 (s w^T - w s^T - [w x] + (s . w) I) and
-    # d sigma_dot / d bias = -1/4 B(sigma)
-    Ad = _array([
-        [h * sw, h * (s1 * m2 - m1 * s2 + m3), h * (s1 * m3 - m1 * s3 - m2),
-         q * (c + 2 * s1 * s1), q * 2 * (s1 * s2 - s3), q * 2 * (s1 * s3 + s2)],
-        [h * (s2 * m1 - m2 * s1 - m3), h * sw, h * (s2 * m3 - m2 * s3 + m1),
-         q * 2 * (s2 * s1 + s3), q * (c + 2 * s2 * s2), q * 2 * (s2 * s3 - s1)],
-        [h * (s3 * m1 - m3 * s1 + m2), h * (s3 * m2 - m3 * s2 - m1), h * sw,
-         q * 2 * (s3 * s1 - s2), q * 2 * (s3 * s2 + s1), q * (c + 2 * s3 * s3)],
-        [0.0] * 6, [0.0] * 6, [0.0] * 6])
-    Phi = _EYE6 + Ad + 0.5 * (Ad @ Ad)
+    # the top rows of A dt = [[A11, A12], [0, 0]]: A11 = dt d sigma_dot / d sigma
+    # = dt/2 (s w^T - w s^T - [w x] + (s . w) I), A12 = dt d sigma_dot / d bias = -dt/4 B;
+    # Phi = I + A dt + (A dt)^2 / 2 has the top rows [I 0] + A_top + A11 A_top / 2, then [0 I]
+    r0 = (h * sw, h * (s1 * m2 - m1 * s2 + m3), h * (s1 * m3 - m1 * s3 - m2),
+          q * (c + 2 * s1 * s1), q * 2 * (s1 * s2 - s3), q * 2 * (s1 * s3 + s2))
+    r1 = (h * (s2 * m1 - m2 * s1 - m3), h * sw, h * (s2 * m3 - m2 * s3 + m1),
+          q * 2 * (s2 * s1 + s3), q * (c + 2 * s2 * s2), q * 2 * (s2 * s3 - s1))
+    r2 = (h * (s3 * m1 - m3 * s1 + m2), h * (s3 * m2 - m3 * s2 - m1), h * sw,
+          q * 2 * (s3 * s1 - s2), q * 2 * (s3 * s2 + s1), q * (c + 2 * s3 * s3))
+    rows = []
+    for i, own in enumerate((r0, r1, r2)):
+        a0, a1, a2 = 0.5 * own[0], 0.5 * own[1], 0.5 * own[2]
+        row = [own[j] + a0 * r0[j] + a1 * r1[j] + a2 * r2[j] for j in range(6)]
+        row[i] += 1.0
+        rows.append(row)
+    Phi = _array(rows + _PHI_BOTTOM)
     P_new = Phi @ P @ Phi.T
     q_att = (gyro_noise_std * dt * (1.0 + ss) / 4.0) ** 2
-    P_new.flat[_DIAG_ATT] += q_att
-    P_new.flat[_DIAG_BIAS] += bias_rw_std ** 2 * dt
-    s_new, P_new = shadow_switch(s_new, P_new)
-    return s_new, P_new
+    q_bias = bias_rw_std ** 2 * dt
+    P_new.flat[_DIAG] += (q_att, q_att, q_att, q_bias, q_bias, q_bias)
+    # the composition returns |sigma| <= 1; P follows sigma's continuous path, so a set switched
+    # there (the far set is the nearer one to where sigma started) is undone and switched here
+    # with the covariance mapping
+    n1, n2, n3 = s_new
+    nn = n1 * n1 + n2 * n2 + n3 * n3
+    near = (n1 - s1) ** 2 + (n2 - s2) ** 2 + (n3 - s3) ** 2
+    far = (-n1 / nn - s1) ** 2 + (-n2 / nn - s2) ** 2 + (-n3 / nn - s3) ** 2 if nn > 0 else near
+    if far < near:
+        s_new = (-n1 / nn, -n2 / nn, -n3 / nn)
+    return shadow_switch(s_new, P_new)
 
 
-_EYE6 = np.eye(6)
-_DIAG_ATT = np.array([0, 7, 14])            # flat indices of P[0,0], P[1,1], P[2,2]
-_DIAG_BIAS = np.array([21, 28, 35])
+_PHI_BOTTOM = [[0.0, 0.0, 0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+               [0.0, 0.0, 0.0, 0.0, 0.0, 1.0]]
+_DIAG = np.array([0, 7, 14, 21, 28, 35])          # flat indices of the diagonal of a 6x6
+_ZERO3 = (0.0, 0.0, 0.0)
+_H_ATTITUDE = np.eye(3)          # the SVD-aided EKF's H = [I 0] (kalman_update: on sigma only)
 _array = np.array
-
 
 
 def kalman_update(x, P, innovation, H, R, gate=0.0):
     """Kalman update P = (I - K H) P, symmetrised (the covariance is checked for positive
     definiteness after every step, see repair_covariance). Returns (x, P, accepted, d2) with d2
     the squared Mahalanobis distance; with ``gate`` > 0 an update whose d2 exceeds it is refused
-    (x, P returned unchanged). S is solved by its Cholesky factor (one LAPACK call)."""
-    PHt = P @ H.T
-    S = H @ PHt + R
-    rhs = np.empty((S.shape[0], PHt.shape[0] + 1))
-    rhs[:, :-1] = PHt.T
+    (x, P returned unchanged). ``H`` (m, k) acts on the first k states (k <= n; the columns of
+    the others are zero, as the gyro bias's are). S is solved by its Cholesky factor (one LAPACK
+    call) for [H P, innovation] at once."""
+    m, k = H.shape
+    rhs = np.empty((m, P.shape[0] + 1))
+    HP = rhs[:, :-1]
+    np.matmul(H, P[:k], out=HP)                  # H P = (P H^T)^T, P symmetric
     rhs[:, -1] = innovation
-    _, solved, info = _dposv(S, rhs)
+    S = HP[:, :k] @ H.T
+    S += R
+    _, solved, info = _dposv(S, rhs, overwrite_a=1)    # rhs (holding H P) is kept
     if info != 0:
         return x, P, False, math.inf
     d2 = float(innovation @ solved[:, -1])
     if gate > 0.0 and d2 > gate:
         return x, P, False, d2
-    K = solved[:, :-1].T                         # (S^-1 H P)^T = P H^T S^-1
-    x = x + K @ innovation
-    P = P - K @ PHt.T                            # (I - K H) P, kept symmetric below
-    return x, 0.5 * (P + P.T), True, d2
+    W = solved[:, :-1]                           # S^-1 H P, so K = W^T
+    x = x + innovation @ W                       # W^T innovation
+    P = P - HP.T @ W                             # P - K S K^T = (I - K H) P
+    P += P.T                                     # kept symmetric
+    P *= 0.5
+    return x, P, True, d2
 
 
 def repair_covariance(P, floor=1e-14):
@@ -175,16 +219,32 @@ def repair_covariance(P, floor=1e-14):
 def wahba_svd(b_vectors, r_vectors, weights):
     """Solve Wahba's problem: (dcm_BN (3, 3), P_theta (3, 3)) for unit body vectors b_j, unit
     reference vectors r_j and weights a_j (inverse variances [1/rad^2]). P_theta is the covariance
-    of the small body-frame rotation error of the solution."""
+    of the small body-frame rotation error of the solution, (sum_j a_j (I - b_j b_j^T))^-1."""
     b = np.asarray(b_vectors, dtype=float)
     r = np.asarray(r_vectors, dtype=float)
     a = np.asarray(weights, dtype=float)
-    Bm = (b * a[:, None]).T @ r
-    U, _, Vt = np.linalg.svd(Bm)
-    d = np.linalg.det(U) * np.linalg.det(Vt)
-    C = U @ np.diag([1.0, 1.0, d]) @ Vt
-    info = sum(a_j * (np.eye(3) - np.outer(b_j, b_j)) for a_j, b_j in zip(a, b))
-    return C, np.linalg.inv(info)
+    bw = b * a[:, None]
+    U, _, Vt = np.linalg.svd(bw.T @ r)
+    if _det3(U.tolist()) * _det3(Vt.tolist()) < 0.0:     # a proper rotation: flip the last axis
+        U[:, 2] = -U[:, 2]
+    info = np.diag([a.sum()] * 3) - bw.T @ b
+    return U @ Vt, _inverse_sym3(info.tolist())
+
+
+def _det3(m):
+    (a, b, c), (d, e, f), (g, h, i) = m
+    return a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+
+
+def _inverse_sym3(m):
+    """(3, 3) inverse of a symmetric 3x3 given as nested lists (adjugate over determinant)."""
+    (a, b, c), (_, e, f), (_, _, i) = m
+    A, B, C = e * i - f * f, c * f - b * i, b * f - c * e
+    det = a * A + b * B + c * C
+    if det == 0.0:
+        raise np.linalg.LinAlgError("singular information matrix (parallel vectors)")
+    D, E, F = a * i - c * c, b * c - a * f, a * e - b * b
+    return np.array([[A, B, C], [B, D, E], [C, E, F]]) / det
 
 
 def attitude_error(sigma_est, sigma_true):
@@ -245,6 +305,7 @@ class AttitudeFilterCore(Stateful):
         self.P = np.eye(6)
         self.omega_prev = None
         self.skipped = self.rejected = self.repairs = 0
+        self._R_cache = {}
         self.values = {"sigma_BN_est": [0.0] * 3, "omega_est_B": [0.0] * 3,
                        "gyro_bias_est_B": [0.0] * 3, "P_sigma_diag": [0.0] * 3,
                        "P_bias_diag": [0.0] * 3,
@@ -261,20 +322,11 @@ class AttitudeFilterCore(Stateful):
         self.bias = np.zeros(3)
         s_std = max(self.init_error, math.radians(0.5)) / 4.0
         self.P = np.diag([s_std ** 2] * 3 + [self.bias_std0 ** 2] * 3)
-        self.omega_prev = np.asarray(omega_meas, dtype=float)
+        self.omega_prev = tuple(map(float, omega_meas))
         self._publish(np.zeros(3), np.zeros(3))
         return self.values
 
     # --- measurements ---------------------------------------------------------------------------
-    def _css_model(self, sigma, sHat_N, factor, G):
-        s_B = mrp_rotate(sigma, sHat_N)
-        h, M = vector_and_jacobian(self.constellation, np.array(s_B), factor)
-        return h, M @ (_tilde(*s_B) @ G)
-
-    def _tam_model(self, sigma, B_N, G):
-        b_B = mrp_rotate(sigma, B_N)
-        return np.array(b_B), _tilde(*b_B) @ G
-
     def _svd(self, y, factor, B_meas, B_N, sHat_N):
         s_B = self.sun_from_css(y, factor)
         if s_B is None:
@@ -287,32 +339,48 @@ class AttitudeFilterCore(Stateful):
         C, P_theta = wahba_svd([b_tam, s_B], [r_tam, sHat_N], [a_tam, a_css])
         return quat_to_mrp(dcm_to_quat(C)), P_theta
 
+    def _noise(self, sun, tam):
+        """R of the stacked measurement (CSS rows first), built once per combination."""
+        key = (sun, tam)
+        R = self._R_cache.get(key)
+        if R is None:
+            blocks = ([self.R_css] if sun else []) + ([self.R_tam] if tam else [])
+            n = 3 * len(blocks)
+            R = np.zeros((n, n))
+            for i, block in enumerate(blocks):
+                R[3 * i:3 * i + 3, 3 * i:3 * i + 3] = block
+            self._R_cache[key] = R
+        return R
+
     # --- one step -------------------------------------------------------------------------------
     def step(self, dt, omega_meas, y_corr_B, B_meas_B, sHat_N, B_N, shadow, sun_distance,
              albedo_B=(0.0, 0.0, 0.0)):
         """Propagate over ``dt`` [s] to the new samples, then update. Returns ``self.values``."""
-        w = np.asarray(omega_meas, dtype=float)
+        w = tuple(map(float, omega_meas))
         if not math.isfinite(w[0] + w[1] + w[2]):
             self.skipped += 1              # no rate: hold the estimate, no update
-            return self._publish(np.zeros(3), np.zeros(3))
+            return self._publish(_ZERO3, _ZERO3)
         self.sigma, self.P = propagate(self.sigma, self.bias, self.P, self.omega_prev, w, dt,
                                        self.gyro_noise_std, self.bias_rw_std)
         self.omega_prev = w
-        y = np.asarray(y_corr_B, dtype=float) - np.asarray(albedo_B, dtype=float)
-        s_N = np.asarray(sHat_N, dtype=float)
-        B_meas = np.asarray(B_meas_B, dtype=float)
-        B_ref = np.asarray(B_N, dtype=float)
-        sun_ok = (math.isfinite(float(y.sum() + s_N.sum()) + shadow + sun_distance)
-                  and sun_distance > 0)
-        tam_ok = self.sensors == "tam_css" and math.isfinite(float(B_meas.sum() + B_ref.sum()))
+        # plain floats: numpy scalars would make every operation below several times slower
+        yc, ya = tuple(map(float, y_corr_B)), tuple(map(float, albedo_B))
+        y = (yc[0] - ya[0], yc[1] - ya[1], yc[2] - ya[2])
+        s_N = tuple(map(float, sHat_N))
+        B_meas = tuple(map(float, B_meas_B))
+        B_ref = tuple(map(float, B_N))
+        shadow, sun_distance = float(shadow), float(sun_distance)
+        sun_ok = math.isfinite(sum(y) + sum(s_N) + shadow + sun_distance) and sun_distance > 0
+        tam_ok = self.sensors == "tam_css" and math.isfinite(sum(B_meas) + sum(B_ref))
         if not sun_ok or (self.sensors == "tam_css" and not tam_ok):
             self.skipped += 1
         sun_ok = sun_ok and shadow >= self.shadow_min
         factor = flux_factor(shadow, sun_distance) if sun_ok else 0.0
-        innov_css, innov_tam = np.zeros(3), np.zeros(3)
+        innov_css, innov_tam = _ZERO3, _ZERO3
         x = np.concatenate([self.sigma, self.bias])
         if self.method in ("svd", "svd_ekf"):
-            solution = self._svd(y, factor, B_meas, B_ref, s_N) if (sun_ok and tam_ok) else None
+            solution = (self._svd(np.array(y), factor, np.array(B_meas), np.array(B_ref),
+                                  np.array(s_N)) if (sun_ok and tam_ok) else None)
             if solution is None:
                 pass                       # no solution (eclipse, bad data): keep the prediction
             elif self.method == "svd":
@@ -323,37 +391,30 @@ class AttitudeFilterCore(Stateful):
                 shadow_z = -z / (z @ z)
                 if np.linalg.norm(shadow_z - self.sigma) < np.linalg.norm(z - self.sigma):
                     z = shadow_z
-                H = np.hstack([np.eye(3), np.zeros((3, 3))])
                 Bs = mrp_kinematics(self.sigma)
                 R = Bs @ solution[1] @ Bs.T / 16.0
                 innov = z - self.sigma
-                x, self.P, ok, _ = kalman_update(x, self.P, innov, H, R, self.gate)
+                x, self.P, ok, _ = kalman_update(x, self.P, innov, _H_ATTITUDE, R, self.gate)
                 self.rejected += 0 if ok else 1
                 innov_css = innov
-        else:
-            rows = 3 * (int(sun_ok) + int(tam_ok))
-            if rows:
-                H = np.zeros((rows, 6))
-                R = np.zeros((rows, rows))
-                innov = np.empty(rows)
-                i = 0
-                sigma = tuple(float(v) for v in self.sigma)
-                G = _rotation_gain(*sigma)    # shared by both Jacobians, see rotated_jacobian
-                if sun_ok:
-                    h, H[0:3, :3] = self._css_model(sigma, s_N, factor, G)
-                    innov[0:3] = y - h
-                    R[0:3, 0:3] = self.R_css
-                    i = 3
-                if tam_ok:
-                    h, H[i:i + 3, :3] = self._tam_model(sigma, B_ref, G)
-                    innov[i:i + 3] = B_meas - h
-                    R[i:i + 3, i:i + 3] = self.R_tam
-                x, self.P, ok, _ = kalman_update(x, self.P, innov, H, R, self.gate)
-                self.rejected += 0 if ok else 1
-                if sun_ok:
-                    innov_css = innov[:3]
-                if tam_ok:
-                    innov_tam = innov[-3:]
+        elif sun_ok or tam_ok:
+            sigma = tuple(map(float, self.sigma))
+            G = _rotation_gain(*sigma)        # shared by both Jacobians, see rotated_jacobian
+            rows, innov = [], []
+            if sun_ok:
+                s_B = mrp_rotate(sigma, s_N)
+                h, M = vector_and_jacobian(self.constellation, s_B, factor)
+                innov_css = (y[0] - h[0], y[1] - h[1], y[2] - h[2])
+                rows += _matmul3(M, _cross_rows(s_B, G))
+                innov += innov_css
+            if tam_ok:
+                b_B = mrp_rotate(sigma, B_ref)
+                innov_tam = (B_meas[0] - b_B[0], B_meas[1] - b_B[1], B_meas[2] - b_B[2])
+                rows += _cross_rows(b_B, G)
+                innov += innov_tam
+            x, self.P, ok, _ = kalman_update(x, self.P, _array(innov), _array(rows),
+                                             self._noise(sun_ok, tam_ok), self.gate)
+            self.rejected += 0 if ok else 1
         self.sigma, self.bias = x[:3], x[3:]
         self.sigma, self.P = shadow_switch(self.sigma, self.P)
         self.P, repaired = repair_covariance(self.P)
@@ -363,10 +424,11 @@ class AttitudeFilterCore(Stateful):
     def _publish(self, innov_css, innov_tam):
         out = self.values
         out["sigma_BN_est"] = self.sigma.tolist()
-        w = self.omega_prev if self.omega_prev is not None else np.zeros(3)
-        out["omega_est_B"] = (w - self.bias).tolist()
-        out["gyro_bias_est_B"] = self.bias.tolist()
-        diag = np.diag(self.P).tolist()
+        w = self.omega_prev if self.omega_prev is not None else _ZERO3
+        b = self.bias.tolist()
+        out["omega_est_B"] = [float(w[0]) - b[0], float(w[1]) - b[1], float(w[2]) - b[2]]
+        out["gyro_bias_est_B"] = b
+        diag = self.P.diagonal().tolist()
         out["P_sigma_diag"], out["P_bias_diag"] = diag[:3], diag[3:]
         out["innov_css_B"] = list(map(float, innov_css))
         out["innov_tam_B"] = list(map(float, innov_tam))
@@ -376,6 +438,6 @@ class AttitudeFilterCore(Stateful):
         return out
 
 
-__all__ = ["AttitudeFilterCore", "METHODS", "SENSORS", "attitude_error", "kalman_update",
-           "kinematics_jacobian", "propagate", "repair_covariance", "rotated_jacobian",
-           "shadow_switch", "wahba_svd"]
+__all__ = ["AttitudeFilterCore", "METHODS", "SENSORS", "attitude_error", "css_measurement",
+           "kalman_update", "kinematics_jacobian", "propagate", "repair_covariance",
+           "rotated_jacobian", "shadow_switch", "wahba_svd"]

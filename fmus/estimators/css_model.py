@@ -9,11 +9,29 @@ factor. The platform vector is
 y is not parallel to s unless the lit photodiodes are isotropic, which is why a normalised y_css
 is a poor sun direction; the filters compare y_css with y(s) instead, and the SVD recovers s by
 inverting the model (:class:`SunFromCss`).
+
+The model is evaluated once or twice per step with one sun vector, where numpy's per-call cost
+exceeds the arithmetic: it runs over the photodiodes in plain Python floats (:func:`_rows`).
 """
+
+import math
 
 import numpy as np
 
 from ..common.constants import AU
+
+
+def _rows(constellation):
+    """[(n1, n2, n3, gain [A], threshold)] per photodiode, cached on the constellation: the normal,
+    I_max times the scale factor, and the cosine n . s must exceed (and reach cos fov)."""
+    rows = getattr(constellation, "_css_model_rows", None)
+    if rows is None:
+        rows = [(float(n[0]), float(n[1]), float(n[2]), float(g), float(cf))
+                for n, g, cf in zip(constellation.normals_B,
+                                    constellation.i_max * constellation.scale,
+                                    constellation.cos_fov)]
+        constellation._css_model_rows = rows
+    return rows
 
 
 def lit(constellation, s_B):
@@ -23,29 +41,64 @@ def lit(constellation, s_B):
 
 
 def predicted_vector(constellation, s_B, factor=1.0):
-    """[A] (3,) the noise-free direct-sun CSS vector y(s) (Eq. 5, 25) for the unit vector ``s_B``.
-
-    ``factor``: shadow fraction times (AU / d_sun)^2.
-    """
-    c = constellation.normals_B @ s_B
-    on = (c > 0.0) & (c >= constellation.cos_fov)
-    weights = np.where(on, constellation.i_max * constellation.scale * c, 0.0) * factor
-    return weights @ constellation.normals_B
+    """[A] (y1, y2, y3) the noise-free direct-sun CSS vector y(s) (Eq. 5, 25) for the unit vector
+    ``s_B`` (3 floats); ``factor``: shadow fraction times (AU / d_sun)^2."""
+    s1, s2, s3 = (float(v) for v in s_B)
+    y1 = y2 = y3 = 0.0
+    for n1, n2, n3, g, cf in _rows(constellation):
+        c = n1 * s1 + n2 * s2 + n3 * s3
+        if c > 0.0 and c >= cf:
+            w = g * c
+            y1 += w * n1
+            y2 += w * n2
+            y3 += w * n3
+    return (y1 * factor, y2 * factor, y3 * factor)
 
 
 def vector_and_jacobian(constellation, s_B, factor=1.0):
-    """(y(s) (3,), dy/ds (3, 3)) in one pass (the filter's measurement model and its Jacobian)."""
-    n = constellation.normals_B
-    c = n @ s_B
-    gain = np.where((c > 0.0) & (c >= constellation.cos_fov),
-                    constellation.i_max * constellation.scale * factor, 0.0)
-    weighted = n * gain[:, None]
-    return (gain * c) @ n, weighted.T @ n
+    """(y(s) (3,), dy/ds = k M(s) as nested lists (3, 3)) in one pass over the photodiodes (the
+    filter's measurement model and its Jacobian)."""
+    s1, s2, s3 = (float(v) for v in s_B)
+    y1 = y2 = y3 = 0.0
+    m11 = m12 = m13 = m22 = m23 = m33 = 0.0
+    for n1, n2, n3, g, cf in _rows(constellation):
+        c = n1 * s1 + n2 * s2 + n3 * s3
+        if c > 0.0 and c >= cf:
+            w = g * c
+            y1 += w * n1
+            y2 += w * n2
+            y3 += w * n3
+            g1, g2 = g * n1, g * n2
+            m11 += g1 * n1
+            m12 += g1 * n2
+            m13 += g1 * n3
+            m22 += g2 * n2
+            m23 += g2 * n3
+            m33 += g * n3 * n3
+    k = factor
+    return ((y1 * k, y2 * k, y3 * k),
+            [[m11 * k, m12 * k, m13 * k], [m12 * k, m22 * k, m23 * k], [m13 * k, m23 * k, m33 * k]])
 
 
 def flux_factor(shadow, sun_distance):
     """k = f (AU / d)^2 for the shadow fraction ``shadow`` and the distance [m] to the sun."""
     return float(shadow) * (AU / float(sun_distance)) ** 2
+
+
+def _tangents(s):
+    """Two unit vectors orthogonal to the unit vector ``s`` and to each other (3 floats each)."""
+    s1, s2, s3 = s
+    # cross with the coordinate axis least aligned with s
+    if abs(s1) <= abs(s2) and abs(s1) <= abs(s3):
+        u = (0.0, s3, -s2)                # s x e1, up to sign
+    elif abs(s2) <= abs(s3):
+        u = (-s3, 0.0, s1)
+    else:
+        u = (s2, -s1, 0.0)
+    norm = math.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
+    u = (u[0] / norm, u[1] / norm, u[2] / norm)
+    v = (s2 * u[2] - s3 * u[1], s3 * u[0] - s1 * u[2], s1 * u[1] - s2 * u[0])
+    return u, v
 
 
 def _sphere(n):
@@ -58,12 +111,22 @@ def _sphere(n):
 
 
 class SunFromCss:
-    """Unit sun vector from a CSS vector y by inverting the constellation model.
+    """Unit sun vector from a CSS vector y: the least-squares fit min |y - y(s)| over unit s.
 
-    For a fixed set L of lit photodiodes the model is linear, y = k M_L s. The sets that occur are
-    collected once per constellation from 20,000 directions; per call every set's solution
-    s_L = M_L^-1 y / k is normalised and the one whose own lit set is L (consistent) with the
-    smallest residual |y - k M_L s_L| wins. For a noise-free y this returns the true s exactly.
+    y(s) is linear for a fixed set L of lit photodiodes, y = k M_L s, but the set changes with s
+    and the fields of view make y jump at their edges, so the fit is found in two steps:
+
+    1. candidates: for every set L that occurs (collected once per constellation from 20,000
+       directions) the normalised s_L = M_L^-1 y / k; the one whose *full model* y(s_L) (with its
+       own lit set) is closest to y wins;
+    2. refinement: Gauss-Newton on the sphere with the full model, a step kept only if it lowers
+       the misfit (a step across a field-of-view edge that makes it worse is halved).
+
+    Without noise this returns the true s exactly. With noise, taking the set-wise solution only
+    when its lit set is self-consistent (our first version) lost the fit near field-of-view edges:
+    on the paper's layout with 2 % photodiode noise the mean error is 4.9 deg that way against
+    2.9 deg for a full least-squares fit (measured with a general-purpose minimiser); this
+    estimator is within 0.1 deg of the latter (tests/test_estimators.py).
     """
 
     def __init__(self, constellation, samples=20000):
@@ -76,29 +139,80 @@ class SunFromCss:
                       constellation.normals_B)
         good = np.abs(np.linalg.det(m)) > 1e-9        # at least three independent normals
         self.patterns = patterns[good]
-        self.matrices = m[good]
-        self.inverses = np.linalg.inv(self.matrices)
+        self.inverses = np.linalg.inv(m[good])
+        self._inverses_flat = self.inverses.reshape(-1, 3)         # one 2-D product per call
+        self._normals = constellation.normals_B
+        self._weighted_normals = constellation.normals_B * weights[:, None]
+        # n . s must exceed 0 and reach cos fov: one comparison with the larger of the two
+        # (equality with cos fov, a set of measure zero, counts as outside here)
+        self._threshold = np.maximum(constellation.cos_fov, 0.0)
+        self.last_matrix = np.eye(3)
 
-    def __call__(self, y_B, factor=1.0):
+    def _misfit(self, y, s, factor):
+        """(|y - y(s)|^2, y(s), k M(s)) with the full model."""
+        h, M = vector_and_jacobian(self.constellation, s, factor)
+        r1, r2, r3 = y[0] - h[0], y[1] - h[1], y[2] - h[2]
+        return r1 * r1 + r2 * r2 + r3 * r3, h, M
+
+    def __call__(self, y_B, factor=1.0, iterations=6):
         """(3,) unit sun vector for ``y_B`` [A] and the flux factor k; ``None`` if y vanishes."""
-        y = np.asarray(y_B, dtype=float)
-        if not (float(y @ y) > 1e-18 and factor > 0.0):
+        y = [float(v) for v in y_B]
+        if not (y[0] * y[0] + y[1] * y[1] + y[2] * y[2] > 1e-18 and factor > 0.0):
             return None
-        s = self.inverses @ (y / factor)                # (p, 3)
-        s /= np.linalg.norm(s, axis=1)[:, None]
-        c = s @ self.constellation.normals_B.T
-        consistent = np.all(((c > 0.0) & (c >= self.constellation.cos_fov)) == self.patterns,
-                            axis=1)
-        residual = y[None, :] - factor * np.einsum("pij,pj->pi", self.matrices, s)
-        cost = np.einsum("pi,pi->p", residual, residual)
-        cost = np.where(consistent, cost, cost + 1e6)   # prefer consistent solutions
-        best = int(np.argmin(cost))
-        self.last_matrix = self.matrices[best] * factor  # k M_L of the chosen lit set
-        return s[best]
+        # 1. candidates, all sets at once (numpy: there are hundreds of them)
+        y_arr = np.array(y)
+        cand = (self._inverses_flat @ (y_arr / factor)).reshape(-1, 3)     # (p, 3)
+        cand /= np.sqrt(np.einsum("pi,pi->p", cand, cand))[:, None]
+        c = cand @ self._normals.T                                  # (p, k)
+        residual = y_arr - factor * (np.where(c > self._threshold, c, 0.0)
+                                     @ self._weighted_normals)
+        best = int(np.argmin(np.einsum("pi,pi->p", residual, residual)))
+        s = cand[best].tolist()
+        cost, h, M = self._misfit(y, s, factor)
+        # 2. Gauss-Newton on the sphere: s(d) = normalise(s + T d) with T = [t1 t2] a tangent
+        #    basis; the Jacobian of y along it is k M T (M s has no part along the tangents)
+        for _ in range(iterations):
+            r = (y[0] - h[0], y[1] - h[1], y[2] - h[2])
+            t1, t2 = _tangents(s)
+            a = [M[i][0] * t1[0] + M[i][1] * t1[1] + M[i][2] * t1[2] for i in range(3)]
+            b = [M[i][0] * t2[0] + M[i][1] * t2[1] + M[i][2] * t2[2] for i in range(3)]
+            aa = a[0] * a[0] + a[1] * a[1] + a[2] * a[2]
+            ab = a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+            bb = b[0] * b[0] + b[1] * b[1] + b[2] * b[2]
+            ar = a[0] * r[0] + a[1] * r[1] + a[2] * r[2]
+            br = b[0] * r[0] + b[1] * r[1] + b[2] * r[2]
+            det = aa * bb - ab * ab
+            if not det > 1e-18:
+                break
+            d1, d2 = (bb * ar - ab * br) / det, (aa * br - ab * ar) / det
+            if d1 * d1 + d2 * d2 < 1e-8:
+                break            # converged: the step is below 1e-4 rad (0.006 deg)
+            step, improved = 1.0, False
+            for _halve in range(3):
+                t = [s[i] + step * (d1 * t1[i] + d2 * t2[i]) for i in range(3)]
+                norm = math.sqrt(t[0] * t[0] + t[1] * t[1] + t[2] * t[2])
+                t = [t[0] / norm, t[1] / norm, t[2] / norm]
+                new_cost, new_h, new_M = self._misfit(y, t, factor)
+                if new_cost < cost:
+                    improved = True
+                    break
+                step *= 0.5
+            if not improved:
+                break
+            s, cost, h, M = t, new_cost, new_h, new_M
+        self.last_matrix = np.array(M)                   # k M of the lit set at the solution
+        return np.array(s)
 
     def angular_std(self, s_B, vector_std):
         """[rad] 1-sigma angular error of the last solution ``s_B`` for a CSS vector noise of
-        ``vector_std`` [A] per component: the noise over the weaker tangent gain of k M_L."""
-        tangent = np.eye(3) - np.outer(s_B, s_B)
-        gains = np.linalg.eigvalsh(tangent @ self.last_matrix @ tangent)
-        return vector_std / max(gains[1], 1e-9)       # gains[0] is the radial zero
+        ``vector_std`` [A] per component: the noise over the weaker tangent gain of k M (the
+        smaller eigenvalue of M on the tangent plane of s)."""
+        t1, t2 = _tangents(tuple(map(float, s_B)))
+        M = self.last_matrix.tolist()
+        Mt1 = [M[i][0] * t1[0] + M[i][1] * t1[1] + M[i][2] * t1[2] for i in range(3)]
+        Mt2 = [M[i][0] * t2[0] + M[i][1] * t2[1] + M[i][2] * t2[2] for i in range(3)]
+        a = t1[0] * Mt1[0] + t1[1] * Mt1[1] + t1[2] * Mt1[2]
+        b = t1[0] * Mt2[0] + t1[1] * Mt2[1] + t1[2] * Mt2[2]
+        d = t2[0] * Mt2[0] + t2[1] * Mt2[1] + t2[2] * Mt2[2]
+        weaker = 0.5 * (a + d - math.sqrt((a - d) ** 2 + 4.0 * b * b))
+        return vector_std / max(weaker, 1e-9)
