@@ -13,3 +13,16 @@ def per_step(func, steps, repeats=5):
             func(k)
         samples.append((time.perf_counter() - t0) / steps * 1e6)
     return statistics.median(samples)
+
+
+def per_step_spread(func, steps, repeats=11):
+    """(best, median) over ``repeats`` of the mean time per call of ``func(k)`` [us]. On a shared
+    machine the best repeat is the one least disturbed by other processes (the convention of
+    Python's timeit); the median shows how much the disturbance costs."""
+    samples = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for k in range(steps):
+            func(k)
+        samples.append((time.perf_counter() - t0) / steps * 1e6)
+    return min(samples), statistics.median(samples)

@@ -31,6 +31,25 @@ class CampaignError(ValueError):
     """A campaign cannot start: bad arguments, an unreachable scheduler, a folder in use."""
 
 
+# Dask configuration of the local cluster's workers: a run is seconds of pure Python in the task
+# thread, and Dask's statistical profiler (a thread that samples it every 10 ms under the GIL) and
+# its 20 ms event-loop tick only take CPU from it. For a cluster of your own, put the same keys
+# in the workers' Dask configuration.
+QUIET_WORKERS = {"distributed.worker.profile.enabled": False,
+                 "distributed.admin.tick.interval": "100ms"}
+
+
+def local_cluster(workers):
+    """A ``distributed.LocalCluster`` of ``workers`` processes of one thread each, no dashboard,
+    configured with QUIET_WORKERS (the nannies hand the configuration to their workers)."""
+    import dask
+    from distributed import LocalCluster
+
+    with dask.config.set(QUIET_WORKERS):
+        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                            dashboard_address=None)
+
+
 def run_seed(master_seed, index):
     """Seed of run ``index`` of a campaign with ``master_seed`` (stable across machines)."""
     state = np.random.SeedSequence([int(master_seed), int(index)]).generate_state(1, np.uint32)
@@ -155,7 +174,7 @@ def run_campaign(scenario, runs, out_dir, workers=2, scheduler=None, master_seed
     todo = [i for i in range(runs) if i not in done]
     failed = {}
     if todo:
-        from distributed import Client, LocalCluster, as_completed
+        from distributed import Client, as_completed
 
         cluster = None
         own_client = client is None
@@ -166,8 +185,7 @@ def run_campaign(scenario, runs, out_dir, workers=2, scheduler=None, master_seed
                 except (OSError, TimeoutError) as exc:
                     raise CampaignError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
             elif own_client:
-                cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                       dashboard_address=None)
+                cluster = local_cluster(workers)
                 client = Client(cluster)
             try:
                 futures = {}
@@ -212,4 +230,5 @@ def run_campaign(scenario, runs, out_dir, workers=2, scheduler=None, master_seed
     return summary
 
 
-__all__ = ["run_campaign", "run_one", "run_seed", "nrms_percent", "CampaignError", "ScenarioError"]
+__all__ = ["run_campaign", "run_one", "run_seed", "local_cluster", "nrms_percent", "CampaignError",
+           "ScenarioError"]

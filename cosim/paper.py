@@ -74,11 +74,12 @@ def _pair(e):
     return (e["rms_norm"], e["rms_component"])
 
 
-def table5(seeds=(1, 2, 3), until=1000.0, keep_dir=None, cases=None):
+def table5(seeds=(1, 2, 3), until=1000.0, keep_dir=None, cases=None, logs=None, log_seed=1):
     """Mean attitude errors [deg] of the paper's attitude scenarios, averaged over ``seeds``.
 
     Returns {(sensors, correction, method): {"mean_deg", "sun_line_mean_deg", "other_mean_deg",
-    "per_seed": [...]}}.
+    "per_seed": [...]}}. With a dict ``logs``, each case's log of seed ``log_seed`` is kept there
+    under its (sensors, correction, method) key.
     """
     cases = cases or list(PAPER_TABLE5)
     out = {}
@@ -89,6 +90,8 @@ def table5(seeds=(1, 2, 3), until=1000.0, keep_dir=None, cases=None):
             log = _run(scenario, seed, [f"filter.method={method!r}".replace("'", '"'),
                                         f'filter.sensors="{sensors}"'], keep_dir=keep_dir)
             per.append(evaluate.attitude_errors(log, until=until))
+            if logs is not None and seed == log_seed:
+                logs[(sensors, correction, method)] = log
         out[(sensors, correction, method)] = {
             "mean_deg": float(np.mean([p["mean_deg"] for p in per])),
             "sun_line_mean_deg": float(np.mean([p["sun_line_mean_deg"] for p in per])),

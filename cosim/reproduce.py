@@ -19,9 +19,9 @@ import numpy as np
 from . import evaluate, sweeps
 from .master import run
 from .mcapread import read_log
-from .montecarlo import run_campaign
+from .montecarlo import local_cluster, run_campaign
 from .paper import PAPER_TABLE4, PAPER_TABLE5, table4, table5
-from .scenario import apply_overrides, load
+from .scenario import load
 
 PAPER_TABLE6 = {  # (sensors, method): (Model 4, AR) attitude NRMS [%]
     ("tam_css", "svd"): (1.20, 1.82), ("tam_css", "svd_ekf"): (0.53, 1.01),
@@ -169,7 +169,9 @@ def _fig18(out, logs):
         plt.close(fig)
 
 
-def _attitude_figures(out, logs_dir):
+def _attitude_figures(out, logs, seed):
+    """Fig. 20 and 21 from Table 5's logs of one seed (``logs``: {(sensors, correction, method):
+    log})."""
     plt = _plt()
     figures = {"fig20a_tam_css_model4": ("tam_css", "model4", ("svd", "svd_ekf", "ekf")),
                "fig20b_tam_css_ar": ("tam_css", "ar", ("svd", "svd_ekf", "ekf")),
@@ -178,20 +180,13 @@ def _attitude_figures(out, logs_dir):
     for name, (sensors, correction, methods) in figures.items():
         fig, ax = plt.subplots(figsize=(9, 4))
         for method in methods:
-            scenario = "paper-attitude-ar" if correction == "ar" else "paper-attitude-model4"
-            sc = apply_overrides(load(scenario, seed=1), [f'filter.method="{method}"',
-                                                          f'filter.sensors="{sensors}"'])
-            path = logs_dir / f"{name}_{method}.mcap"
-            if path.exists():
-                path.unlink()
-            run(sc, path, say=lambda line: None)
-            e = evaluate.attitude_errors(read_log(path))
+            e = evaluate.attitude_errors(logs[(sensors, correction, method)])
             ax.semilogy(np.arange(len(e["series_deg"])), np.maximum(e["series_deg"], 1e-4),
                         label=f"{METHOD_NAMES[method]} (mean {e['mean_deg']:.2f} deg)")
         ax.set_xlabel("time [s]")
         ax.set_ylabel("attitude error [deg]")
         ax.set_title(f"{name.split('_')[0].replace('fig', 'Fig. ')}: {sensors.upper()}, "
-                     f"{'AR model' if correction == 'ar' else 'Model 4'} (seed 1)")
+                     f"{'AR model' if correction == 'ar' else 'Model 4'} (seed {seed})")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend()
         fig.tight_layout()
@@ -200,12 +195,11 @@ def _attitude_figures(out, logs_dir):
 
 
 def _table6(out, runs, workers, say):
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
     cases = [("tam_css", "svd"), ("tam_css", "svd_ekf"), ("tam_css", "ekf"), ("css", "ekf")]
     result = {}
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           dashboard_address=None)
+    cluster = local_cluster(workers)
     client = Client(cluster)
     try:
         for sensors, method in cases:
@@ -247,8 +241,10 @@ def reproduce(out_dir, runs=100, seeds=(1, 2, 3), workers=2, orbits=3.0, say=pri
     timings["albedo scenario"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    t5 = table5(seeds)
-    _attitude_figures(out, out / "logs")
+    figure_logs = {}
+    figure_seed = 1 if 1 in seeds else seeds[0]
+    t5 = table5(seeds, logs=figure_logs, log_seed=figure_seed)
+    _attitude_figures(out, figure_logs, figure_seed)
     timings["attitude scenarios"] = time.perf_counter() - t0
     say("Table 5, Fig. 20, 21: done")
 

@@ -124,6 +124,20 @@ def test_noise_statistics_bias_scale_and_seed():
     assert [again.evaluate(r, s, [0, 0, 0], 1.0, 0.0)["I"][0] for _ in range(5)] == samples[:5].tolist()
 
 
+def test_relative_noise_scales_with_the_current_and_leaves_dark_photodiodes_clean():
+    c = Constellation([{"normal_B": [1, 0, 0], "fov_deg": 60, "i_max_A": 2.0},
+                       {"normal_B": [-1, 0, 0], "fov_deg": 60, "i_max_A": 2.0}])
+    core = CssAlbedoCore(c, None, noise_std=0.02, seed=4, noise_model="relative")
+    r, s = np.array([7.1e6, 0, 0]), np.array([AU, 0, 0])
+    samples = np.array([core.evaluate(r, s, [0, 0, 0], 1.0, 0.0)["I"] for _ in range(4000)])
+    lit = 2.0 * (AU / np.linalg.norm(s - r)) ** 2
+    # std = noise_std I / I_max = 0.02 * lit / 2 on the lit one, nothing on the dark one
+    assert abs(samples[:, 0].std() / (0.02 * lit / 2.0) - 1) < 4 / math.sqrt(8000), samples[:, 0].std()
+    assert np.all(samples[:, 1] == 0.0)
+    with pytest.raises(ConfigError, match="noise_model='gaussian': choose one of absolute, relative"):
+        CssAlbedoCore(c, None, noise_model="gaussian")
+
+
 def test_core_refuses_bad_settings_and_nan_inputs():
     c = Constellation.default()
     with pytest.raises(ConfigError, match="albedo_model='cloudy': choose one of map, lookup, constant, none"):

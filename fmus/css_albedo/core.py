@@ -47,18 +47,24 @@ def make_albedo_map(albedo_model, albedo_map=None, albedo_constant=0.29, lookup_
     return default_map(months.get(int(lookup_season), 7), say=say)
 
 
+NOISE_MODELS = ("absolute", "relative")
+
+
 class CssAlbedoCore(Stateful):
     """Currents of a CSS constellation with albedo (paper Eq. 5-8, 25).
 
-    ``CssAlbedoCore(constellation, albedo_map, planet_radius=R_EARTH_MEAN, noise_std=0.02, seed=0)``:
-    a :class:`Constellation`; an :class:`AlbedoMap` or ``None`` (no albedo); radius [m]; white
-    noise [A] per photodiode and sample; seed of the noise.
+    ``CssAlbedoCore(constellation, albedo_map, planet_radius=R_EARTH_MEAN, noise_std=0.02, seed=0,
+    noise_model="absolute")``: a :class:`Constellation`; an :class:`AlbedoMap` or ``None`` (no
+    albedo); radius [m]; white noise per photodiode and sample; seed of the noise.
+    ``noise_model``: "absolute" (DESIGN.md, the default): ``noise_std`` [A] on every photodiode,
+    lit or not; "relative": ``noise_std`` [A] times I / I_max, a noise proportional to the
+    photodiode's noise-free current I (none on a dark photodiode).
     """
 
     STATE = ("rng", "values")
 
     def __init__(self, constellation, albedo_map, planet_radius=R_EARTH_MEAN, noise_std=0.02,
-                 seed=0):
+                 seed=0, noise_model="absolute"):
         if not isinstance(constellation, Constellation):
             raise ConfigError("constellation must be a Constellation")
         if not (planet_radius > 0.0 and math.isfinite(planet_radius)):
@@ -67,6 +73,10 @@ class CssAlbedoCore(Stateful):
             raise ConfigError(f"noise_std={noise_std} A must be >= 0")
         if isinstance(seed, bool) or int(seed) != seed or seed < 0:
             raise ConfigError(f"seed={seed!r} must be an integer >= 0")
+        if noise_model not in NOISE_MODELS:
+            raise ConfigError(f"noise_model={noise_model!r}: choose one of "
+                              f"{', '.join(NOISE_MODELS)}")
+        self.noise_model = noise_model
         self.constellation = constellation
         self.albedo_map = albedo_map
         self.integrator = None if albedo_map is None else albedo_map.integrator(planet_radius)
@@ -105,7 +115,10 @@ class CssAlbedoCore(Stateful):
         albedo = c.scale * albedo
         current = c.scale * direct + albedo + c.bias
         if self.noise_std > 0.0:
-            current = current + self.noise_std * self.rng.standard_normal(len(c))
+            draw = self.rng.standard_normal(len(c))
+            if self.noise_model == "relative":
+                draw *= current / c.i_max
+            current = current + self.noise_std * draw
         out = self.values
         out["I"] = current.tolist()
         out["I_albedo"] = albedo.tolist()

@@ -58,7 +58,11 @@ class CssAlbedo(CoreSlave):
                        "or all (Table 2)")
         self.add_param("lookup_season", 3, description="lookup season 1 DJF, 2 MAM, 3 JJA, 4 SON")
         self.add_param("planet_radius", R_EARTH_MEAN, "m", "radius of the spherical planet")
-        self.add_param("noise_std", 0.02, "A", "photodiode white noise, 1 sigma per sample")
+        self.add_param("noise_std", 0.02, "A", "photodiode white noise, 1 sigma per sample (with "
+                       "noise_model relative: at I = I_max, scaled by I / I_max)")
+        self.add_param("noise_model", "absolute", description="absolute (noise_std on every "
+                       "photodiode, DESIGN.md) or relative (proportional to the noise-free "
+                       "current, none on a dark photodiode)")
         self.add_param("seed", 0, description="seed of the photodiode noise")
         self.add_input("r_BN_N", 3, "m", "spacecraft position in N (TEME)", start=[7.1e6, 0.0, 0.0])
         self.add_input("r_SN_N", 3, "m", "sun position from the Earth's centre in N",
@@ -80,7 +84,7 @@ class CssAlbedo(CoreSlave):
             p["albedo_constant"], p["lookup_sky"], p["lookup_season"],
             say=lambda line: self.log(line, Fmi2Status.warning))
         return CssAlbedoCore(self.constellation, amap, p["planet_radius"], p["noise_std"],
-                             p["seed"])
+                             p["seed"], p["noise_model"])
 
     def _evaluate(self):
         i = self.inputs

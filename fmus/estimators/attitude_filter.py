@@ -98,10 +98,11 @@ def kinematics_jacobian(sigma, omega):
 
 def shadow_switch(sigma, P):
     """(sigma, P) after switching to the shadow set when |sigma| > 1, else unchanged."""
-    s1, s2, s3 = sigma.tolist() if isinstance(sigma, np.ndarray) else map(float, sigma)
+    is_array = isinstance(sigma, np.ndarray)
+    s1, s2, s3 = sigma.tolist() if is_array else map(float, sigma)
     ss = s1 * s1 + s2 * s2 + s3 * s3
     if ss <= 1.0:
-        return np.array([s1, s2, s3]), P
+        return (sigma if is_array else _array((s1, s2, s3))), P
     s = np.array([s1, s2, s3])
     J = (2.0 * np.outer(s, s) - ss * np.eye(3)) / (ss * ss)
     P = P.copy()
@@ -146,13 +147,13 @@ def propagate(sigma, bias, P, omega_start, omega_end, dt, gyro_noise_std, bias_r
           q * 2 * (s2 * s1 + s3), q * (c + 2 * s2 * s2), q * 2 * (s2 * s3 - s1))
     r2 = (h * (s3 * m1 - m3 * s1 + m2), h * (s3 * m2 - m3 * s2 - m1), h * sw,
           q * 2 * (s3 * s1 - s2), q * 2 * (s3 * s2 + s1), q * (c + 2 * s3 * s3))
-    rows = []
+    flat = []
     for i, own in enumerate((r0, r1, r2)):
         a0, a1, a2 = 0.5 * own[0], 0.5 * own[1], 0.5 * own[2]
         row = [own[j] + a0 * r0[j] + a1 * r1[j] + a2 * r2[j] for j in range(6)]
         row[i] += 1.0
-        rows.append(row)
-    Phi = _array(rows + _PHI_BOTTOM)
+        flat += row
+    Phi = _fromiter(flat + _PHI_BOTTOM, float, 36).reshape(6, 6)
     P_new = Phi @ P @ Phi.T
     q_att = (gyro_noise_std * dt * (1.0 + ss) / 4.0) ** 2
     q_bias = bias_rw_std ** 2 * dt
@@ -169,8 +170,9 @@ def propagate(sigma, bias, P, omega_start, omega_end, dt, gyro_noise_std, bias_r
     return shadow_switch(s_new, P_new)
 
 
-_PHI_BOTTOM = [[0.0, 0.0, 0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
-               [0.0, 0.0, 0.0, 0.0, 0.0, 1.0]]
+_PHI_BOTTOM = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0,
+               0.0, 0.0, 0.0, 0.0, 0.0, 1.0]          # the rows [0 I] of Phi, flat
+_fromiter = np.fromiter
 _DIAG = np.array([0, 7, 14, 21, 28, 35])          # flat indices of the diagonal of a 6x6
 _ZERO3 = (0.0, 0.0, 0.0)
 _H_ATTITUDE = np.eye(3)          # the SVD-aided EKF's H = [I 0] (kalman_update: on sigma only)
@@ -400,20 +402,25 @@ class AttitudeFilterCore(Stateful):
         elif sun_ok or tam_ok:
             sigma = tuple(map(float, self.sigma))
             G = _rotation_gain(*sigma)        # shared by both Jacobians, see rotated_jacobian
-            rows, innov = [], []
+            flat, innov = [], []
             if sun_ok:
                 s_B = mrp_rotate(sigma, s_N)
                 h, M = vector_and_jacobian(self.constellation, s_B, factor)
                 innov_css = (y[0] - h[0], y[1] - h[1], y[2] - h[2])
-                rows += _matmul3(M, _cross_rows(s_B, G))
+                for row in _matmul3(M, _cross_rows(s_B, G)):
+                    flat += row
                 innov += innov_css
             if tam_ok:
                 b_B = mrp_rotate(sigma, B_ref)
                 innov_tam = (B_meas[0] - b_B[0], B_meas[1] - b_B[1], B_meas[2] - b_B[2])
-                rows += _cross_rows(b_B, G)
+                for row in _cross_rows(b_B, G):
+                    flat += row
                 innov += innov_tam
-            x, self.P, ok, _ = kalman_update(x, self.P, _array(innov), _array(rows),
-                                             self._noise(sun_ok, tam_ok), self.gate)
+            m = len(innov)
+            x, self.P, ok, _ = kalman_update(
+                x, self.P, _fromiter(innov, float, m),
+                _fromiter(flat, float, 3 * m).reshape(m, 3), self._noise(sun_ok, tam_ok),
+                self.gate)
             self.rejected += 0 if ok else 1
         self.sigma, self.bias = x[:3], x[3:]
         self.sigma, self.P = shadow_switch(self.sigma, self.P)

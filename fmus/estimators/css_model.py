@@ -22,14 +22,18 @@ from ..common.constants import AU
 
 
 def _rows(constellation):
-    """[(n1, n2, n3, gain [A], threshold)] per photodiode, cached on the constellation: the normal,
-    I_max times the scale factor, and the cosine n . s must exceed (and reach cos fov)."""
+    """Per photodiode, cached on the constellation: (n1, n2, n3, threshold, g n1, g n2, g n3,
+    g n1 n1, g n1 n2, g n1 n3, g n2 n2, g n2 n3, g n3 n3) with g = I_max times the scale factor
+    [A]; n . s must exceed 0 and reach the threshold cos fov."""
     rows = getattr(constellation, "_css_model_rows", None)
     if rows is None:
-        rows = [(float(n[0]), float(n[1]), float(n[2]), float(g), float(cf))
-                for n, g, cf in zip(constellation.normals_B,
-                                    constellation.i_max * constellation.scale,
-                                    constellation.cos_fov)]
+        rows = []
+        for n, g, cf in zip(constellation.normals_B.tolist(),
+                            (constellation.i_max * constellation.scale).tolist(),
+                            constellation.cos_fov.tolist()):
+            n1, n2, n3 = n
+            rows.append((n1, n2, n3, cf, g * n1, g * n2, g * n3, g * n1 * n1, g * n1 * n2,
+                         g * n1 * n3, g * n2 * n2, g * n2 * n3, g * n3 * n3))
         constellation._css_model_rows = rows
     return rows
 
@@ -43,38 +47,35 @@ def lit(constellation, s_B):
 def predicted_vector(constellation, s_B, factor=1.0):
     """[A] (y1, y2, y3) the noise-free direct-sun CSS vector y(s) (Eq. 5, 25) for the unit vector
     ``s_B`` (3 floats); ``factor``: shadow fraction times (AU / d_sun)^2."""
-    s1, s2, s3 = (float(v) for v in s_B)
+    s1, s2, s3 = s_B
     y1 = y2 = y3 = 0.0
-    for n1, n2, n3, g, cf in _rows(constellation):
+    for n1, n2, n3, cf, gn1, gn2, gn3, _, _, _, _, _, _ in _rows(constellation):
         c = n1 * s1 + n2 * s2 + n3 * s3
         if c > 0.0 and c >= cf:
-            w = g * c
-            y1 += w * n1
-            y2 += w * n2
-            y3 += w * n3
+            y1 += c * gn1
+            y2 += c * gn2
+            y3 += c * gn3
     return (y1 * factor, y2 * factor, y3 * factor)
 
 
 def vector_and_jacobian(constellation, s_B, factor=1.0):
     """(y(s) (3,), dy/ds = k M(s) as nested lists (3, 3)) in one pass over the photodiodes (the
     filter's measurement model and its Jacobian)."""
-    s1, s2, s3 = (float(v) for v in s_B)
+    s1, s2, s3 = s_B
     y1 = y2 = y3 = 0.0
     m11 = m12 = m13 = m22 = m23 = m33 = 0.0
-    for n1, n2, n3, g, cf in _rows(constellation):
+    for n1, n2, n3, cf, gn1, gn2, gn3, g11, g12, g13, g22, g23, g33 in _rows(constellation):
         c = n1 * s1 + n2 * s2 + n3 * s3
         if c > 0.0 and c >= cf:
-            w = g * c
-            y1 += w * n1
-            y2 += w * n2
-            y3 += w * n3
-            g1, g2 = g * n1, g * n2
-            m11 += g1 * n1
-            m12 += g1 * n2
-            m13 += g1 * n3
-            m22 += g2 * n2
-            m23 += g2 * n3
-            m33 += g * n3 * n3
+            y1 += c * gn1
+            y2 += c * gn2
+            y3 += c * gn3
+            m11 += g11
+            m12 += g12
+            m13 += g13
+            m22 += g22
+            m23 += g23
+            m33 += g33
     k = factor
     return ((y1 * k, y2 * k, y3 * k),
             [[m11 * k, m12 * k, m13 * k], [m12 * k, m22 * k, m23 * k], [m13 * k, m23 * k, m33 * k]])
@@ -120,9 +121,10 @@ class SunFromCss:
        directions) the normalised s_L = M_L^-1 y / k; the one whose *full model* y(s_L) (with its
        own lit set) is closest to y wins;
     2. refinement: Gauss-Newton on the sphere with the full model, a step kept only if it lowers
-       the misfit (a step across a field-of-view edge that makes it worse is halved).
+       the misfit (a step across a field-of-view edge that makes it worse is halved), until the
+       step is below 1e-4 rad.
 
-    Without noise this returns the true s exactly. With noise, taking the set-wise solution only
+    Without noise this returns the true s (to 0.01 deg, tested). With noise, taking the set-wise solution only
     when its lit set is self-consistent (our first version) lost the fit near field-of-view edges:
     on the paper's layout with 2 % photodiode noise the mean error is 4.9 deg that way against
     2.9 deg for a full least-squares fit (measured with a general-purpose minimiser); this
