@@ -364,11 +364,16 @@ def _report(out, t4, cost, t5, t6, stds, runs, seeds, timings, maps):
               "- The albedo errors are larger in absolute terms than the paper's: under our noise model "
               "the raw albedo measurement has about 0.056 A of noise per component; the ratios (AR against "
               "Model 4 alone, AR against the raw measurement) are what compare.",
-              "- The single-frame SVD is an order of magnitude worse than the paper's: one CSS vector "
-              "with 2 % noise on all 24 photodiodes gives the sun direction only to about 3.5 deg "
-              "(median) even with the albedo removed exactly, and near-parallel field and sun make the "
-              "rotation about them ill-determined. The paper's noise model must have left a much "
-              "cleaner sun vector.",
+              "- The single-frame SVD is several times worse than the paper's. Along the seed-1 "
+              "trajectory of the attitude scenarios, with the albedo removed exactly, one CSS vector "
+              "with 2 % of I_max noise on all 24 photodiodes gives the sun direction to 3.0 deg on "
+              "average, and the SVD to 4.1 deg (field and sun are often near-parallel, which leaves "
+              "the rotation about them ill-determined); with noise relative to each photodiode's "
+              "current (`css.noise_model = \"relative\"`) the bound is 1.7 deg. With Model 4 the "
+              "correction itself leaves 0.43 A of the albedo vector (0.29 against clear-sky albedos "
+              "near 0.12), 5 deg in the sun direction: 9 deg for the SVD at the true attitude. The "
+              "paper's SVD numbers need a much smaller albedo residual and noise than our validated "
+              "albedo and DESIGN.md's noise model give.",
               "- The filters' errors depend on the gyro (1e-4 rad/s) and magnetometer (300 nT) noise, "
               "which are ours, not the paper's (it does not state them). Rows of Table 5 where ours "
               "exceed the paper's: " + (", ".join(

@@ -62,3 +62,26 @@ def test_css_only_is_worse_and_mostly_about_the_sun_line(attitude_table):
     both = attitude_table[("tam_css", "ar", "ekf")]
     assert css["mean_deg"] > both["mean_deg"]
     assert css["sun_line_mean_deg"] > both["sun_line_mean_deg"]
+
+
+def test_svd_bound_under_design_noise_is_above_the_papers_svd_and_falls_with_cleaner_noise():
+    """examples/svd_bounds.py: the SVD with the albedo removed exactly is limited by the CSS noise
+    model; under DESIGN.md's (2 % of I_max on every photodiode) even that bound exceeds the
+    paper's SVD error with Model 4 (1.87 deg), and it falls with less noise."""
+    import re
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    env = dict(os.environ, ALBEDO_COSIM_DATA=str(ALBEDO_DATA))
+    root = Path(__file__).resolve().parent.parent
+    done = subprocess.run([sys.executable, str(root / "examples" / "svd_bounds.py")], cwd=root,
+                          env=env, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    means = {m.group(1).strip(): float(m.group(2)) for m in
+             re.finditer(r"^(.+?)\s{2,}([0-9.]+)\s+[0-9.]+\s+[0-9.]+$", done.stdout, re.M)}
+    assert len(means) == 6, done.stdout
+    assert means["logged, albedo removed exactly"] > 1.87, done.stdout
+    assert (means["absolute noise, all photodiodes"] > means["relative noise"]
+            > means["no CSS noise"]), done.stdout
+    assert means["logged, Model 4 correction"] > means["logged, albedo removed exactly"], done.stdout
