@@ -288,11 +288,11 @@ class AlbedoEstimatorCore(Stateful):
         """One sample; returns ``self.values`` (albedo_meas_B, albedo_est_B, y_corr_B, ...)."""
         out = self.values
         # plain floats from here on: numpy scalars make every operation below several times slower
-        y = [float(v) for v in y_css_B]
-        sigma = tuple(float(v) for v in sigma_BN)
-        s_N = tuple(float(v) for v in sHat_N)
-        r_N = tuple(float(v) for v in r_BN_N)
-        omega = tuple(float(v) for v in omega_B)
+        y = list(map(float, y_css_B))
+        sigma = tuple(map(float, sigma_BN))
+        s_N = tuple(map(float, sHat_N))
+        r_N = tuple(map(float, r_BN_N))
+        omega = tuple(map(float, omega_B))
         shadow, sun_distance = float(shadow), float(sun_distance)
         total = (sum(y) + sum(sigma) + sum(s_N) + shadow + sun_distance + sum(r_N) + sum(omega)
                  + (sum(albedo_model_B) if albedo_model_B is not None else 0.0))
