@@ -243,7 +243,7 @@ def reproduce(out_dir, runs=100, seeds=(1, 2, 3), workers=2, orbits=3.0, say=pri
     t0 = time.perf_counter()
     figure_logs = {}
     figure_seed = 1 if 1 in seeds else seeds[0]
-    t5 = table5(seeds, logs=figure_logs, log_seed=figure_seed)
+    t5 = table5(seeds, keep_dir=str(out / "logs"), logs=figure_logs, log_seed=figure_seed)
     _attitude_figures(out, figure_logs, figure_seed)
     timings["attitude scenarios"] = time.perf_counter() - t0
     say("Table 5, Fig. 20, 21: done")
