@@ -307,7 +307,10 @@ class AttitudeFilterCore(Stateful):
         self.P = np.eye(6)
         self.omega_prev = None
         self.skipped = self.rejected = self.repairs = 0
-        self._R_cache = {}
+        # R of the stacked measurement (CSS rows first) for each combination of sensors
+        self._R = {(True, True): np.block([[self.R_css, np.zeros((3, 3))],
+                                          [np.zeros((3, 3)), self.R_tam]]),
+                   (True, False): self.R_css, (False, True): self.R_tam}
         self.values = {"sigma_BN_est": [0.0] * 3, "omega_est_B": [0.0] * 3,
                        "gyro_bias_est_B": [0.0] * 3, "P_sigma_diag": [0.0] * 3,
                        "P_bias_diag": [0.0] * 3,
@@ -340,19 +343,6 @@ class AttitudeFilterCore(Stateful):
         a_css = self.sun_from_css.angular_std(s_B, math.sqrt(self.R_css[0, 0])) ** -2
         C, P_theta = wahba_svd([b_tam, s_B], [r_tam, sHat_N], [a_tam, a_css])
         return quat_to_mrp(dcm_to_quat(C)), P_theta
-
-    def _noise(self, sun, tam):
-        """R of the stacked measurement (CSS rows first), built once per combination."""
-        key = (sun, tam)
-        R = self._R_cache.get(key)
-        if R is None:
-            blocks = ([self.R_css] if sun else []) + ([self.R_tam] if tam else [])
-            n = 3 * len(blocks)
-            R = np.zeros((n, n))
-            for i, block in enumerate(blocks):
-                R[3 * i:3 * i + 3, 3 * i:3 * i + 3] = block
-            self._R_cache[key] = R
-        return R
 
     # --- one step -------------------------------------------------------------------------------
     def step(self, dt, omega_meas, y_corr_B, B_meas_B, sHat_N, B_N, shadow, sun_distance,
@@ -419,7 +409,7 @@ class AttitudeFilterCore(Stateful):
             m = len(innov)
             x, self.P, ok, _ = kalman_update(
                 x, self.P, _fromiter(innov, float, m),
-                _fromiter(flat, float, 3 * m).reshape(m, 3), self._noise(sun_ok, tam_ok),
+                _fromiter(flat, float, 3 * m).reshape(m, 3), self._R[sun_ok, tam_ok],
                 self.gate)
             self.rejected += 0 if ok else 1
         self.sigma, self.bias = x[:3], x[3:]

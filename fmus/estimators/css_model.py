@@ -38,12 +38,6 @@ def _rows(constellation):
     return rows
 
 
-def lit(constellation, s_B):
-    """(k,) bool: the photodiodes that see the unit sun vector ``s_B``."""
-    c = constellation.normals_B @ s_B
-    return (c > 0.0) & (c >= constellation.cos_fov)
-
-
 def predicted_vector(constellation, s_B, factor=1.0):
     """[A] (y1, y2, y3) the noise-free direct-sun CSS vector y(s) (Eq. 5, 25) for the unit vector
     ``s_B`` (3 floats); ``factor``: shadow fraction times (AU / d_sun)^2."""
@@ -140,9 +134,8 @@ class SunFromCss:
         m = np.einsum("pk,ki,kj->pij", patterns * weights, constellation.normals_B,
                       constellation.normals_B)
         good = np.abs(np.linalg.det(m)) > 1e-9        # at least three independent normals
-        self.patterns = patterns[good]
-        self.inverses = np.linalg.inv(m[good])
-        self._inverses_flat = self.inverses.reshape(-1, 3)         # one 2-D product per call
+        # the inverses M_L^-1 stacked as rows, so that all candidates are one 2-D product
+        self._inverses_flat = np.linalg.inv(m[good]).reshape(-1, 3)
         self._normals = constellation.normals_B
         self._weighted_normals = constellation.normals_B * weights[:, None]
         # n . s must exceed 0 and reach cos fov: one comparison with the larger of the two
