@@ -34,6 +34,13 @@ BUILTIN = {
 }
 
 
+def in_field_of_view(c, cos_fov):
+    """The cosine-and-FOV law's cut-off, the one test every model of the project uses: a
+    photodiode sees a source at cosine ``c`` = n . s from its normal when c > 0 and
+    c >= cos(half field of view). Works on floats and on numpy arrays alike."""
+    return (c > 0.0) & (c >= cos_fov)
+
+
 class ConstellationError(ConfigError):
     """A constellation file or table is malformed; the message names the photodiode and field."""
 
@@ -125,7 +132,7 @@ class Constellation:
     def direct(self, sHat_B, shadow=1.0, sun_distance=AU):
         """[A] (k,) noise-free direct-sun currents I_d (Eq. 5) for the unit sun vector ``sHat_B``."""
         c = self.normals_B @ np.asarray(sHat_B, dtype=float)
-        seen = (c > 0.0) & (c >= self.cos_fov)
+        seen = in_field_of_view(c, self.cos_fov)
         return np.where(seen, self.i_max * c, 0.0) * (shadow * (AU / sun_distance) ** 2)
 
     def vector(self, currents):

@@ -54,17 +54,21 @@ class CssAlbedoCore(Stateful):
     """Currents of a CSS constellation with albedo (paper Eq. 5-8, 25).
 
     ``CssAlbedoCore(constellation, albedo_map, planet_radius=R_EARTH_MEAN, noise_std=0.02, seed=0,
-    noise_model="absolute")``: a :class:`Constellation`; an :class:`AlbedoMap` or ``None`` (no
-    albedo); radius [m]; white noise per photodiode and sample; seed of the noise.
-    ``noise_model``: "absolute" (DESIGN.md, the default): ``noise_std`` [A] on every photodiode,
-    lit or not; "relative": ``noise_std`` [A] times I / I_max, a noise proportional to the
-    photodiode's noise-free current I (none on a dark photodiode).
+    noise_model="absolute", clip=True, i_sat_A=0.0)``: a :class:`Constellation`; an
+    :class:`AlbedoMap` or ``None`` (no albedo); radius [m]; white noise per photodiode and sample;
+    seed of the noise.
+    ``noise_model``: "absolute" (the default): ``noise_std`` [A] on every photodiode, lit or not;
+    "relative": ``noise_std`` [A] times I / I_max, a noise proportional to the photodiode's
+    noise-free current I (none on a dark photodiode).
+    ``clip``: a photodiode's current cannot be negative; after the noise it is clipped at 0 (as a
+    real photodiode, and Basilisk's CSS model, are). ``i_sat_A`` [A] > 0: the current saturates
+    there (0: no saturation). ``y_css_B`` is formed from the clipped currents.
     """
 
     STATE = ("rng", "values")
 
     def __init__(self, constellation, albedo_map, planet_radius=R_EARTH_MEAN, noise_std=0.02,
-                 seed=0, noise_model="absolute"):
+                 seed=0, noise_model="absolute", clip=True, i_sat_A=0.0):
         if not isinstance(constellation, Constellation):
             raise ConfigError("constellation must be a Constellation")
         if not (planet_radius > 0.0 and math.isfinite(planet_radius)):
@@ -76,7 +80,11 @@ class CssAlbedoCore(Stateful):
         if noise_model not in NOISE_MODELS:
             raise ConfigError(f"noise_model={noise_model!r}: choose one of "
                               f"{', '.join(NOISE_MODELS)}")
+        if not (i_sat_A >= 0.0 and math.isfinite(i_sat_A)):
+            raise ConfigError(f"i_sat_A={i_sat_A} A must be >= 0 (0: no saturation)")
         self.noise_model = noise_model
+        self.clip = bool(clip)
+        self.i_sat = float(i_sat_A)
         self.constellation = constellation
         self.albedo_map = albedo_map
         self.integrator = None if albedo_map is None else albedo_map.integrator(planet_radius)
@@ -119,6 +127,10 @@ class CssAlbedoCore(Stateful):
             if self.noise_model == "relative":
                 draw *= current / c.i_max
             current = current + self.noise_std * draw
+        if self.clip:
+            current = np.maximum(current, 0.0)
+        if self.i_sat > 0.0:
+            current = np.minimum(current, self.i_sat)
         out = self.values
         out["I"] = current.tolist()
         out["I_albedo"] = albedo.tolist()

@@ -63,6 +63,9 @@ class CssAlbedo(CoreSlave):
         self.add_param("noise_model", "absolute", description="absolute (noise_std on every "
                        "photodiode, DESIGN.md) or relative (proportional to the noise-free "
                        "current, none on a dark photodiode)")
+        self.add_param("clip_at_zero", True, description="clip each current at 0 after the noise "
+                       "(a photodiode cannot deliver a negative current)")
+        self.add_param("i_sat_A", 0.0, "A", "saturation current of a photodiode (0: none)")
         self.add_param("seed", 0, description="seed of the photodiode noise")
         self.add_input("r_BN_N", 3, "m", "spacecraft position in N (TEME)", start=[7.1e6, 0.0, 0.0])
         self.add_input("r_SN_N", 3, "m", "sun position from the Earth's centre in N",
@@ -84,7 +87,7 @@ class CssAlbedo(CoreSlave):
             p["albedo_constant"], p["lookup_sky"], p["lookup_season"],
             say=lambda line: self.log(line, Fmi2Status.warning))
         return CssAlbedoCore(self.constellation, amap, p["planet_radius"], p["noise_std"],
-                             p["seed"], p["noise_model"])
+                             p["seed"], p["noise_model"], p["clip_at_zero"], p["i_sat_A"])
 
     def _evaluate(self):
         i = self.inputs

@@ -35,7 +35,8 @@ from ..common.attitude import mrp_advance, mrp_rotate
 from ..common.constants import R_EARTH_MEAN
 from ..common.errors import ConfigError
 from ..common.state import Stateful
-from .css_model import flux_factor, predicted_vector
+from ..css_albedo.constellation import in_field_of_view
+from .css_model import flux_factor, photodiode_rows, predicted_vector
 
 MODES = ("ar", "model")
 
@@ -76,12 +77,15 @@ class RecursiveLeastSquares:
     ``phi`` (c, p) starts at [1, 0, ...] (a random walk); ``gamma`` (c, p, p) at gamma0 I.
     """
 
-    def __init__(self, p, forgetting=1.0, gamma0=1e3, components=3):
+    def __init__(self, p, forgetting=1.0, gamma0=1e3, components=3, phi0=None):
         if not (0.0 < forgetting <= 1.0):
             raise ConfigError(f"rls_forgetting={forgetting} must be in (0, 1]")
         self.p = p
         self.lam = float(forgetting)
-        self._phi = [[1.0] + [0.0] * (p - 1) for _ in range(components)]
+        start = [1.0] + [0.0] * (p - 1) if phi0 is None else [float(v) for v in phi0]
+        if len(start) != p:
+            raise ConfigError(f"the AR prior has {len(start)} parameters for an AR({p}) model")
+        self._phi = [list(start) for _ in range(components)]
         self._gamma = [[[gamma0 if i == j else 0.0 for j in range(p)] for i in range(p)]
                        for _ in range(components)]
 
@@ -111,17 +115,22 @@ class RecursiveLeastSquares:
                                   [(g10 - k1 * a) / lam, (g11 - k1 * b) / lam]]
             return
         for c, (xc, zc) in enumerate(zip(x, z)):
-            xc = [float(v) for v in xc]
-            g, phi = self._gamma[c], self._phi[c]
-            gx = [sum(g[i][j] * xc[j] for j in range(p)) for i in range(p)]
-            denom = lam + sum(xc[i] * gx[i] for i in range(p))
-            gain = [v / denom for v in gx]
-            err = float(zc) - sum(xc[i] * phi[i] for i in range(p))
-            for i in range(p):
-                phi[i] += gain[i] * err
-                row = g[i]
-                for j in range(p):
-                    row[j] = (row[j] - gain[i] * gx[j]) / lam
+            self.update_one(c, xc, zc)
+
+    def update_one(self, c, xc, zc):
+        """Update series ``c`` alone with the regressors ``xc`` (p,) and the sample ``zc``."""
+        p, lam = self.p, self.lam
+        xc = [float(v) for v in xc]
+        g, phi = self._gamma[c], self._phi[c]
+        gx = [sum(g[i][j] * xc[j] for j in range(p)) for i in range(p)]
+        denom = lam + sum(xc[i] * gx[i] for i in range(p))
+        gain = [v / denom for v in gx]
+        err = float(zc) - sum(xc[i] * phi[i] for i in range(p))
+        for i in range(p):
+            phi[i] += gain[i] * err
+            row = g[i]
+            for j in range(p):
+                row[j] = (row[j] - gain[i] * gx[j]) / lam
 
 
 class CompanionKalman:
@@ -151,10 +160,17 @@ class CompanionKalman:
         """[z_k estimate] per component, as floats."""
         return [xc[0] for xc in self._x]
 
-    def reset(self, z):
+    def reset(self, z, step_var=None):
+        """Start at ``z`` (c,): every state z_k = .. = z_{k-p+1} = z with the measurement variance
+        r; with ``step_var`` [A^2], the past values differ from z by a random walk of that
+        variance per step (cov(z_{k-i}, z_{k-j}) = r + step_var min(i, j)), else independently."""
         p = self.p
         self._x = [[float(v)] * p for v in z]
-        self._P = [[[r if i == j else 0.0 for j in range(p)] for i in range(p)] for r in self.r]
+        if step_var is None:
+            self._P = [[[r if i == j else 0.0 for j in range(p)] for i in range(p)] for r in self.r]
+        else:
+            self._P = [[[r + step_var * min(i, j) for j in range(p)] for i in range(p)]
+                       for r in self.r]
         self.started = True
 
     def shift(self, delta):
@@ -207,6 +223,39 @@ class CompanionKalman:
             self._P[c] = [[P[i][j] - k[i] * k[j] * s for j in range(p)] for i in range(p)]
             out.append(e)
         return out
+
+
+    def update_one(self, c, z, h, H, r):
+        """Correct filter ``c`` alone with a scalar measurement ``z`` whose prediction is ``h`` and
+        whose derivative with respect to the first state is ``H``, variance ``r`` (an extended
+        Kalman update; h = x_0, H = 1, r = self.r[c] is Eq. 37-39). Returns the innovation."""
+        x, P = self._x[c], self._P[c]
+        p = self.p
+        e = float(z) - h
+        ph = [P[i][0] * H for i in range(p)]                # P H^T
+        s = H * ph[0] + r
+        k = [v / s for v in ph]
+        self._x[c] = [x[i] + k[i] * e for i in range(p)]
+        self._P[c] = [[P[i][j] - k[i] * ph[j] for j in range(p)] for i in range(p)]
+        return e
+
+
+_SQRT2 = math.sqrt(2.0)
+_SQRT2PI = math.sqrt(2.0 * math.pi)
+
+
+def clipped_gaussian(mu, std):
+    """(mean, variance, d mean / d mu) of max(0, X) for X ~ N(mu, std^2): the reading of a
+    photodiode whose current cannot be negative, for an expected current ``mu`` [A] and noise
+    ``std`` [A]. mean = mu Phi(a) + std phi(a), a = mu / std; d mean / d mu = Phi(a)."""
+    if not std > 0.0:
+        return max(mu, 0.0), 0.0, 1.0 if mu > 0.0 else 0.0
+    a = mu / std
+    cdf = 0.5 * (1.0 + math.erf(a / _SQRT2))
+    pdf = math.exp(-0.5 * a * a) / _SQRT2PI
+    mean = mu * cdf + std * pdf
+    second = (mu * mu + std * std) * cdf + mu * std * pdf
+    return mean, max(second - mean * mean, 1e-12 * std * std), cdf
 
 
 def sees_sunlit_ground(r_BN_N, sHat_N, radius=R_EARTH_MEAN):
@@ -354,3 +403,192 @@ class AlbedoEstimatorCore(Stateful):
         out["y_corr_B"] = [y[0] - estimate[0], y[1] - estimate[1], y[2] - estimate[2]]
         out["skipped"] = [float(self.skipped)]
         return out
+
+
+class PhotodiodeAlbedoCore(Stateful):
+    """The two-stage AR albedo estimator run on each photodiode's current (beside the paper's
+    three components of the summed vector, :class:`AlbedoEstimatorCore`).
+
+    The albedo measurement of photodiode i is z_i = I_i - bias_i - k g_i (n_i . s_B), its current
+    less the direct sun predicted at the attitude input. Each z_i is an AR(p) series (Eq. 28):
+    stage 1 (RLS) learns its parameters from stage 2's estimates, stage 2 (Kalman filter on the
+    companion form, Eq. 33-39) estimates it.
+
+    The attitude input may be uncertain (an attitude filter's estimate fed back): with its
+    covariance ``P_sigma`` (the filter's diagonal of the MRP covariance, 1-sigma angle
+    theta = 4 sqrt(max P) / (1 + |sigma|^2)), a lit photodiode's z_i also carries the attitude
+    error times the cosine law's slope k g_i sin(angle to the sun), and its variance is added to
+    that photodiode's R; the sun direction within max(3 theta, ``edge_margin_deg``) of a
+    photodiode's field-of-view edge leaves it uncorrected for the step (the current jumps from
+    k g_i cos(fov) to 0 at the edge, so which side the sun is on is not known). With an exact
+    attitude (a star tracker; P_sigma 0) every photodiode is corrected. An uncorrected filter
+    carries its estimate forward by the AR prediction.
+
+    A real photodiode's current cannot be negative (``clipped``): a dark photodiode reads
+    max(0, a + e), e ~ N(0, noise_std^2), whose mean is not a (:func:`clipped_gaussian`); the
+    update uses that mean, its slope and its variance (an extended Kalman update).
+
+    The albedo current on a tumbling photodiode is smooth: it rises and falls as the photodiode
+    turns towards the Earth and away. Its prior model (AR(2), stage 1's starting point) is a
+    damped trend, z_k - z_{k-1} = trend (z_{k-1} - z_{k-2}) + e_k, phi = [1 + trend, -trend], with
+    process noise ``q`` = var(e) [A^2] per step; a random walk (phi = [1, 0]) lags a change that
+    lasts tens of steps. The defaults, trend 0.94 and q = (0.0004 A)^2 = 1.6e-7, were identified
+    once from the reference albedo currents of the paper trajectory (seed 1, CERES 2018 clear sky,
+    the 24 photodiodes while they see the albedo): lag-1 correlation of the step changes 0.943,
+    what remains 0.0004 A RMS. Stage 1 then adapts phi per photodiode.
+    Outputs: ``I_albedo_est`` (k,) [A], each clamped at 0; ``albedo_est_B`` = sum_i n_i
+    I_albedo_est_i, ``albedo_meas_B`` = sum_i n_i z_i, ``y_corr_B`` = y_css - albedo_est_B with
+    y_css = sum_i I_i n_i [A], in B; ``ar_phi``: the sum of each photodiode's AR parameters,
+    as (mean, min, max) over the photodiodes; ``updated``: photodiodes corrected in this step.
+    """
+
+    STATE = ("rls", "kf", "history", "n_history", "skipped", "visible", "values")
+
+    def __init__(self, constellation, ar_order=2, rls_forgetting=1.0, q=1.6e-7, noise_std=0.02,
+                 attitude_lag=0.0, gamma0=0.1, edge_margin_deg=0.0, clipped=True, trend=0.94):
+        if isinstance(ar_order, bool) or int(ar_order) != ar_order or not 1 <= ar_order <= 20:
+            raise ConfigError(f"ar_order={ar_order!r} must be an integer from 1 to 20")
+        for name, value in (("q_photodiode", q), ("noise_std", noise_std)):
+            if not (value > 0.0 and math.isfinite(value)):
+                raise ConfigError(f"{name}={value} must be > 0")
+        if not (attitude_lag >= 0.0):
+            raise ConfigError(f"attitude_lag={attitude_lag} s must be >= 0")
+        if not (0.0 <= edge_margin_deg < 90.0):
+            raise ConfigError(f"edge_margin_deg={edge_margin_deg} must be in [0, 90)")
+        self.constellation = constellation
+        self.k = len(constellation)
+        self.p = int(ar_order)
+        self.noise_std = float(noise_std)
+        self.clipped = bool(clipped)
+        self.attitude_lag = float(attitude_lag)
+        self.edge_margin = math.radians(edge_margin_deg)
+        # variance of the albedo current's change over one step, for the filters' start: that of
+        # the damped trend z_k - z_{k-1} = rho (z_{k-1} - z_{k-2}) + e implied by the AR prior
+        rho = float(trend) if self.p == 2 else 0.0
+        self.step_var = float(q) / max(1e-6, 1.0 - rho * rho)
+        if not (0.0 <= trend < 1.0):
+            raise ConfigError(f"trend={trend} must be in [0, 1)")
+        phi0 = [1.0 + trend, -trend] if self.p == 2 else None
+        self.rls = RecursiveLeastSquares(self.p, rls_forgetting, gamma0, components=self.k,
+                                         phi0=phi0)
+        self.kf = CompanionKalman(self.p, q, [self.noise_std ** 2] * self.k)
+        self.history = [[0.0] * self.p for _ in range(self.k)]
+        self.n_history = 0
+        self.skipped = 0
+        self.visible = False
+        self.values = {"I_albedo_est": [0.0] * self.k, "albedo_meas_B": [0.0] * 3,
+                       "albedo_est_B": [0.0] * 3, "y_corr_B": [0.0] * 3, "ar_phi": [0.0] * 3,
+                       "skipped": [0.0], "albedo_visible": [0.0], "updated": [0.0]}
+
+    def _measurements(self, currents, sigma, s_N, factor, theta):
+        """(z (k,), R (k,) or None where uncorrected, y_css (3,)) for the currents at the attitude
+        ``sigma`` known to ``theta`` [rad] (1 sigma)."""
+        s1, s2, s3 = mrp_rotate(sigma, s_N)
+        margin = max(3.0 * theta, self.edge_margin)
+        theta2 = theta * theta
+        z, slopes2 = [], []
+        y1 = y2 = y3 = 0.0
+        for (n1, n2, n3, cf, fov, g, bias), current in zip(photodiode_rows(self.constellation),
+                                                           currents):
+            c = n1 * s1 + n2 * s2 + n3 * s3
+            angle = math.acos(max(-1.0, min(1.0, c)))
+            direct = factor * g * c if in_field_of_view(c, cf) else 0.0
+            z.append(current - bias - direct)
+            if current != current or abs(angle - fov) < margin:
+                slopes2.append(None)                       # NaN, or at the edge: uncorrected
+            else:
+                slope = factor * g * math.sin(angle) if direct else 0.0
+                slopes2.append(slope * slope * theta2)
+            if current != current:
+                continue
+            y1 += current * n1
+            y2 += current * n2
+            y3 += current * n3
+        return z, slopes2, (y1, y2, y3)
+
+    def _correct(self, z, extra, currents):
+        """Stage 2's correction on the photodiodes with a usable measurement (``extra``: the
+        variance [A^2] the attitude error adds, None: uncorrected), then stage 1 on those;
+        returns how many were corrected."""
+        kf, rls, std = self.kf, self.rls, self.noise_std
+        bias = self.constellation.bias.tolist()
+        direct = [zi - (current - b) for zi, current, b in zip(z, currents, bias)]  # -(direct)
+        count = 0
+        for i, add in enumerate(extra):
+            if add is None:
+                continue
+            if self.clipped:
+                mean, var, slope = clipped_gaussian(kf._x[i][0] + bias[i] - direct[i], std)
+                kf.update_one(i, currents[i], mean, slope, var + add)
+            else:
+                kf.update_one(i, z[i], kf._x[i][0], 1.0, std * std + add)
+            if self.n_history >= self.p:
+                rls.update_one(i, self.history[i], kf._x[i][0])
+            count += 1
+        return count
+
+    def step(self, currents, sigma_BN, sHat_N, shadow, sun_distance, r_BN_N,
+             omega_B=(0.0, 0.0, 0.0), P_sigma=(0.0, 0.0, 0.0)):
+        """One sample of the ``currents`` [A] (k,) at the attitude ``sigma_BN`` whose MRP
+        covariance diagonal is ``P_sigma``; returns ``self.values``."""
+        out = self.values
+        I = list(map(float, currents))
+        sigma = tuple(map(float, sigma_BN))
+        s_N = tuple(map(float, sHat_N))
+        r_N = tuple(map(float, r_BN_N))
+        omega = tuple(map(float, omega_B))
+        shadow, sun_distance = float(shadow), float(sun_distance)
+        if not (math.isfinite(sum(sigma) + sum(s_N) + shadow + sun_distance + sum(r_N)
+                              + sum(omega)) and sun_distance > 0.0):
+            self.skipped += 1               # no attitude or geometry: hold everything
+            out["skipped"] = [float(self.skipped)]
+            return out
+        # a NaN current skips that photodiode alone (counted): its filter only predicts
+        self.skipped += sum(1 for v in I if v != v)
+        if self.attitude_lag > 0.0:
+            sigma = mrp_advance(sigma, omega, self.attitude_lag)
+        ss = sigma[0] * sigma[0] + sigma[1] * sigma[1] + sigma[2] * sigma[2]
+        p_max = max(map(float, P_sigma))
+        theta = 4.0 * math.sqrt(p_max) / (1.0 + ss) if p_max > 0.0 else 0.0
+        z, extra, y = self._measurements(I, sigma, s_N, flux_factor(shadow, sun_distance), theta)
+        self.visible = sees_sunlit_ground(r_N, s_N)
+        out["albedo_visible"] = [1.0 if self.visible else 0.0]
+        if not self.visible:
+            # nothing to estimate: the albedo is zero; the filters wait for the next pass
+            self.kf.started = False
+            self.n_history = 0
+            estimate, count = [0.0] * self.k, 0
+        else:
+            if not self.kf.started:
+                self.kf.reset([zi if a is not None else 0.0 for zi, a in zip(z, extra)],
+                              self.step_var)
+            else:
+                self.kf.predict(self.rls._phi)
+            count = self._correct(z, extra, I)
+            first = self.kf.first()
+            self.history = [[v] + h[:-1] for v, h in zip(first, self.history)]
+            self.n_history += 1
+            estimate = [v if v > 0.0 else 0.0 for v in first]
+        self._publish(z, estimate, y, count)
+        return out
+
+    def _publish(self, z, estimate, y, count):
+        out = self.values
+        normals = self.constellation.normals_B.tolist()
+        e1 = e2 = e3 = m1 = m2 = m3 = 0.0
+        for (n1, n2, n3), zi, ei in zip(normals, z, estimate):
+            if zi == zi:
+                m1 += zi * n1
+                m2 += zi * n2
+                m3 += zi * n3
+            e1 += ei * n1
+            e2 += ei * n2
+            e3 += ei * n3
+        out["I_albedo_est"] = estimate
+        out["albedo_meas_B"] = [m1, m2, m3]
+        out["albedo_est_B"] = [e1, e2, e3]
+        out["y_corr_B"] = [y[0] - e1, y[1] - e2, y[2] - e3]
+        sums = [sum(ph) for ph in self.rls._phi]
+        out["ar_phi"] = [sum(sums) / len(sums), min(sums), max(sums)]
+        out["skipped"] = [float(self.skipped)]
+        out["updated"] = [float(count)]

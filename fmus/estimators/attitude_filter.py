@@ -4,9 +4,14 @@ State x = (sigma_BN, b): the MRP of B relative to N and the gyro bias [rad/s]. T
 driven by the gyro (omega = omega_meas - b, linear between two samples); the bias is a random walk.
 
 Measurements:
-- CSS, as the corrected CSS vector y_corr against the constellation's model of it,
-  h(sigma) = k M(s_B) s_B with s_B = [BN(sigma)] sHat_N (:mod:`fmus.estimators.css_model`). A
-  normalised y is not the sun direction (about 6.5 deg off on average for the paper's layout).
+- CSS, per photodiode (``css_measurement = "photodiodes"``, the default): each lit photodiode's
+  current less the albedo removed from it against k g_i (n_i . s_B) + bias_i, with
+  s_B = [BN(sigma)] sHat_N (:func:`photodiode_update_rows`). Summing the currents first (Eq. 25)
+  pours the albedo and the noise of the photodiodes the sun does not light into the sun vector;
+  most of the albedo falls on those.
+- CSS, as the paper's corrected vector y_corr (``"vector"``) against the constellation's model of
+  it, h(sigma) = k M(s_B) s_B (:mod:`fmus.estimators.css_model`). A normalised y is not the sun
+  direction (about 6.5 deg off on average for the paper's layout).
 - TAM: h(sigma) = [BN(sigma)] B_N.
 Both Jacobians use d([BN] v)/d sigma = [w x] 4 B(sigma)^T / (1 + |sigma|^2)^2 with w = [BN] v.
 
@@ -14,8 +19,10 @@ The MRP switches to its shadow set when |sigma| > 1; the covariance follows with
 J = d sigma_s / d sigma = (2 sigma sigma^T - |sigma|^2 I) / |sigma|^4 (Karlgaard & Schaub 2009).
 
 SVD solves Wahba's problem (Eq. 21) for the TAM field direction and the CSS sun direction (the
-sun unit vector recovered by inverting the constellation model); its error covariance is
-(sum_j a_j (I - b_j b_j^T))^-1 in B, a_j the inverse variances. The SVD-aided EKF uses that
+weighted least-squares fit of the photodiode currents, :class:`SunFromCurrents`, or the inversion
+of the vector model, :class:`SunFromCss`); its error covariance is the inverse of the summed
+information, a_j (I - b_j b_j^T) for an isotropic direction error (the TAM), the full tangent
+covariance for the sun (:func:`sun_information`). The SVD-aided EKF uses that
 solution as a direct MRP measurement, H = [I 0], R = 1/16 B P_theta B^T (Eq. 22-24).
 
 Functions are free and pure so that the tests can check them one by one against independent
@@ -32,10 +39,12 @@ from ..common.attitude import (dcm_to_quat, mrp_compose_tuple, mrp_kinematics,
                                quat_to_mrp)
 from ..common.errors import ConfigError
 from ..common.state import Stateful
-from .css_model import SunFromCss, flux_factor, vector_and_jacobian
+from .css_model import (SunFromCss, SunFromCurrents, flux_factor, photodiode_rows,
+                        vector_and_jacobian)
 
 METHODS = ("ekf", "svd", "svd_ekf")
-SENSORS = ("tam_css", "css")
+SENSORS = ("tam_css", "css", "tam")
+CSS_MEASUREMENTS = ("photodiodes", "vector")
 
 
 # --- kinematics and Jacobians -----------------------------------------------------------------
@@ -258,56 +267,109 @@ def attitude_error(sigma_est, sigma_true):
     return angle, vec
 
 
+def photodiode_update_rows(constellation, sigma, G, s_N, factor, currents, albedo, noise_var,
+                           albedo_rel_std, margin):
+    """The per-photodiode CSS measurement at the attitude ``sigma`` (3 floats): lists of the
+    innovations e_i [A], Jacobian rows dh_i/dsigma (3 floats each) [A], variances R_i [A^2] and
+    photodiode indices, for the photodiodes used, and the number skipped for a NaN current.
+
+    z_i = I_i - I_albedo,i is compared with h_i = k g_i (n_i . s_B) + bias_i,
+    dh_i/dsigma = k g_i n_i^T [s_B x] G. A photodiode is used when the predicted sun is inside its
+    field of view by more than ``margin`` [rad] (the current jumps from k g_i cos(fov) to 0 at the
+    edge, and the attitude is uncertain by about that much) and its current is positive (a clipped
+    current cannot be a lit photodiode). The others carry no attitude information in this model.
+    R_i = noise_var + (albedo_rel_std I_albedo,i)^2: the photodiode noise and the uncertainty of
+    the albedo removed, taken proportional to it.
+    """
+    s_B = mrp_rotate(sigma, s_N)
+    s1, s2, s3 = s_B
+    (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = _cross_rows(s_B, G)
+    innov, rows, var, used = [], [], [], []
+    nan = 0
+    for i, ((n1, n2, n3, _, fov, g, bias), current, removed) in enumerate(
+            zip(photodiode_rows(constellation), currents, albedo)):
+        if not (current == current and removed == removed):       # NaN
+            nan += 1
+            continue
+        c = n1 * s1 + n2 * s2 + n3 * s3
+        if current <= 0.0 or c < math.cos(min(math.pi, max(0.0, fov - margin))) or c <= 0.0:
+            continue
+        kg = factor * g
+        innov.append(current - removed - bias - kg * c)
+        rows.append((kg * (n1 * a0 + n2 * b0 + n3 * c0), kg * (n1 * a1 + n2 * b1 + n3 * c1),
+                     kg * (n1 * a2 + n2 * b2 + n3 * c2)))
+        var.append(noise_var + (albedo_rel_std * removed) ** 2)
+        used.append(i)
+    return innov, rows, var, used, nan
+
+
+def sun_information(s_B, tangents, P_t):
+    """(3, 3) information on the body-frame rotation error from a sun direction ``s_B`` whose error
+    has the covariance ``P_t`` (2x2) [rad^2] along ``tangents`` (t1, t2): [s x]^T T P_t^-1 T^T [s x]
+    (a sun direction says nothing about a rotation about itself)."""
+    T = np.array(tangents).T                              # (3, 2)
+    info_t = np.linalg.inv(np.array(P_t))
+    S = np.array(_cross_rows(tuple(s_B), np.eye(3).tolist()))
+    TS = T.T @ S
+    return TS.T @ info_t @ TS
+
+
 class AttitudeFilterCore(Stateful):
     """One attitude estimator. Keywords (defaults in parentheses):
 
-    ``method`` ekf | svd | svd_ekf; ``sensors`` tam_css | css; ``constellation``;
-    ``gyro_noise_std`` [rad/s] (1e-4); ``bias_rw_std`` [rad/s/sqrt(s)] (1e-7); ``tam_noise_std``
-    [T] (300e-9); ``css_noise_std`` [A] (0.02) per photodiode; ``css_model_std`` [A] (0.03) per
-    component of the vector for what the albedo correction leaves; ``gate`` (25, the squared
-    Mahalanobis distance beyond which an update is refused; 0 = off); ``init_error_deg`` (5) and
+    ``method`` ekf | svd | svd_ekf; ``sensors`` tam_css | css | tam (gyro + magnetometer only, the
+    baseline); ``css_measurement`` photodiodes | vector: the currents of the photodiodes, each less
+    the albedo removed from it, or the paper's summed vector y_corr (Eq. 25) less the albedo
+    vector; ``constellation``; ``gyro_noise_std`` [rad/s] (1e-4); ``bias_rw_std``
+    [rad/s/sqrt(s)] (1e-7); ``tam_noise_std`` [T] (300e-9); ``css_noise_std`` [A] (0.02) per
+    photodiode; ``albedo_rel_std`` (1.0): 1-sigma uncertainty of the albedo current removed from
+    a photodiode, relative to it (photodiode path); ``css_model_std`` [A] (0.03) per component of
+    the vector for what the albedo correction leaves (vector path); ``gate`` (25, the squared
+    Mahalanobis distance beyond which a measurement is refused: per photodiode and for the
+    magnetometer, or the whole update on the vector path; 0 = off); ``init_error_deg`` (5) and
     ``seed``: the initial estimate is the reference attitude turned by this angle about a seeded
     random axis; ``bias_std0`` [rad/s] (1e-3) initial bias uncertainty; ``shadow_min`` (0.05) no
     sun update below this visible sun fraction.
     """
 
-    STATE = ("sigma", "bias", "P", "omega_prev", "skipped", "rejected", "repairs", "rng", "values")
+    STATE = ("sigma", "bias", "P", "omega_prev", "skipped", "rejected", "repairs", "css_skipped",
+             "css_rejected", "css_used", "rng", "values")
 
     def __init__(self, constellation, method="ekf", sensors="tam_css", gyro_noise_std=1e-4,
                  bias_rw_std=1e-7, tam_noise_std=300e-9, css_noise_std=0.02, css_model_std=0.03,
-                 gate=25.0, init_error_deg=5.0, bias_std0=1e-3, shadow_min=0.05, seed=0):
-        if method not in METHODS:
-            raise ConfigError(f"method={method!r}: choose one of {', '.join(METHODS)}")
-        if sensors not in SENSORS:
-            raise ConfigError(f"sensors={sensors!r}: choose one of {', '.join(SENSORS)}")
-        if method != "ekf" and sensors != "tam_css":
-            raise ConfigError(f"method={method!r} needs two vector sensors: use sensors='tam_css' "
-                              "(with CSS alone only the ekf can estimate the attitude)")
-        for name, value in (("gyro_noise_std", gyro_noise_std), ("tam_noise_std", tam_noise_std),
-                            ("css_noise_std", css_noise_std), ("css_model_std", css_model_std),
-                            ("bias_rw_std", bias_rw_std), ("bias_std0", bias_std0)):
-            if not (value >= 0.0 and math.isfinite(value)):
-                raise ConfigError(f"{name}={value} must be a finite number >= 0")
-        if isinstance(seed, bool) or int(seed) != seed or seed < 0:
-            raise ConfigError(f"seed={seed!r} must be an integer >= 0")
+                 gate=25.0, init_error_deg=5.0, bias_std0=1e-3, shadow_min=0.05, seed=0,
+                 css_measurement="photodiodes", albedo_rel_std=1.0):
+        self._check(method, sensors, css_measurement, seed, gyro_noise_std=gyro_noise_std,
+                    tam_noise_std=tam_noise_std, css_noise_std=css_noise_std,
+                    css_model_std=css_model_std, bias_rw_std=bias_rw_std, bias_std0=bias_std0,
+                    albedo_rel_std=albedo_rel_std)
         self.constellation = constellation
-        self.method, self.sensors = method, sensors
+        self.method, self.sensors, self.css_measurement = method, sensors, css_measurement
+        self.use_css = sensors in ("tam_css", "css")
+        self.use_tam = sensors in ("tam_css", "tam")
         self.gyro_noise_std, self.bias_rw_std = float(gyro_noise_std), float(bias_rw_std)
         self.R_tam = np.eye(3) * tam_noise_std ** 2
         n = constellation.normals_B
         self.R_css = css_noise_std ** 2 * (n.T @ n) + np.eye(3) * css_model_std ** 2
+        self.css_var = float(css_noise_std) ** 2
+        self.albedo_rel_std = float(albedo_rel_std)
         self.gate = float(gate)
         self.shadow_min = float(shadow_min)
         self.init_error = math.radians(init_error_deg)
         self.bias_std0 = float(bias_std0)
         self.rng = np.random.default_rng(int(seed))
-        self.sun_from_css = SunFromCss(constellation) if method != "ekf" else None
+        photodiodes = css_measurement == "photodiodes"
+        self.sun_from_css = None
+        if method != "ekf":
+            self.sun_from_css = SunFromCurrents(constellation) if photodiodes \
+                else SunFromCss(constellation)
         self.sigma = np.zeros(3)
         self.bias = np.zeros(3)
         self.P = np.eye(6)
         self.omega_prev = None
         self.skipped = self.rejected = self.repairs = 0
-        # R of the stacked measurement (CSS rows first) for each combination of sensors
+        self.css_skipped = self.css_rejected = self.css_used = 0
+        # R of the stacked vector measurement (CSS rows first) for each combination of sensors
         self._R = {(True, True): np.block([[self.R_css, np.zeros((3, 3))],
                                           [np.zeros((3, 3)), self.R_tam]]),
                    (True, False): self.R_css, (False, True): self.R_tam}
@@ -315,7 +377,26 @@ class AttitudeFilterCore(Stateful):
                        "gyro_bias_est_B": [0.0] * 3, "P_sigma_diag": [0.0] * 3,
                        "P_bias_diag": [0.0] * 3,
                        "innov_css_B": [0.0] * 3, "innov_tam_B": [0.0] * 3,
-                       "skipped": [0.0], "rejected": [0.0], "repairs": [0.0]}
+                       "skipped": [0.0], "rejected": [0.0], "repairs": [0.0],
+                       "css_used": [0.0], "css_skipped": [0.0], "css_rejected": [0.0]}
+
+    @staticmethod
+    def _check(method, sensors, css_measurement, seed, **positive):
+        if method not in METHODS:
+            raise ConfigError(f"method={method!r}: choose one of {', '.join(METHODS)}")
+        if sensors not in SENSORS:
+            raise ConfigError(f"sensors={sensors!r}: choose one of {', '.join(SENSORS)}")
+        if css_measurement not in CSS_MEASUREMENTS:
+            raise ConfigError(f"css_measurement={css_measurement!r}: choose one of "
+                              f"{', '.join(CSS_MEASUREMENTS)}")
+        if method != "ekf" and sensors != "tam_css":
+            raise ConfigError(f"method={method!r} needs two vector sensors: use sensors='tam_css' "
+                              "(with one vector sensor only the ekf can estimate the attitude)")
+        for name, value in positive.items():
+            if not (value >= 0.0 and math.isfinite(value)):
+                raise ConfigError(f"{name}={value} must be a finite number >= 0")
+        if isinstance(seed, bool) or int(seed) != seed or seed < 0:
+            raise ConfigError(f"seed={seed!r} must be an integer >= 0")
 
     # --- start ----------------------------------------------------------------------------------
     def start(self, sigma_ref, omega_meas):
@@ -331,23 +412,14 @@ class AttitudeFilterCore(Stateful):
         self._publish(np.zeros(3), np.zeros(3))
         return self.values
 
-    # --- measurements ---------------------------------------------------------------------------
-    def _svd(self, y, factor, B_meas, B_N, sHat_N):
-        s_B = self.sun_from_css(y, factor)
-        if s_B is None:
-            return None
-        b_tam = B_meas / np.linalg.norm(B_meas)
-        r_tam = B_N / np.linalg.norm(B_N)
-        # weights: inverse angular variances of the two directions
-        a_tam = (np.linalg.norm(B_N) / math.sqrt(self.R_tam[0, 0])) ** 2
-        a_css = self.sun_from_css.angular_std(s_B, math.sqrt(self.R_css[0, 0])) ** -2
-        C, P_theta = wahba_svd([b_tam, s_B], [r_tam, sHat_N], [a_tam, a_css])
-        return quat_to_mrp(dcm_to_quat(C)), P_theta
-
     # --- one step -------------------------------------------------------------------------------
     def step(self, dt, omega_meas, y_corr_B, B_meas_B, sHat_N, B_N, shadow, sun_distance,
-             albedo_B=(0.0, 0.0, 0.0)):
-        """Propagate over ``dt`` [s] to the new samples, then update. Returns ``self.values``."""
+             albedo_B=(0.0, 0.0, 0.0), currents=None, albedo_currents=None):
+        """Propagate over ``dt`` [s] to the new samples, then update. Returns ``self.values``.
+
+        ``y_corr_B``, ``albedo_B`` [A]: the CSS vector and the albedo vector to subtract from it
+        (vector path); ``currents``, ``albedo_currents`` [A] (k,): the photodiode currents and the
+        albedo current to remove from each (photodiode path; None: no CSS measurement)."""
         w = tuple(map(float, omega_meas))
         if not math.isfinite(w[0] + w[1] + w[2]):
             self.skipped += 1              # no rate: hold the estimate, no update
@@ -356,67 +428,198 @@ class AttitudeFilterCore(Stateful):
                                        self.gyro_noise_std, self.bias_rw_std)
         self.omega_prev = w
         # plain floats: numpy scalars would make every operation below several times slower
-        yc, ya = tuple(map(float, y_corr_B)), tuple(map(float, albedo_B))
-        y = (yc[0] - ya[0], yc[1] - ya[1], yc[2] - ya[2])
         s_N = tuple(map(float, sHat_N))
         B_meas = tuple(map(float, B_meas_B))
         B_ref = tuple(map(float, B_N))
         shadow, sun_distance = float(shadow), float(sun_distance)
-        sun_ok = math.isfinite(sum(y) + sum(s_N) + shadow + sun_distance) and sun_distance > 0
-        tam_ok = self.sensors == "tam_css" and math.isfinite(sum(B_meas) + sum(B_ref))
-        if not sun_ok or (self.sensors == "tam_css" and not tam_ok):
+        if self.css_measurement == "vector":
+            yc, ya = tuple(map(float, y_corr_B)), tuple(map(float, albedo_B))
+            css = (yc[0] - ya[0], yc[1] - ya[1], yc[2] - ya[2])
+            css_ok = math.isfinite(sum(css))
+        else:
+            css = None
+            if currents is not None:
+                removed = albedo_currents if albedo_currents is not None else [0.0] * len(currents)
+                css = (list(map(float, currents)), list(map(float, removed)))
+            css_ok = css is not None
+        sun_ok = self.use_css and css_ok and math.isfinite(sum(s_N) + shadow + sun_distance) \
+            and sun_distance > 0
+        tam_ok = self.use_tam and math.isfinite(sum(B_meas) + sum(B_ref))
+        if (self.use_css and not sun_ok) or (self.use_tam and not tam_ok):
             self.skipped += 1
         sun_ok = sun_ok and shadow >= self.shadow_min
         factor = flux_factor(shadow, sun_distance) if sun_ok else 0.0
-        innov_css, innov_tam = _ZERO3, _ZERO3
         x = np.concatenate([self.sigma, self.bias])
-        if self.method in ("svd", "svd_ekf"):
-            solution = (self._svd(np.array(y), factor, np.array(B_meas), np.array(B_ref),
-                                  np.array(s_N)) if (sun_ok and tam_ok) else None)
-            if solution is None:
-                pass                       # no solution (eclipse, bad data): keep the prediction
-            elif self.method == "svd":
-                self.sigma = solution[0]
-                x = np.concatenate([self.sigma, self.bias])
-            else:
-                z = solution[0]
-                shadow_z = -z / (z @ z)
-                if np.linalg.norm(shadow_z - self.sigma) < np.linalg.norm(z - self.sigma):
-                    z = shadow_z
-                Bs = mrp_kinematics(self.sigma)
-                R = Bs @ solution[1] @ Bs.T / 16.0
-                innov = z - self.sigma
-                x, self.P, ok, _ = kalman_update(x, self.P, innov, _H_ATTITUDE, R, self.gate)
-                self.rejected += 0 if ok else 1
-                innov_css = innov
-        elif sun_ok or tam_ok:
-            sigma = tuple(map(float, self.sigma))
-            G = _rotation_gain(*sigma)        # shared by both Jacobians, see rotated_jacobian
-            flat, innov = [], []
-            if sun_ok:
-                s_B = mrp_rotate(sigma, s_N)
-                h, M = vector_and_jacobian(self.constellation, s_B, factor)
-                innov_css = (y[0] - h[0], y[1] - h[1], y[2] - h[2])
-                for row in _matmul3(M, _cross_rows(s_B, G)):
-                    flat += row
-                innov += innov_css
-            if tam_ok:
-                b_B = mrp_rotate(sigma, B_ref)
-                innov_tam = (B_meas[0] - b_B[0], B_meas[1] - b_B[1], B_meas[2] - b_B[2])
-                for row in _cross_rows(b_B, G):
-                    flat += row
-                innov += innov_tam
-            m = len(innov)
-            x, self.P, ok, _ = kalman_update(
-                x, self.P, _fromiter(innov, float, m),
-                _fromiter(flat, float, 3 * m).reshape(m, 3), self._R[sun_ok, tam_ok],
-                self.gate)
-            self.rejected += 0 if ok else 1
+        if self.method == "ekf":
+            update = self._ekf_vector if self.css_measurement == "vector" else self._ekf_photodiodes
+            x, innov_css, innov_tam = update(x, css if sun_ok else None, factor, s_N,
+                                             B_meas if tam_ok else None, B_ref)
+        else:
+            x, innov_css = self._svd_step(x, css if (sun_ok and tam_ok) else None, factor, s_N,
+                                          B_meas, B_ref)
+            innov_tam = _ZERO3
         self.sigma, self.bias = x[:3], x[3:]
         self.sigma, self.P = shadow_switch(self.sigma, self.P)
         self.P, repaired = repair_covariance(self.P)
         self.repairs += int(repaired)
         return self._publish(innov_css, innov_tam)
+
+    # --- EKF updates ----------------------------------------------------------------------------
+    def _ekf_vector(self, x, y, factor, s_N, B_meas, B_ref):
+        """The paper's update: the CSS vector (Eq. 25) and the magnetometer, one gated update."""
+        innov_css, innov_tam = _ZERO3, _ZERO3
+        if y is None and B_meas is None:
+            return x, innov_css, innov_tam
+        sigma = tuple(map(float, self.sigma))
+        G = _rotation_gain(*sigma)        # shared by both Jacobians, see rotated_jacobian
+        flat, innov = [], []
+        if y is not None:
+            s_B = mrp_rotate(sigma, s_N)
+            h, M = vector_and_jacobian(self.constellation, s_B, factor)
+            innov_css = (y[0] - h[0], y[1] - h[1], y[2] - h[2])
+            for row in _matmul3(M, _cross_rows(s_B, G)):
+                flat += row
+            innov += innov_css
+        if B_meas is not None:
+            innov_tam, rows = self._tam_rows(sigma, G, B_meas, B_ref)
+            for row in rows:
+                flat += row
+            innov += innov_tam
+        m = len(innov)
+        x, self.P, ok, _ = kalman_update(
+            x, self.P, _fromiter(innov, float, m), _fromiter(flat, float, 3 * m).reshape(m, 3),
+            self._R[y is not None, B_meas is not None], self.gate)
+        self.rejected += 0 if ok else 1
+        return x, innov_css, innov_tam
+
+    @staticmethod
+    def _tam_rows(sigma, G, B_meas, B_ref):
+        b_B = mrp_rotate(sigma, B_ref)
+        innov = (B_meas[0] - b_B[0], B_meas[1] - b_B[1], B_meas[2] - b_B[2])
+        return innov, _cross_rows(b_B, G)
+
+    def _attitude_std(self):
+        """[rad] 1-sigma attitude uncertainty, the largest of the three axes."""
+        ss = float(self.sigma @ self.sigma)
+        return 4.0 * math.sqrt(max(self.P[0, 0], self.P[1, 1], self.P[2, 2])) / (1.0 + ss)
+
+    def _gated(self, H, e, R):
+        """True if the measurement (rows ``H`` on sigma, innovation ``e``, covariance ``R``)
+        passes the gate."""
+        if self.gate <= 0.0:
+            return True
+        S = H @ self.P[:3, :3] @ H.T + R
+        return float(e @ np.linalg.solve(S, e)) <= self.gate
+
+    def _ekf_photodiodes(self, x, css, factor, s_N, B_meas, B_ref):
+        """Per-photodiode update: each lit photodiode a scalar measurement, gated one by one, and
+        the magnetometer gated as a whole, then one Kalman update with all that passed."""
+        innov_css, innov_tam = _ZERO3, _ZERO3
+        sigma = tuple(map(float, self.sigma))
+        G = _rotation_gain(*sigma)
+        rows, innov, var = [], [], []
+        self.css_used = 0
+        if css is not None:
+            e, H, R, used, nan = photodiode_update_rows(
+                self.constellation, sigma, G, s_N, factor, css[0], css[1], self.css_var,
+                self.albedo_rel_std, 3.0 * self._attitude_std())
+            self.css_skipped += nan
+            if e:
+                He = np.array(H)
+                S = np.einsum("ij,jk,ik->i", He, self.P[:3, :3], He) + np.array(R)
+                ok = (np.array(e) ** 2 <= self.gate * S) if self.gate > 0.0 else np.ones(len(e), bool)
+                self.css_rejected += int(len(e) - ok.sum())
+                normals = self.constellation.normals_B
+                folded = [0.0, 0.0, 0.0]
+                for j in np.flatnonzero(ok).tolist():
+                    rows.append(H[j])
+                    innov.append(e[j])
+                    var.append(R[j])
+                    n = normals[used[j]]
+                    folded = [folded[a] + e[j] * n[a] for a in range(3)]
+                innov_css = tuple(folded)
+                self.css_used = len(innov)
+        n_css = len(innov)
+        if B_meas is not None:
+            e_tam, H_tam = self._tam_rows(sigma, G, B_meas, B_ref)
+            if self._gated(np.array(H_tam), np.array(e_tam), self.R_tam):
+                innov_tam = e_tam
+                rows += H_tam
+                innov += e_tam
+            else:
+                self.rejected += 1
+        if not innov:
+            return x, innov_css, innov_tam
+        m = len(innov)
+        R = np.zeros((m, m))
+        R[range(n_css), range(n_css)] = var
+        if m > n_css:
+            R[n_css:, n_css:] = self.R_tam
+        x, self.P, ok, _ = kalman_update(x, self.P, np.array(innov), np.array(rows), R, 0.0)
+        self.rejected += 0 if ok else 1
+        return x, innov_css, innov_tam
+
+    # --- single frame ---------------------------------------------------------------------------
+    def _sun_direction(self, css, factor):
+        """(s_B (3,), information (3, 3) on the rotation error) from the CSS, or None."""
+        if self.css_measurement == "vector":
+            s_B = self.sun_from_css(np.array(css), factor)
+            if s_B is None:
+                return None
+            a = self.sun_from_css.angular_std(s_B, math.sqrt(self.R_css[0, 0])) ** -2
+            return s_B, a * (np.eye(3) - np.outer(s_B, s_B))
+        currents, removed = css
+        z, w = [], []
+        for current, alb in zip(currents, removed):
+            ok = current == current and alb == alb
+            if not ok:
+                self.css_skipped += 1
+            z.append(current - alb if ok else 0.0)
+            w.append(1.0 / (self.css_var + (self.albedo_rel_std * alb) ** 2) if ok else 0.0)
+        fit = self.sun_from_css(z, w, factor)
+        if fit is None:
+            return None
+        s_B, tangents, P_t = fit
+        return np.array(s_B), sun_information(s_B, tangents, P_t)
+
+    def _svd(self, css, factor, B_meas, B_N, sHat_N):
+        """(sigma (3,), P_theta (3, 3) [rad^2]) of Wahba's problem for the magnetometer and the
+        sun direction, or None. The SVD weighs each direction by its inverse variance (the
+        sun's: the mean of its two tangent variances); P_theta adds their full information."""
+        sun = self._sun_direction(css, factor)
+        if sun is None:
+            return None
+        s_B, info_sun = sun
+        b_tam = B_meas / np.linalg.norm(B_meas)
+        r_tam = B_N / np.linalg.norm(B_N)
+        a_tam = (np.linalg.norm(B_N) / math.sqrt(self.R_tam[0, 0])) ** 2
+        a_css = 0.5 * float(np.trace(info_sun))
+        C, _ = wahba_svd([b_tam, s_B], [r_tam, sHat_N], [a_tam, a_css])
+        info = a_tam * (np.eye(3) - np.outer(b_tam, b_tam)) + info_sun
+        return quat_to_mrp(dcm_to_quat(C)), _inverse_sym3(info.tolist())
+
+    def _svd_step(self, x, css, factor, s_N, B_meas, B_ref):
+        innov_css = _ZERO3
+        solution = None
+        if css is not None:
+            if self.css_measurement == "vector":
+                css = np.array(css)
+            solution = self._svd(css, factor, np.array(B_meas), np.array(B_ref), np.array(s_N))
+        if solution is None:
+            return x, innov_css           # no solution (eclipse, bad data): keep the prediction
+        if self.method == "svd":
+            self.sigma = solution[0]
+            return np.concatenate([self.sigma, self.bias]), innov_css
+        z = solution[0]
+        shadow_z = -z / (z @ z)
+        if np.linalg.norm(shadow_z - self.sigma) < np.linalg.norm(z - self.sigma):
+            z = shadow_z
+        Bs = mrp_kinematics(self.sigma)
+        R = Bs @ solution[1] @ Bs.T / 16.0
+        innov = z - self.sigma
+        x, self.P, ok, _ = kalman_update(x, self.P, innov, _H_ATTITUDE, R, self.gate)
+        self.rejected += 0 if ok else 1
+        return x, innov
 
     def _publish(self, innov_css, innov_tam):
         out = self.values
@@ -432,9 +635,13 @@ class AttitudeFilterCore(Stateful):
         out["skipped"] = [float(self.skipped)]
         out["rejected"] = [float(self.rejected)]
         out["repairs"] = [float(self.repairs)]
+        out["css_used"] = [float(self.css_used)]
+        out["css_skipped"] = [float(self.css_skipped)]
+        out["css_rejected"] = [float(self.css_rejected)]
         return out
 
 
-__all__ = ["AttitudeFilterCore", "METHODS", "SENSORS", "attitude_error", "css_measurement",
+__all__ = ["AttitudeFilterCore", "CSS_MEASUREMENTS", "METHODS", "SENSORS",
+           "photodiode_update_rows", "sun_information", "attitude_error", "css_measurement",
            "kalman_update", "kinematics_jacobian", "propagate", "repair_covariance",
            "rotated_jacobian", "shadow_switch", "wahba_svd"]

@@ -1,4 +1,13 @@
-"""The estimators' model of the CSS constellation's sun vector (paper Eq. 5 and 25, noise-free).
+"""The estimators' model of the CSS constellation (paper Eq. 5 and 25, noise-free).
+
+Two measurement models, both from the same cosine-and-FOV law
+(:func:`fmus.css_albedo.constellation.in_field_of_view`):
+
+- per photodiode (:func:`photodiode_rows`, :class:`SunFromCurrents`): photodiode i delivers
+  h_i(s) = k g_i (n_i . s) + bias_i when s is in its field of view, else bias_i, with
+  g_i = I_max,i scale_i [A]. The filters compare each measured current less the albedo removed
+  from it with h_i;
+- the summed vector of Eq. 25 (below), kept for the paper's method.
 
 For a unit sun vector s in B, photodiode i contributes I_max,i k (n_i . s) when s is inside its
 field of view (n_i . s > 0 and n_i . s >= cos fov_i), with k = f (AU / d)^2 the shadow and distance
@@ -19,6 +28,7 @@ import math
 import numpy as np
 
 from ..common.constants import AU
+from ..css_albedo.constellation import in_field_of_view
 
 
 def _rows(constellation):
@@ -45,7 +55,7 @@ def predicted_vector(constellation, s_B, factor=1.0):
     y1 = y2 = y3 = 0.0
     for n1, n2, n3, cf, gn1, gn2, gn3, _, _, _, _, _, _ in _rows(constellation):
         c = n1 * s1 + n2 * s2 + n3 * s3
-        if c > 0.0 and c >= cf:
+        if in_field_of_view(c, cf):
             y1 += c * gn1
             y2 += c * gn2
             y3 += c * gn3
@@ -60,7 +70,7 @@ def vector_and_jacobian(constellation, s_B, factor=1.0):
     m11 = m12 = m13 = m22 = m23 = m33 = 0.0
     for n1, n2, n3, cf, gn1, gn2, gn3, g11, g12, g13, g22, g23, g33 in _rows(constellation):
         c = n1 * s1 + n2 * s2 + n3 * s3
-        if c > 0.0 and c >= cf:
+        if in_field_of_view(c, cf):
             y1 += c * gn1
             y2 += c * gn2
             y3 += c * gn3
@@ -128,7 +138,7 @@ class SunFromCss:
     def __init__(self, constellation, samples=20000):
         self.constellation = constellation
         c = _sphere(samples) @ constellation.normals_B.T
-        on = (c > 0.0) & (c >= constellation.cos_fov)
+        on = in_field_of_view(c, constellation.cos_fov)
         patterns = np.unique(on, axis=0)
         weights = constellation.i_max * constellation.scale
         m = np.einsum("pk,ki,kj->pij", patterns * weights, constellation.normals_B,
@@ -138,9 +148,7 @@ class SunFromCss:
         self._inverses_flat = np.linalg.inv(m[good]).reshape(-1, 3)
         self._normals = constellation.normals_B
         self._weighted_normals = constellation.normals_B * weights[:, None]
-        # n . s must exceed 0 and reach cos fov: one comparison with the larger of the two
-        # (equality with cos fov, a set of measure zero, counts as outside here)
-        self._threshold = np.maximum(constellation.cos_fov, 0.0)
+        self._cos_fov = constellation.cos_fov
         self.last_matrix = np.eye(3)
 
     def _misfit(self, y, s, factor):
@@ -159,7 +167,7 @@ class SunFromCss:
         cand = (self._inverses_flat @ (y_arr / factor)).reshape(-1, 3)     # (p, 3)
         cand /= np.sqrt(np.einsum("pi,pi->p", cand, cand))[:, None]
         c = cand @ self._normals.T                                  # (p, k)
-        residual = y_arr - factor * (np.where(c > self._threshold, c, 0.0)
+        residual = y_arr - factor * (np.where(in_field_of_view(c, self._cos_fov), c, 0.0)
                                      @ self._weighted_normals)
         best = int(np.argmin(np.einsum("pi,pi->p", residual, residual)))
         s = cand[best].tolist()
@@ -211,3 +219,148 @@ class SunFromCss:
         d = t2[0] * Mt2[0] + t2[1] * Mt2[1] + t2[2] * Mt2[2]
         weaker = 0.5 * (a + d - math.sqrt((a - d) ** 2 + 4.0 * b * b))
         return vector_std / max(weaker, 1e-9)
+
+
+# --- per photodiode ---------------------------------------------------------------------------
+def photodiode_rows(constellation):
+    """Per photodiode, cached on the constellation: (n1, n2, n3, cos fov, fov [rad], g [A],
+    bias [A]) with g = I_max times the scale factor."""
+    rows = getattr(constellation, "_photodiode_rows", None)
+    if rows is None:
+        rows = [(n[0], n[1], n[2], cf, f, g, b) for n, cf, f, g, b in zip(
+            constellation.normals_B.tolist(), constellation.cos_fov.tolist(),
+            constellation.fov.tolist(), (constellation.i_max * constellation.scale).tolist(),
+            constellation.bias.tolist())]
+        constellation._photodiode_rows = rows
+    return rows
+
+
+def direct_currents(constellation, s_B, factor=1.0):
+    """[A] list (k,) of the noise-free direct-sun currents k g_i (n_i . s) in the field of view,
+    else 0 (bias not included), for the unit sun vector ``s_B`` (3 floats) and the flux factor."""
+    s1, s2, s3 = s_B
+    out = []
+    for n1, n2, n3, cf, _, g, _ in photodiode_rows(constellation):
+        c = n1 * s1 + n2 * s2 + n3 * s3
+        out.append(factor * g * c if in_field_of_view(c, cf) else 0.0)
+    return out
+
+
+class SunFromCurrents:
+    """Unit sun vector from the photodiode currents: the weighted least-squares fit
+    min_s sum_i w_i (z_i - h_i(s))^2 over unit s, with z_i the measured current less the albedo
+    removed from it, h_i(s) the cosine-and-FOV model and w_i its inverse variance [1/A^2].
+
+    1. start: the photodiodes that are clearly lit (z_i - bias_i > k g_i / 4: in a 60-deg field of
+       view a lit photodiode delivers at least k g_i / 2) give a linear problem for the scaled
+       vector v = k s, z_i - bias_i = g_i n_i . v, solved in closed form and normalised; with
+       fewer than three independent normals, the direction of sum_i z_i n_i;
+    2. Gauss-Newton on the sphere with the full model (a photodiode that the step moves across
+       its field-of-view edge changes the cost; a step that raises it is halved), until the step
+       is below 1e-4 rad.
+
+    The result's covariance on the tangent plane of s is (J^T W J)^-1 with J the Jacobian along a
+    tangent basis (t1, t2): the anisotropic error of the sun direction.
+    """
+
+    def __init__(self, constellation):
+        self.constellation = constellation
+        self.rows = photodiode_rows(constellation)
+
+    def _cost(self, z, w, s, factor):
+        """(sum w r^2, normal matrix (a, b, d) and gradient (u, v) along the tangents t1, t2 of
+        s) for the unit vector ``s``."""
+        s1, s2, s3 = s
+        t1, t2 = _tangents(s)
+        cost = a = b = d = u = v = 0.0
+        for (n1, n2, n3, cf, _, g, bias), zi, wi in zip(self.rows, z, w):
+            if wi <= 0.0:
+                continue
+            c = n1 * s1 + n2 * s2 + n3 * s3
+            if in_field_of_view(c, cf):
+                r = zi - bias - factor * g * c
+                j1 = factor * g * (n1 * t1[0] + n2 * t1[1] + n3 * t1[2])
+                j2 = factor * g * (n1 * t2[0] + n2 * t2[1] + n3 * t2[2])
+                a += wi * j1 * j1
+                b += wi * j1 * j2
+                d += wi * j2 * j2
+                u += wi * j1 * r
+                v += wi * j2 * r
+            else:
+                r = zi - bias
+            cost += wi * r * r
+        return cost, (a, b, d), (u, v), (t1, t2)
+
+    def _start(self, z, w, factor):
+        m11 = m12 = m13 = m22 = m23 = m33 = q1 = q2 = q3 = 0.0
+        y1 = y2 = y3 = 0.0
+        count = 0
+        for (n1, n2, n3, _, _, g, bias), zi, wi in zip(self.rows, z, w):
+            if wi <= 0.0:
+                continue
+            x = zi - bias
+            y1 += x * n1
+            y2 += x * n2
+            y3 += x * n3
+            if x > 0.25 * factor * g:
+                count += 1
+                wg = wi * g * g
+                m11 += wg * n1 * n1
+                m12 += wg * n1 * n2
+                m13 += wg * n1 * n3
+                m22 += wg * n2 * n2
+                m23 += wg * n2 * n3
+                m33 += wg * n3 * n3
+                wx = wi * g * x
+                q1 += wx * n1
+                q2 += wx * n2
+                q3 += wx * n3
+        if count >= 3:
+            A, B, C = m22 * m33 - m23 * m23, m13 * m23 - m12 * m33, m12 * m23 - m13 * m22
+            det = m11 * A + m12 * B + m13 * C
+            scale = m11 * m22 * m33
+            if scale > 0.0 and abs(det) > 1e-6 * scale:
+                D, E, F = m11 * m33 - m13 * m13, m12 * m13 - m11 * m23, m11 * m22 - m12 * m12
+                v = ((A * q1 + B * q2 + C * q3), (B * q1 + D * q2 + E * q3),
+                     (C * q1 + E * q2 + F * q3))
+                norm = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+                if norm > 0.0:
+                    return (v[0] / norm, v[1] / norm, v[2] / norm)
+        norm = math.sqrt(y1 * y1 + y2 * y2 + y3 * y3)
+        return None if norm == 0.0 else (y1 / norm, y2 / norm, y3 / norm)
+
+    def __call__(self, z, weights, factor, iterations=8):
+        """(s (3 floats), (t1, t2), P_t (2x2 nested list) [rad^2]) for the currents ``z`` [A]
+        (k floats; NaN entries must carry weight 0) with ``weights`` [1/A^2] and the flux factor;
+        ``None`` when nothing is lit or the fit is degenerate."""
+        if not factor > 0.0:
+            return None
+        s = self._start(z, weights, factor)
+        if s is None:
+            return None
+        cost, (a, b, d), (u, v), tangents = self._cost(z, weights, s, factor)
+        for _ in range(iterations):
+            det = a * d - b * b
+            if not det > 1e-18:
+                return None
+            d1, d2 = (d * u - b * v) / det, (a * v - b * u) / det
+            if d1 * d1 + d2 * d2 < 1e-8:
+                break            # converged: the step is below 1e-4 rad (0.006 deg)
+            t1, t2 = tangents
+            step = 1.0
+            for _halve in range(4):
+                t = [s[i] + step * (d1 * t1[i] + d2 * t2[i]) for i in range(3)]
+                norm = math.sqrt(t[0] * t[0] + t[1] * t[1] + t[2] * t[2])
+                t = (t[0] / norm, t[1] / norm, t[2] / norm)
+                new = self._cost(z, weights, t, factor)
+                if new[0] < cost:
+                    break
+                step *= 0.5
+            else:
+                break
+            s = t
+            cost, (a, b, d), (u, v), tangents = new
+        det = a * d - b * b
+        if not det > 1e-18:
+            return None
+        return s, tangents, [[d / det, -b / det], [-b / det, a / det]]

@@ -7,16 +7,20 @@ file as CssAlbedo's). The slave only maps variables; the estimator is in
 
 from fmus.common.constants import AU
 from fmus.css_albedo.fmu_css_albedo import bundled_constellation
-from fmus.estimators.ar import AlbedoEstimatorCore
+from fmus.common.errors import ConfigError
+from fmus.estimators.ar import AlbedoEstimatorCore, PhotodiodeAlbedoCore
 from fmus.slavekit import CoreSlave
 
 OUTPUTS = {
     "albedo_meas_B": (3, "A", "albedo measurement z = y_css - predicted direct-sun vector, in B"),
     "albedo_est_B": (3, "A", "estimated albedo part of the CSS vector, in B"),
     "y_corr_B": (3, "A", "corrected CSS vector y_css - albedo_est, in B"),
-    "ar_phi": (3, "1", "sum of the AR parameters per filtered component (1: a random walk)"),
+    "ar_phi": (3, "1", "sum of the AR parameters per filtered component (1: a random walk); on "
+               "the photodiode path their mean, minimum and maximum over the photodiodes"),
     "skipped": (1, "1", "number of samples whose update was skipped (NaN or missing input)"),
     "albedo_visible": (1, "1", "1 when the spacecraft sees sunlit ground, else 0"),
+    "updated": (1, "1", "photodiodes whose albedo filter was corrected in this step (photodiode "
+                "path: those the sun cannot reach)"),
 }
 
 
@@ -29,6 +33,9 @@ class ArAlbedoEstimator(CoreSlave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.constellation = bundled_constellation(self.resources)
+        self.add_param("measurement", "photodiodes", description="photodiodes (an AR filter on "
+                       "each photodiode's current, input I) or vector (on the three components "
+                       "of y_css_B, the paper's Eq. 25); mode model needs vector")
         self.add_param("mode", "ar", description="ar (the AR model, Fig. 16b) or model (a KF "
                        "driven by the albedo_model_B input, Fig. 16a)")
         self.add_param("ar_order", 2, description="AR order p (see fmus.estimators.ar.aic_order)")
@@ -41,22 +48,49 @@ class ArAlbedoEstimator(CoreSlave):
         self.add_param("q", 1e-5, "A2", "process noise variance per step of each component")
         self.add_param("r", 0.0, "A2", "measurement noise variance per component; 0: "
                        "noise_std^2 sum_i n_i n_i^T")
+        self.add_param("q_photodiode", 1.6e-7, "A2", "process noise variance per step of each "
+                       "photodiode's albedo current about its damped trend (photodiode path)")
+        self.add_param("trend", 0.94, "1", "AR(2) prior of each photodiode's albedo current: "
+                       "its step change is AR(1) with this coefficient (photodiode path)")
+        self.add_param("edge_margin_deg", 0.0, "deg", "a photodiode whose field-of-view edge is "
+                       "closer to the sun than this or than 3 sigma of the attitude input leaves "
+                       "its albedo filter uncorrected (photodiode path)")
+        self.add_param("clipped", True, description="the CSS currents are clipped at 0 (a "
+                       "photodiode cannot deliver a negative current): dark readings are modelled "
+                       "as such (photodiode path)")
         self.add_param("noise_std", 0.02, "A", "photodiode white noise, 1 sigma")
         self.add_param("attitude_lag", 0.0, "s", "age of the attitude input (a filter estimate "
                        "fed back): it is carried forward this long with omega_B")
-        self.add_input("y_css_B", 3, "A", "measured CSS vector (Eq. 25), in B")
+        k = len(self.constellation)
+        self.add_input("I", k, "A", "measured photodiode current (photodiode path)", axes=False)
+        self.add_input("y_css_B", 3, "A", "measured CSS vector (Eq. 25), in B (vector path)")
         self.add_input("sigma_BN", 3, "1", "attitude used for the sun model, MRP of B relative to N")
         self.add_input("omega_B", 3, "rad/s", "body rate used with attitude_lag")
+        self.add_input("P_sigma_diag", 3, "1", "covariance diagonal of the attitude input's MRP "
+                       "(an attitude filter's; 0: an exact attitude; photodiode path)")
         self.add_input("sHat_N", 3, "1", "unit sun vector in N", start=[1.0, 0.0, 0.0])
         self.add_input("shadow", 1, "1", "visible fraction of the solar disc", start=1.0)
         self.add_input("sun_distance", 1, "m", "distance to the sun", start=AU)
         self.add_input("r_BN_N", 3, "m", "spacecraft position in N", start=[7.1e6, 0.0, 0.0])
         self.add_input("albedo_model_B", 3, "A", "albedo vector of a model (mode model), in B")
+        self.add_output("I_albedo_est", k, "A", "estimated albedo current of each photodiode "
+                        "(photodiode path; 0 on the vector path)", axes=False)
         for name, (size, unit, text) in OUTPUTS.items():
             self.add_output(name, size, unit, text)
 
     def make_core(self):
         p = self.params
+        if p["measurement"] not in ("photodiodes", "vector"):
+            raise ConfigError(f"measurement={p['measurement']!r}: choose photodiodes or vector")
+        if p["measurement"] == "photodiodes":
+            if p["mode"] != "ar":
+                raise ConfigError(f"mode={p['mode']!r} filters the summed vector: set "
+                                  "measurement='vector' with it")
+            return PhotodiodeAlbedoCore(
+                self.constellation, ar_order=p["ar_order"], rls_forgetting=p["rls_forgetting"],
+                q=p["q_photodiode"], noise_std=p["noise_std"], attitude_lag=p["attitude_lag"],
+                gamma0=p["rls_gamma0"], edge_margin_deg=p["edge_margin_deg"],
+                clipped=p["clipped"], trend=p["trend"])
         return AlbedoEstimatorCore(
             self.constellation, mode=p["mode"], ar_order=p["ar_order"],
             rls_forgetting=p["rls_forgetting"], q=p["q"], r=(p["r"] or None),
@@ -65,11 +99,20 @@ class ArAlbedoEstimator(CoreSlave):
 
     def _evaluate(self):
         i = self.inputs
+        if self.params["measurement"] == "photodiodes":
+            self.publish(self.core.step(i["I"], i["sigma_BN"], i["sHat_N"], i["shadow"][0],
+                                        i["sun_distance"][0], i["r_BN_N"], i["omega_B"],
+                                        i["P_sigma_diag"]))
+            return
         self.publish(self.core.step(
             i["y_css_B"], i["sigma_BN"], i["sHat_N"], i["shadow"][0], i["sun_distance"][0],
             i["r_BN_N"], i["omega_B"], i["albedo_model_B"] if self.params["mode"] == "model" else None))
 
     def initial_outputs(self):
+        if self.params["measurement"] == "photodiodes":
+            # no estimate before the first step: an attitude fed back around a loop is not there
+            # yet at initialisation (its start value, not an attitude, would seed the filters)
+            return
         self._evaluate()
 
     def step_outputs(self, t_end, step_size):

@@ -15,22 +15,31 @@ OUTPUTS = {
     "gyro_bias_est_B": (3, "rad/s", "estimated gyro bias, in B"),
     "P_sigma_diag": (3, "1", "covariance diagonal of the MRP"),
     "P_bias_diag": (3, "rad2/s2", "covariance diagonal of the gyro bias"),
-    "innov_css_B": (3, "A", "CSS innovation (SVD-aided EKF: the MRP innovation)"),
+    "innov_css_B": (3, "A", "CSS innovation: the vector's, or on the photodiode path "
+                    "sum_i e_i n_i over the photodiodes used (SVD-aided EKF: the MRP innovation)"),
     "innov_tam_B": (3, "T", "magnetometer innovation"),
     "skipped": (1, "1", "updates skipped for NaN or missing measurements"),
     "rejected": (1, "1", "updates refused by the innovation gate"),
     "repairs": (1, "1", "times the covariance was repaired to stay positive definite"),
+    "css_used": (1, "1", "photodiodes used in this step's update (photodiode path)"),
+    "css_skipped": (1, "1", "photodiode samples skipped for a NaN current or albedo"),
+    "css_rejected": (1, "1", "photodiode samples refused by the innovation gate"),
 }
 
 _PARAMS = {
     "method": ("ekf", "", "ekf, svd or svd_ekf (SVD-aided EKF)"),
-    "sensors": ("tam_css", "", "tam_css (magnetometer and CSS) or css (CSS only, ekf)"),
+    "sensors": ("tam_css", "", "tam_css (magnetometer and CSS), css (CSS only, ekf) or tam "
+                "(gyro and magnetometer only, the baseline)"),
+    "css_measurement": ("photodiodes", "", "photodiodes (each current I less I_albedo) or "
+                        "vector (the paper's Eq. 25: y_corr_B less albedo_B)"),
     "gyro_noise_std": (1e-4, "rad/s", "gyro white noise, 1 sigma per sample"),
     "bias_rw_std": (1e-7, "rad/s/s0.5", "gyro bias random walk density"),
     "tam_noise_std": (300e-9, "T", "magnetometer noise, 1 sigma per axis"),
     "css_noise_std": (0.02, "A", "photodiode noise, 1 sigma"),
     "css_model_std": (0.03, "A", "what the albedo correction leaves in the CSS vector, 1 sigma "
-                      "per component"),
+                      "per component (vector path)"),
+    "albedo_rel_std": (1.0, "1", "uncertainty of the albedo current removed from a photodiode, "
+                       "relative to it, 1 sigma (photodiode path)"),
     "gate": (25.0, "1", "innovation gate, squared Mahalanobis distance (0: off)"),
     "init_error_deg": (5.0, "deg", "initial attitude error about a seeded random axis"),
     "bias_std0": (1e-3, "rad/s", "initial gyro bias uncertainty, 1 sigma"),
@@ -50,7 +59,11 @@ class AttitudeFilter(CoreSlave):
         self.constellation = bundled_constellation(self.resources)
         for name, (default, unit, text) in _PARAMS.items():
             self.add_param(name, default, unit, text)
-        self.add_input("y_corr_B", 3, "A", "corrected CSS vector, in B")
+        k = len(self.constellation)
+        self.add_input("I", k, "A", "measured photodiode current (photodiode path)", axes=False)
+        self.add_input("I_albedo", k, "A", "albedo current to remove from each photodiode (a "
+                       "model's or an estimator's; photodiode path)", axes=False)
+        self.add_input("y_corr_B", 3, "A", "corrected CSS vector, in B (vector path)")
         self.add_input("albedo_B", 3, "A", "albedo vector to subtract from y_corr_B (a model's), in B")
         self.add_input("B_meas_B", 3, "T", "magnetometer measurement, in B", start=[2e-5, 0.0, 0.0])
         self.add_input("omega_meas_B", 3, "rad/s", "gyro measurement, in B")
@@ -74,4 +87,4 @@ class AttitudeFilter(CoreSlave):
         i = self.inputs
         self.publish(self.core.step(step_size, i["omega_meas_B"], i["y_corr_B"], i["B_meas_B"],
                                     i["sHat_N"], i["B_N"], i["shadow"][0], i["sun_distance"][0],
-                                    i["albedo_B"]))
+                                    i["albedo_B"], i["I"], i["I_albedo"]))
