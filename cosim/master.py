@@ -157,7 +157,7 @@ class Master:
         if "seed" in fmu.variables and fmu.variables["seed"].type == "Integer" \
                 and "seed" not in spec.parameters:
             values["seed"] = sc.instance_seed(name)
-        for param, value in spec.parameters.items():
+        for param, value in {**sc.shared_for(name), **spec.parameters}.items():
             for scalar, item in _expand(param, value, fmu.variables).items():
                 var = fmu.variables.get(scalar)
                 if var is None:
@@ -171,6 +171,19 @@ class Master:
                 values[scalar] = check_value(name, var, item)
         self._albedo_map_fallback(name, fmu, values)
         return values
+
+    def _shared_check(self, params):
+        """{shared name: {"instance.param": value}}, and a note where the targets disagree (a
+        target set on its own): the estimators then assume another value than the sensors."""
+        out = {}
+        for key, spec in self.scenario.shared.items():
+            applied = {f"{inst}.{param}": params[inst].get(param) for inst, param in spec["to"]}
+            out[key] = applied
+            if len({repr(v) for v in applied.values()}) > 1:
+                self.note(f"shared {key} differs between its targets: " + ", ".join(
+                    f"{t} = {v!r}" for t, v in applied.items()) + f" (shared value "
+                    f"{spec['value']!r}); the instances do not assume the same value")
+        return out
 
     def _albedo_map_fallback(self, name, fmu, values):
         from fmus.css_albedo.data import DataError, resolve
@@ -283,6 +296,7 @@ class Master:
             for name, path in paths.items():
                 self.instances[name] = self.instance_factory(path, name, logging_on=True)
             params = {name: self._parameters(name, fmu) for name, fmu in self.instances.items()}
+            shared = self._shared_check(params)
             connections = self._connections()
             order, delayed = self._order(connections)
             self.note(f"execution order: {' -> '.join(order)}")
@@ -339,7 +353,7 @@ class Master:
                     "scenario_name": sc.name, "scenario_file": str(sc.path), "scenario": sc.text,
                     "epoch_utc": sc.epoch_utc, "step_size_s": repr(h), "stop_time_s": repr(sc.stop_time),
                     "master_seed": str(sc.seed), "instance_seeds": seeds,
-                    "parameters": {n: params[n] for n in order},
+                    "parameters": {n: params[n] for n in order}, "shared": shared,
                     "fmus": {n: str(p) for n, p in paths.items()},
                     "versions": package_versions(), "order": order, "delayed": delayed,
                     "notes": list(self.notes)})

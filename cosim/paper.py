@@ -1,6 +1,7 @@
 """The paper's Table 4 (albedo estimation) and Table 5 (attitude estimation), run through the
 co-simulation master and evaluated from the MCAP logs, over several seeds."""
 
+import hashlib
 import os
 import tempfile
 
@@ -9,7 +10,16 @@ import numpy as np
 from . import evaluate
 from .master import run
 from .mcapread import read_log
-from .scenario import apply_overrides, load
+from .scenario import apply_overrides, load, parse_connection
+
+#: where the attitude scenarios' CSS albedo correction comes from: the scenario it starts from and
+#: the sources of the filter's albedo inputs (per photodiode, and the vector) that replace model4's
+CORRECTIONS = {
+    "none": ("paper-attitude-model4", None),                      # nothing removed
+    "exact": ("paper-attitude-model4", "css"),                    # the true albedo removed
+    "model4": ("paper-attitude-model4", "model4"),                # Model 4 (constant 0.29)
+    "ar": ("paper-attitude-ar", "ar"),                            # the AR estimator
+}
 
 #: the paper's numbers (Cilden-Guler et al., Table 4 and Table 5)
 PAPER_TABLE4 = {  # name: (model only Ref 1, Ref 2, estimation Ref 1, Ref 2)
@@ -25,12 +35,43 @@ PAPER_TABLE5 = {  # (sensors, correction, method): mean attitude error [deg]
 }
 
 
-def _run(name, seed, overrides=(), stop_time=None, keep_dir=None, epoch=None):
-    sc = apply_overrides(load(name, seed=seed, stop_time=stop_time), list(overrides))
+def attitude_scenario(correction, seed=None, stop_time=None):
+    """The paper's attitude scenario with the CSS albedo ``correction`` (a key of CORRECTIONS):
+    'model4' and 'ar' are the built-in scenarios; 'none' and 'exact' are paper-attitude-model4
+    with the filter's albedo inputs left unconnected or fed from the CSS's true albedo."""
+    if correction not in CORRECTIONS:
+        raise ValueError(f"correction={correction!r}: choose one of {', '.join(CORRECTIONS)}")
+    name, source = CORRECTIONS[correction]
+    sc = load(name, seed=seed, stop_time=stop_time)
+    if correction in ("model4", "ar"):
+        return sc
+    kept = [c for c in sc.connections if "model4" not in (c.source, c.target)]
+    if source is not None:
+        kept += [parse_connection(f"{source}.I_albedo -> filter.I_albedo", sc.path),
+                 parse_connection(f"{source}.albedo_B -> filter.albedo_B", sc.path)]
+    sc.connections = kept
+    del sc.instances["model4"]
+    sc.shared = {k: {"value": v["value"], "to": [t for t in v["to"] if t[0] != "model4"]}
+                 for k, v in sc.shared.items()}
+    sc.name = f"paper-attitude-{correction}"
+    sc.text += (f"\n# run as {sc.name}: paper-attitude-model4 without model4; the filter's albedo "
+                f"inputs {'from css.I_albedo and css.albedo_B' if source else 'unconnected'}\n")
+    return sc
+
+
+def _log_name(name, seed, overrides):
+    """A file name for a run, stable across processes (a digest of the overrides)."""
+    digest = hashlib.sha256("\n".join(overrides).encode()).hexdigest()[:10]
+    return f"{name}_seed{seed}_{digest}.mcap"
+
+
+def _run(name, seed, overrides=(), stop_time=None, keep_dir=None, epoch=None, scenario=None):
+    sc = scenario if scenario is not None else load(name, seed=seed, stop_time=stop_time)
+    sc = apply_overrides(sc, list(overrides))
     if epoch is not None:
         sc.epoch_utc = epoch
     folder = keep_dir or tempfile.mkdtemp(prefix="albedo_cosim_paper_")
-    path = os.path.join(folder, f"{name}_seed{seed}_{abs(hash(tuple(overrides))) % 10**8}.mcap")
+    path = os.path.join(folder, _log_name(sc.name, seed, list(overrides)))
     if os.path.exists(path):
         os.unlink(path)
     run(sc, path, say=lambda line: None)
@@ -47,7 +88,8 @@ def table4(seeds=(1, 2, 3), until=1000.0, keep_dir=None, epoch=None, season=None
     appended to ``logs`` if given.
 
     Returns {row: {"model_only": (norm, component) or None, "estimation": (norm, component)}} with
-    rows "Model 1" .. "Model 5", "AR Model" and "raw measurement".
+    rows "Model 1" .. "Model 5", "AR Model" (the paper's, on the summed vector), "AR Model
+    (photodiodes)" (on each photodiode's current) and "raw measurement".
     """
     rows = {}
     overrides = [] if season is None else [f"model3.lookup_season={season}"]
@@ -56,7 +98,8 @@ def table4(seeds=(1, 2, 3), until=1000.0, keep_dir=None, epoch=None, season=None
         if logs is not None:
             logs.append(log)
         specs = [f"model{i}.albedo_B" for i in range(1, 6)] + \
-                [f"kf{i}.albedo_est_B" for i in range(1, 6)] + ["ar.albedo_est_B", "ar.albedo_meas_B"]
+                [f"kf{i}.albedo_est_B" for i in range(1, 6)] + ["ar.albedo_est_B", "ar.albedo_meas_B",
+                                                                "ar_pd.albedo_est_B"]
         err = evaluate.albedo_errors(log, "css", specs, until)
         for i in range(1, 6):
             row = rows.setdefault(f"Model {i}", {"model_only": [], "estimation": []})
@@ -66,6 +109,8 @@ def table4(seeds=(1, 2, 3), until=1000.0, keep_dir=None, epoch=None, season=None
             _pair(err["ar.albedo_est_B"]))
         rows.setdefault("raw measurement", {"model_only": None, "estimation": []})["estimation"].append(
             _pair(err["ar.albedo_meas_B"]))
+        rows.setdefault("AR Model (photodiodes)", {"model_only": None, "estimation": []})[
+            "estimation"].append(_pair(err["ar_pd.albedo_est_B"]))
     return {name: {k: (None if v is None else tuple(np.mean(v, axis=0).tolist())) for k, v in row.items()}
             for name, row in rows.items()}
 
@@ -74,25 +119,43 @@ def _pair(e):
     return (e["rms_norm"], e["rms_component"])
 
 
+#: Table 5's rows with their baselines: (sensors, correction, method, css_measurement)
+TABLE5_CASES = (
+    [("tam", "none", "ekf", "photodiodes")]
+    + [(sensors, correction, method, path)
+       for path in ("photodiodes", "vector")
+       for sensors, method in (("tam_css", "ekf"), ("tam_css", "svd_ekf"), ("tam_css", "svd"),
+                               ("css", "ekf"))
+       for correction in ("none", "exact", "model4", "ar")])
+
+
+def table5_case_overrides(case):
+    """The --set texts of a Table 5 case."""
+    sensors, correction, method, path = case
+    out = [f'filter.method="{method}"', f'filter.sensors="{sensors}"',
+           f'filter.css_measurement="{path}"']
+    if correction == "ar":
+        out.append(f'ar.measurement="{path}"')
+    return out
+
+
 def table5(seeds=(1, 2, 3), until=1000.0, keep_dir=None, cases=None, logs=None, log_seed=1):
     """Mean attitude errors [deg] of the paper's attitude scenarios, averaged over ``seeds``.
 
-    Returns {(sensors, correction, method): {"mean_deg", "sun_line_mean_deg", "other_mean_deg",
-    "per_seed": [...]}}. With a dict ``logs``, each case's log of seed ``log_seed`` is kept there
-    under its (sensors, correction, method) key.
+    ``cases``: (sensors, correction, method, css_measurement) tuples (default TABLE5_CASES).
+    Returns {case: {"mean_deg", "sun_line_mean_deg", "other_mean_deg", "per_seed": [...]}}. With
+    a dict ``logs``, each case's log of seed ``log_seed`` is kept there under its case.
     """
-    cases = cases or list(PAPER_TABLE5)
     out = {}
-    for sensors, correction, method in cases:
-        scenario = "paper-attitude-ar" if correction == "ar" else "paper-attitude-model4"
+    for case in cases or TABLE5_CASES:
         per = []
         for seed in seeds:
-            log = _run(scenario, seed, [f"filter.method={method!r}".replace("'", '"'),
-                                        f'filter.sensors="{sensors}"'], keep_dir=keep_dir)
+            sc = attitude_scenario(case[1], seed=seed)
+            log = _run(sc.name, seed, table5_case_overrides(case), keep_dir=keep_dir, scenario=sc)
             per.append(evaluate.attitude_errors(log, until=until))
             if logs is not None and seed == log_seed:
-                logs[(sensors, correction, method)] = log
-        out[(sensors, correction, method)] = {
+                logs[case] = log
+        out[case] = {
             "mean_deg": float(np.mean([p["mean_deg"] for p in per])),
             "sun_line_mean_deg": float(np.mean([p["sun_line_mean_deg"] for p in per])),
             "other_mean_deg": float(np.mean([p["other_mean_deg"] for p in per])),

@@ -21,6 +21,12 @@ A scenario is TOML::
     [instances.orbit.parameters]
     alt_km = 730.0                         # vectors as lists, matrices as lists of lists
 
+    [shared]                               # one value for several instances' parameters
+    css_noise_std = { value = 0.02, to = ["css.noise_std", "filter.css_noise_std"] }
+                                           # --set shared.css_noise_std=0.05 changes it for all;
+                                           # a target set on its own is kept, and the master
+                                           # notes the mismatch in the log's metadata
+
     [log]
     tf = { B = "truth.q_BN", B_est = "filter.sigma_BN_est" }   # quaternion (4) or MRP (3) outputs
 
@@ -88,6 +94,12 @@ class Scenario:
     allow_embedded_map: bool = False
     build: dict = field(default_factory=dict)
     tf: dict = field(default_factory=dict)
+    shared: dict = field(default_factory=dict)      # name -> {"value": v, "to": [(inst, param)]}
+
+    def shared_for(self, instance):
+        """{param: value} the [shared] table gives ``instance``."""
+        return {param: spec["value"] for spec in self.shared.values()
+                for inst, param in spec["to"] if inst == instance}
 
     @property
     def steps(self):
@@ -138,7 +150,7 @@ def load(scenario, seed=None, stop_time=None):
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{path}: not valid TOML ({exc})") from None
     known = {"name", "description", "epoch_utc", "step_size", "stop_time", "seed",
-             "allow_embedded_map", "build", "instances", "connections", "log"}
+             "allow_embedded_map", "build", "instances", "connections", "log", "shared"}
     unknown = set(data) - known
     if unknown:
         raise ScenarioError(f"{path}: unknown key(s) {sorted(unknown)}; known: {sorted(known)}")
@@ -169,6 +181,7 @@ def load(scenario, seed=None, stop_time=None):
             if inst not in instances:
                 raise ScenarioError(f"{path}: connection {c} names instance {inst!r}, which the "
                                     f"scenario does not have{suggest(inst, instances)}")
+    shared = _shared(data.get("shared", {}), instances, path)
     log = data.get("log", {})
     tf = dict(log.get("tf", {}))
     for frame, signal in tf.items():
@@ -181,7 +194,25 @@ def load(scenario, seed=None, stop_time=None):
                     stop_time=stop, seed=master_seed, instances=instances,
                     connections=connections, description=data.get("description", ""),
                     allow_embedded_map=bool(data.get("allow_embedded_map", False)),
-                    build=dict(data.get("build", {})), tf=tf)
+                    build=dict(data.get("build", {})), tf=tf, shared=shared)
+
+
+def _shared(table, instances, path):
+    """The [shared] table checked: {name: {"value": v, "to": [(instance, param)]}}."""
+    out = {}
+    for name, spec in table.items():
+        if not isinstance(spec, dict) or set(spec) != {"value", "to"}:
+            raise ScenarioError(f"{path}: shared.{name} must read {{ value = ..., to = "
+                                "[\"instance.param\", ...] }")
+        targets = []
+        for text in spec["to"]:
+            inst, _, param = str(text).partition(".")
+            if inst not in instances or not param:
+                raise ScenarioError(f"{path}: shared.{name} names {text!r}, not an "
+                                    f"'instance.param' of the scenario{suggest(inst, instances)}")
+            targets.append((inst, param))
+        out[name] = {"value": spec["value"], "to": targets}
+    return out
 
 
 def parse_override(text):
@@ -202,6 +233,13 @@ def apply_overrides(scenario, overrides):
     """Apply ``--set`` texts to the scenario's instance parameters (checked later against the FMU)."""
     for text in overrides or []:
         instance, param, value = parse_override(text)
+        if instance == "shared" and "shared" not in scenario.instances:
+            if param not in scenario.shared:
+                raise ScenarioError(f"--set {text}: the scenario shares no {param!r}"
+                                    f"{suggest(param, scenario.shared)}; shared: "
+                                    f"{', '.join(scenario.shared) or 'none'}")
+            scenario.shared[param]["value"] = value
+            continue
         if instance not in scenario.instances:
             raise ScenarioError(f"--set {text}: no instance {instance!r}"
                                 f"{suggest(instance, scenario.instances)}; instances: "

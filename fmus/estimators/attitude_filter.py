@@ -267,6 +267,13 @@ def attitude_error(sigma_est, sigma_true):
     return angle, vec
 
 
+#: white-noise equivalent of an error correlated from step to step with coefficient rho = 0.94
+#: (the albedo currents' step-to-step correlation along the paper trajectory, see
+#: fmus.estimators.ar.PhotodiodeAlbedoCore): an error that persists over about 1 / (1 - rho) steps
+#: weighs like (1 + rho) / (1 - rho) times its variance of white noise
+_CORRELATED = (1.0 + 0.94) / (1.0 - 0.94)
+
+
 def photodiode_update_rows(constellation, sigma, G, s_N, factor, currents, albedo, noise_var,
                            albedo_rel_std, margin):
     """The per-photodiode CSS measurement at the attitude ``sigma`` (3 floats): lists of the
@@ -278,8 +285,9 @@ def photodiode_update_rows(constellation, sigma, G, s_N, factor, currents, albed
     field of view by more than ``margin`` [rad] (the current jumps from k g_i cos(fov) to 0 at the
     edge, and the attitude is uncertain by about that much) and its current is positive (a clipped
     current cannot be a lit photodiode). The others carry no attitude information in this model.
-    R_i = noise_var + (albedo_rel_std I_albedo,i)^2: the photodiode noise and the uncertainty of
-    the albedo removed, taken proportional to it.
+    R_i = noise_var + c (albedo_rel_std I_albedo,i)^2: the photodiode noise and the uncertainty of
+    the albedo removed, taken proportional to it; that error persists from step to step, and
+    c = (1 + rho) / (1 - rho) = 32 (rho = 0.94) is its white-noise equivalent.
     """
     s_B = mrp_rotate(sigma, s_N)
     s1, s2, s3 = s_B
@@ -298,7 +306,7 @@ def photodiode_update_rows(constellation, sigma, G, s_N, factor, currents, albed
         innov.append(current - removed - bias - kg * c)
         rows.append((kg * (n1 * a0 + n2 * b0 + n3 * c0), kg * (n1 * a1 + n2 * b1 + n3 * c1),
                      kg * (n1 * a2 + n2 * b2 + n3 * c2)))
-        var.append(noise_var + (albedo_rel_std * removed) ** 2)
+        var.append(noise_var + _CORRELATED * (albedo_rel_std * removed) ** 2)
         used.append(i)
     return innov, rows, var, used, nan
 
@@ -375,7 +383,7 @@ class AttitudeFilterCore(Stateful):
                    (True, False): self.R_css, (False, True): self.R_tam}
         self.values = {"sigma_BN_est": [0.0] * 3, "omega_est_B": [0.0] * 3,
                        "gyro_bias_est_B": [0.0] * 3, "P_sigma_diag": [0.0] * 3,
-                       "P_bias_diag": [0.0] * 3,
+                       "P_bias_diag": [0.0] * 3, "P_sigma_offdiag": [0.0] * 3,
                        "innov_css_B": [0.0] * 3, "innov_tam_B": [0.0] * 3,
                        "skipped": [0.0], "rejected": [0.0], "repairs": [0.0],
                        "css_used": [0.0], "css_skipped": [0.0], "css_rejected": [0.0]}
@@ -630,6 +638,8 @@ class AttitudeFilterCore(Stateful):
         out["gyro_bias_est_B"] = b
         diag = self.P.diagonal().tolist()
         out["P_sigma_diag"], out["P_bias_diag"] = diag[:3], diag[3:]
+        P = self.P
+        out["P_sigma_offdiag"] = [float(P[0, 1]), float(P[0, 2]), float(P[1, 2])]
         out["innov_css_B"] = list(map(float, innov_css))
         out["innov_tam_B"] = list(map(float, innov_tam))
         out["skipped"] = [float(self.skipped)]

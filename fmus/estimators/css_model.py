@@ -255,9 +255,11 @@ class SunFromCurrents:
        view a lit photodiode delivers at least k g_i / 2) give a linear problem for the scaled
        vector v = k s, z_i - bias_i = g_i n_i . v, solved in closed form and normalised; with
        fewer than three independent normals, the direction of sum_i z_i n_i;
-    2. Gauss-Newton on the sphere with the full model (a photodiode that the step moves across
-       its field-of-view edge changes the cost; a step that raises it is halved), until the step
-       is below 1e-4 rad.
+    2. Gauss-Newton on the sphere with the model, until the step is below 1e-4 rad; a step that
+       raises the cost is halved. A photodiode that reads lit (as in 1.) keeps its cosine law
+       past its field-of-view edge, so that a solution just outside its field of view is pulled
+       back in (with the cut-off there, the cost jumps at the edge and a local method stops on
+       the wrong side: 3 in 60 noisy fits against a general minimiser, before this).
 
     The result's covariance on the tangent plane of s is (J^T W J)^-1 with J the Jacobian along a
     tangent basis (t1, t2): the anisotropic error of the sun direction.
@@ -277,7 +279,9 @@ class SunFromCurrents:
             if wi <= 0.0:
                 continue
             c = n1 * s1 + n2 * s2 + n3 * s3
-            if in_field_of_view(c, cf):
+            # a photodiode that reads lit (as in _start) is modelled by its cosine law across its
+            # field-of-view edge too: the cost then pulls s back inside instead of jumping there
+            if in_field_of_view(c, cf) or (c > 0.0 and zi - bias > 0.25 * factor * g):
                 r = zi - bias - factor * g * c
                 j1 = factor * g * (n1 * t1[0] + n2 * t1[1] + n3 * t1[2])
                 j2 = factor * g * (n1 * t2[0] + n2 * t2[1] + n3 * t2[2])

@@ -15,6 +15,7 @@ OUTPUTS = {
     "gyro_bias_est_B": (3, "rad/s", "estimated gyro bias, in B"),
     "P_sigma_diag": (3, "1", "covariance diagonal of the MRP"),
     "P_bias_diag": (3, "rad2/s2", "covariance diagonal of the gyro bias"),
+    "P_sigma_offdiag": (3, "1", "covariance of the MRP off the diagonal: (1,2), (1,3), (2,3)"),
     "innov_css_B": (3, "A", "CSS innovation: the vector's, or on the photodiode path "
                     "sum_i e_i n_i over the photodiodes used (SVD-aided EKF: the MRP innovation)"),
     "innov_tam_B": (3, "T", "magnetometer innovation"),

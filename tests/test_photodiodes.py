@@ -1,0 +1,178 @@
+"""The per-photodiode CSS path: the physical photodiode (clipped, saturating), the one
+cosine-and-FOV kernel, the sun fit from the currents, the filter's photodiode rows and the AR
+estimator on each photodiode. Function by function against independent derivations."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import minimize
+
+from fmus.common import attitude as att
+from fmus.common.errors import ConfigError
+from fmus.css_albedo.constellation import Constellation, in_field_of_view
+from fmus.css_albedo.core import CssAlbedoCore
+from fmus.estimators import attitude_filter as af
+from fmus.estimators.ar import PhotodiodeAlbedoCore, clipped_gaussian
+from fmus.estimators.css_model import SunFromCurrents, direct_currents
+
+C = Constellation.default()
+R_SC = [7.1e6, 0.0, 0.0]
+R_SUN = [1.496e11, 0.0, 0.0]
+
+
+def _unit(rng):
+    v = rng.standard_normal(3)
+    return v / np.linalg.norm(v)
+
+
+def test_currents_are_clipped_at_zero_and_saturate():
+    core = CssAlbedoCore(C, None, noise_std=0.05, seed=3, i_sat_A=0.8)
+    low = high = 0
+    for k in range(200):
+        out = core.evaluate(R_SC, R_SUN, [0.1 * math.sin(k), 0.2, 0.3 * math.cos(k)], 1.0, 0.0)
+        I = np.array(out["I"])
+        low += int(np.sum(I == 0.0))
+        high += int(np.sum(I == 0.8))
+        assert I.min() >= 0.0 and I.max() <= 0.8, (I.min(), I.max())
+        assert np.allclose(out["y_css_B"], I @ C.normals_B)       # Eq. 25 of the clipped currents
+    assert low > 100 and high > 10, (low, high)        # both limits are reached, not assumed
+    unclipped = CssAlbedoCore(C, None, noise_std=0.05, seed=3, clip=False)
+    values = [min(unclipped.evaluate(R_SC, R_SUN, [0.1, 0.2, 0.3], 1.0, 0.0)["I"])
+              for _ in range(20)]
+    assert min(values) < 0.0, values
+    with pytest.raises(ConfigError, match="i_sat_A=-1"):
+        CssAlbedoCore(C, None, i_sat_A=-1.0)
+
+
+def test_one_kernel_the_vector_and_the_photodiode_models_agree():
+    rng = np.random.default_rng(7)
+    for _ in range(500):
+        s = _unit(rng)
+        per = np.array(direct_currents(C, s.tolist(), 0.9))
+        assert np.allclose(per, C.direct(s, 0.9), atol=1e-15)
+        c = C.normals_B @ s
+        assert np.array_equal(in_field_of_view(c, C.cos_fov),
+                              [bool(in_field_of_view(float(x), float(f))) for x, f in
+                               zip(c, C.cos_fov)])
+
+
+def test_sun_fit_is_exact_without_noise_and_near_a_general_minimiser_with_noise():
+    fit = SunFromCurrents(C)
+    rng = np.random.default_rng(11)
+    w = [1.0 / 0.02 ** 2] * len(C)
+    errors, reference, nees = [], [], []
+    for trial in range(200):
+        s = _unit(rng)
+        clean = direct_currents(C, s.tolist(), 1.0)
+        got = fit(clean, w, 1.0)[0]
+        assert math.degrees(math.acos(min(1.0, float(np.dot(got, s))))) < 0.01
+        noisy = np.maximum(np.array(clean) + 0.02 * rng.standard_normal(len(C)), 0.0)
+        est, (t1, t2), P_t = fit(noisy.tolist(), w, 1.0)
+        errors.append(math.degrees(math.acos(min(1.0, float(np.dot(est, s))))))
+        d = np.array([np.dot(s - est, t1), np.dot(s - est, t2)])
+        nees.append(float(d @ np.linalg.solve(P_t, d)))
+
+        def unit(angles):
+            return np.array([math.cos(angles[0]) * math.cos(angles[1]),
+                             math.sin(angles[0]) * math.cos(angles[1]), math.sin(angles[1])])
+
+        def cost(angles):      # the same least-squares cost, full model
+            h = np.array(direct_currents(C, unit(angles).tolist(), 1.0))
+            return float(np.sum((noisy - h) ** 2))
+        # a general minimiser started at the truth: an optimistic reference
+        best = minimize(cost, [math.atan2(s[1], s[0]), math.asin(s[2])], method="Nelder-Mead",
+                        options={"xatol": 1e-7, "fatol": 1e-10}).x
+        reference.append(math.degrees(math.acos(min(1.0, float(np.dot(unit(best), s))))))
+    assert np.mean(errors) < 1.6, np.mean(errors)             # 1.3 deg expected at 2 % noise
+    assert np.mean(errors) < np.mean(reference) + 0.1, (np.mean(errors), np.mean(reference))
+    assert 1.5 < np.mean(nees) < 2.6, np.mean(nees)           # chi-square with 2 dof: mean 2
+
+
+def _h(sigma, s_N, factor, i):
+    s_B = att.mrp_to_dcm(sigma) @ np.asarray(s_N)
+    c = float(C.normals_B[i] @ s_B)
+    return factor * C.i_max[i] * c if in_field_of_view(c, C.cos_fov[i]) else 0.0
+
+
+def test_photodiode_rows_match_finite_differences_and_skip_nan_and_edges():
+    rng = np.random.default_rng(5)
+    for _ in range(30):
+        sigma = tuple((0.4 * rng.standard_normal(3)).tolist())
+        s_N = tuple(_unit(rng).tolist())
+        currents = [_h(sigma, s_N, 0.97, i) + 0.01 for i in range(len(C))]
+        currents[3] = float("nan")
+        albedo = [0.002] * len(C)
+        G = af._rotation_gain(*sigma)
+        e, H, R, used, nan = af.photodiode_update_rows(C, sigma, G, s_N, 0.97, currents, albedo,
+                                                       4e-4, 1.0, math.radians(2.0))
+        assert nan == 1 and 3 not in used
+        for j, i in enumerate(used):
+            c = float(C.normals_B[i] @ (att.mrp_to_dcm(sigma) @ np.asarray(s_N)))
+            assert c >= math.cos(C.fov[i] - math.radians(2.0)) - 1e-12     # not at the edge
+            assert e[j] == pytest.approx(currents[i] - albedo[i] - _h(sigma, s_N, 0.97, i))
+            assert R[j] == pytest.approx(4e-4 + 0.002 ** 2)
+            step = 1e-7
+            fd = [(_h(np.add(sigma, step * np.eye(3)[a]), s_N, 0.97, i)
+                   - _h(np.subtract(sigma, step * np.eye(3)[a]), s_N, 0.97, i)) / (2 * step)
+                  for a in range(3)]
+            assert np.allclose(H[j], fd, atol=1e-6), (H[j], fd)
+
+
+def test_clipped_gaussian_matches_sampling():
+    rng = np.random.default_rng(2)
+    for mu in (-0.04, -0.01, 0.0, 0.01, 0.05, 0.3):
+        x = np.maximum(mu + 0.02 * rng.standard_normal(400_000), 0.0)
+        mean, var, slope = clipped_gaussian(mu, 0.02)
+        assert mean == pytest.approx(x.mean(), abs=1e-4), (mu, mean, x.mean())
+        assert var == pytest.approx(x.var(), rel=0.02, abs=1e-7), (mu, var, x.var())
+        up, down = clipped_gaussian(mu + 1e-6, 0.02)[0], clipped_gaussian(mu - 1e-6, 0.02)[0]
+        assert slope == pytest.approx((up - down) / 2e-6, rel=1e-5)
+
+
+def test_filter_skips_a_nan_photodiode_and_counts_it():
+    flt = af.AttitudeFilterCore(C, seed=1, init_error_deg=0.5)
+    sigma, s_N, B_N = [0.1, 0.2, 0.3], [0.6, 0.7, 0.38], [1e-5, 2e-5, 3e-5]
+    s_N = (np.array(s_N) / np.linalg.norm(s_N)).tolist()
+    flt.start(sigma, [0.0, 0.0, 0.0])
+    I = [_h(sigma, s_N, 1.0, i) for i in range(len(C))]
+    lit = [i for i in range(len(C)) if I[i] > 0.6]
+    I[lit[0]] = float("nan")
+    B = att.mrp_to_dcm(sigma) @ np.array(B_N)
+    out = flt.step(1.0, [0.0] * 3, [0.0] * 3, B.tolist(), s_N, B_N, 1.0, 1.496e11,
+                   currents=I, albedo_currents=[0.0] * len(C))
+    assert out["css_skipped"] == [1.0] and out["css_used"][0] >= 3, out
+    assert out["skipped"] == [0.0]
+
+
+def test_filter_settings_for_the_photodiode_path_are_checked():
+    with pytest.raises(ConfigError, match="css_measurement='sum': choose one of photodiodes, vector"):
+        af.AttitudeFilterCore(C, css_measurement="sum")
+    with pytest.raises(ConfigError, match="needs two vector sensors"):
+        af.AttitudeFilterCore(C, method="svd", sensors="tam")
+    af.AttitudeFilterCore(C, sensors="tam")
+
+
+def test_ar_per_photodiode_learns_a_dark_photodiodes_albedo_and_holds_on_nan():
+    """A photodiode the sun never reaches reads max(0, a(t) + noise): the estimate follows a(t)
+    (a slow ramp) better than the readings, and a NaN reading is skipped and counted."""
+    rng = np.random.default_rng(4)
+    core = PhotodiodeAlbedoCore(C, noise_std=0.02)
+    s_N = [1.0, 0.0, 0.0]
+    dark = [i for i in range(len(C)) if C.normals_B[i] @ np.array(s_N) < -0.6]
+    errors, raw = [], []
+    for k in range(600):
+        a = 0.03 + 0.02 * math.sin(2 * math.pi * k / 300.0)
+        I = np.array(direct_currents(C, s_N, 1.0)) + 0.02 * rng.standard_normal(len(C))
+        I[dark] += a
+        I = np.maximum(I, 0.0)
+        values = I.tolist()
+        if k == 300:
+            values[dark[0]] = float("nan")
+        out = core.step(values, [0.0] * 3, s_N, 1.0, 1.496e11, [7.1e6, 0.0, 0.0])
+        if k > 100:
+            errors.append(out["I_albedo_est"][dark[1]] - a)
+            raw.append(I[dark[1]] - a)
+    assert out["skipped"] == [1.0]
+    rms, rms_raw = np.sqrt(np.mean(np.square(errors))), np.sqrt(np.mean(np.square(raw)))
+    assert rms < 0.5 * rms_raw, (rms, rms_raw)      # at least twice better than the readings
