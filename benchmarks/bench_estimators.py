@@ -1,4 +1,5 @@
-"""Per-step cost of the estimator cores (targets of issue 5: filter <= 100 us, AR <= 30 us).
+"""Per-step cost of the estimator cores. Targets: the photodiode path's EKF and SVD <= 150 us,
+the AR estimator per photodiode <= 60 us; the summed-vector path's filter <= 100 us, AR <= 30 us.
 
     python benchmarks/bench_estimators.py
 
@@ -12,9 +13,9 @@ same code varies by 30 % from minute to minute).
 import numpy as np
 
 from fmus.css_albedo.constellation import Constellation
-from fmus.estimators.ar import AlbedoEstimatorCore
+from fmus.estimators.ar import AlbedoEstimatorCore, PhotodiodeAlbedoCore
 from fmus.estimators.attitude_filter import AttitudeFilterCore
-from fmus.estimators.css_model import predicted_vector
+from fmus.estimators.css_model import direct_currents, predicted_vector
 from fmus.common.attitude import mrp_rotate
 from timing import per_step_spread as per_step
 
@@ -34,6 +35,12 @@ def main():
         rows.append((f"AR albedo estimator, {frame} frame",
                      per_step(lambda k: ar.step(y, sigma, s_N, 1.0, 1.496e11, r, omega), 2000),
                      30))
+    s_B = mrp_rotate(sigma, s_N)
+    currents = [v + 0.01 for v in direct_currents(c, s_B, 1.0)]
+    pd = PhotodiodeAlbedoCore(c, attitude_lag=1.0)
+    rows.append(("AR albedo estimator, per photodiode", per_step(
+        lambda k: pd.step(currents, sigma, s_N, 1.0, 1.496e11, r, omega, (1e-6, 1e-6, 1e-6)),
+        2000), 60))
     model = AlbedoEstimatorCore(c, mode="model")
     rows.append(("model-driven albedo KF",
                  per_step(lambda k: model.step(y, sigma, s_N, 1.0, 1.496e11, r,
@@ -43,16 +50,22 @@ def main():
     B_meas = (np.array(mrp_rotate(sigma, B_N)) + 1e-7).tolist()
     y_meas = (np.array(predicted_vector(c, mrp_rotate(sigma, s_N))) + 0.01).tolist()
     w = [0.0, 0.0, 0.0]                   # a still spacecraft: the estimate stays at the truth
-    for method in ("ekf", "svd_ekf", "svd"):
-        for sensors in (("tam_css", "css") if method == "ekf" else ("tam_css",)):
-            flt = AttitudeFilterCore(c, method=method, sensors=sensors, seed=1,
-                                     init_error_deg=0.5)
-            flt.start(sigma, w)
-            rows.append((f"attitude filter {method} {sensors}", per_step(
-                lambda k: flt.step(1.0, w, y_meas, B_meas, s_N, B_N, 1.0, 1.496e11), 2000), 100))
-            if flt.rejected:
-                raise RuntimeError(f"{method} {sensors}: {flt.rejected} updates refused: the "
-                                   "benchmark would not time the update")
+    I_meas = [v + 0.001 for v in direct_currents(c, s_B, 1.0)]
+    I_alb = [0.0] * len(c)
+    for path, target in (("photodiodes", 150), ("vector", 100)):
+        for method in ("ekf", "svd_ekf", "svd"):
+            for sensors in (("tam_css", "css") if method == "ekf" else ("tam_css",)):
+                flt = AttitudeFilterCore(c, method=method, sensors=sensors, seed=1,
+                                         init_error_deg=0.5, css_measurement=path)
+                flt.start(sigma, w)
+                rows.append((f"attitude filter {method} {sensors} {path}", per_step(
+                    lambda k: flt.step(1.0, w, y_meas, B_meas, s_N, B_N, 1.0, 1.496e11,
+                                       currents=I_meas, albedo_currents=I_alb), 2000), target))
+                if flt.rejected or flt.css_rejected:
+                    raise RuntimeError(f"{method} {sensors} {path}: {flt.rejected} updates "
+                                       "refused: the benchmark would not time the update")
+                if path == "photodiodes" and method == "ekf" and flt.css_used < 3:
+                    raise RuntimeError(f"{sensors}: only {flt.css_used} photodiodes used")
     width = max(len(r[0]) for r in rows)
     print(f"{'what':<{width}}  best us  median  target")
     for name, (best, median), target in rows:

@@ -20,7 +20,8 @@ from . import evaluate, sweeps
 from .master import run
 from .mcapread import read_log
 from .montecarlo import local_cluster, run_campaign
-from .paper import PAPER_TABLE4, PAPER_TABLE5, table4, table5
+from .paper import (CORRECTIONS, PAPER_TABLE4, PAPER_TABLE5, table4, table5,
+                    table5_case_overrides)
 from .scenario import load
 
 PAPER_TABLE6 = {  # (sensors, method): (Model 4, AR) attitude NRMS [%]
@@ -180,13 +181,14 @@ def _attitude_figures(out, logs, seed):
     for name, (sensors, correction, methods) in figures.items():
         fig, ax = plt.subplots(figsize=(9, 4))
         for method in methods:
-            e = evaluate.attitude_errors(logs[(sensors, correction, method)])
+            e = evaluate.attitude_errors(logs[(sensors, correction, method, "photodiodes")])
             ax.semilogy(np.arange(len(e["series_deg"])), np.maximum(e["series_deg"], 1e-4),
                         label=f"{METHOD_NAMES[method]} (mean {e['mean_deg']:.2f} deg)")
         ax.set_xlabel("time [s]")
         ax.set_ylabel("attitude error [deg]")
         ax.set_title(f"{name.split('_')[0].replace('fig', 'Fig. ')}: {sensors.upper()}, "
-                     f"{'AR model' if correction == 'ar' else 'Model 4'} (seed {seed})")
+                     f"{'AR model' if correction == 'ar' else 'Model 4'}, per photodiode "
+                     f"(seed {seed})")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend()
         fig.tight_layout()
@@ -194,25 +196,28 @@ def _attitude_figures(out, logs, seed):
         plt.close(fig)
 
 
+#: Table 6's campaigns: the paper's rows on both CSS paths, and gyro + magnetometer alone
+TABLE6_CASES = [("tam", "model4", "ekf", "photodiodes")] + [
+    (sensors, correction, method, path) for path in ("photodiodes", "vector")
+    for sensors, method in PAPER_TABLE6 for correction in ("model4", "ar")]
+
+
 def _table6(out, runs, workers, say):
     from distributed import Client
 
-    cases = [("tam_css", "svd"), ("tam_css", "svd_ekf"), ("tam_css", "ekf"), ("css", "ekf")]
     result = {}
     cluster = local_cluster(workers)
     client = Client(cluster)
     try:
-        for sensors, method in cases:
-            for correction, scenario in (("model4", "paper-attitude-model4"), ("ar", "paper-attitude-ar")):
-                folder = out / "montecarlo" / f"{sensors}_{method}_{correction}"
-                summary = run_campaign(scenario, runs, folder, master_seed=1,
-                                       overrides=[f'filter.method="{method}"',
-                                                  f'filter.sensors="{sensors}"'], client=client)
-                result[f"{sensors} {method} {correction}"] = {
-                    "nrms_percent": summary["mean"].get("filter.nrms_percent"),
-                    "mean_deg": summary["mean"].get("filter.mean_deg"),
-                    "runs": summary["ok"], "failed": summary["failed"]}
-                say(f"Table 6: {sensors} {method} {correction}: {summary['ok']} runs")
+        for case in TABLE6_CASES:
+            folder = out / "montecarlo" / "_".join(case)
+            summary = run_campaign(CORRECTIONS[case[1]][0], runs, folder, master_seed=1,
+                                   overrides=table5_case_overrides(case), client=client)
+            result[" ".join(case)] = {
+                "nrms_percent": summary["mean"].get("filter.nrms_percent"),
+                "mean_deg": summary["mean"].get("filter.mean_deg"),
+                "runs": summary["ok"], "failed": summary["failed"]}
+            say(f"Table 6: {' '.join(case)}: {summary['ok']} runs")
     finally:
         client.close()
         cluster.close()
@@ -250,11 +255,11 @@ def reproduce(out_dir, runs=100, seeds=(1, 2, 3), workers=2, orbits=3.0, say=pri
 
     t0 = time.perf_counter()
     t6 = _table6(out, runs, workers, say)
-    timings[f"Monte Carlo ({runs} runs x 8 cases)"] = time.perf_counter() - t0
+    timings[f"Monte Carlo ({runs} runs x {len(TABLE6_CASES)} cases)"] = time.perf_counter() - t0
 
     # tables as CSV and JSON
     rows4, data4 = [], {}
-    for name in list(PAPER_TABLE4) + ["raw measurement"]:
+    for name in list(PAPER_TABLE4) + ["AR Model (photodiodes)", "raw measurement"]:
         paper = PAPER_TABLE4.get(name, (None, None, None, None))
         r1, r2 = t4["Ref 1"].get(name, {}), t4["Ref 2"].get(name, {})
         c = cost.get(name, {})
@@ -270,19 +275,21 @@ def reproduce(out_dir, runs=100, seeds=(1, 2, 3), workers=2, orbits=3.0, say=pri
                                  "paper_estimation_ref1", "paper_estimation_ref2"], rows4, data4)
     rows5, data5 = [], {}
     for key, value in t5.items():
-        rows5.append([*key, value["mean_deg"], value["sun_line_mean_deg"], PAPER_TABLE5[key]])
-        data5[" ".join(key)] = {**value, "paper_deg": PAPER_TABLE5[key]}
-    _write_table(out, "table5", ["sensors", "correction", "method", "mean_deg",
+        paper = PAPER_TABLE5.get(key[:3])
+        rows5.append([*key, value["mean_deg"], value["sun_line_mean_deg"], paper])
+        data5[" ".join(key)] = {**value, "paper_deg": paper}
+    _write_table(out, "table5", ["sensors", "correction", "method", "css_measurement", "mean_deg",
                                  "sun_line_mean_deg", "paper_deg"], rows5, data5)
     rows6, data6 = [], {}
-    for (sensors, method), paper in PAPER_TABLE6.items():
-        m4, ar = t6[f"{sensors} {method} model4"], t6[f"{sensors} {method} ar"]
-        rows6.append([sensors, method, m4["nrms_percent"], ar["nrms_percent"], paper[0], paper[1],
-                      m4["runs"], ar["runs"]])
-        data6[f"{sensors} {method}"] = {"model4": m4, "ar": ar,
-                                        "paper": {"model4": paper[0], "ar": paper[1]}}
-    _write_table(out, "table6", ["sensors", "method", "nrms_model4_percent", "nrms_ar_percent",
-                                 "paper_model4", "paper_ar", "runs_model4", "runs_ar"], rows6, data6)
+    for case in TABLE6_CASES:
+        row = t6[" ".join(case)]
+        paper = PAPER_TABLE6.get((case[0], case[2]), (None, None))
+        paper = paper[0] if case[1] == "model4" else paper[1]
+        rows6.append([*case, row["nrms_percent"], row["mean_deg"], paper, row["runs"]])
+        data6[" ".join(case)] = {**row, "paper_nrms_percent": paper}
+    _write_table(out, "table6", ["sensors", "correction", "method", "css_measurement",
+                                 "nrms_percent", "mean_deg", "paper_nrms_percent", "runs"],
+                 rows6, data6)
     timings["total"] = time.perf_counter() - started
     report = _report(out, t4, cost, t5, t6, stds, runs, seeds, timings, maps)
     return report
@@ -292,12 +299,67 @@ def _f(v, digits=4):
     return "-" if v is None else f"{v:.{digits}f}"
 
 
+def _scenario_parameter(scenario, instance, name):
+    params = load(scenario).instances[instance].parameters
+    return params.get(name, "the FMU's default")
+
+
+def _filter_parameter(name):
+    return _scenario_parameter("paper-attitude-model4", "filter", name)
+
+
+def _css_parameter(name):
+    return _scenario_parameter("paper-attitude-model4", "css", name)
+
+
+def _table5_lines(t5):
+    lines = ["| sensors | correction | method | CSS measurement | mean error [deg] | about the sun "
+             "line [deg] | paper [deg] |", "|---|---|---|---|---|---|---|"]
+    for key, value in t5.items():
+        paper = PAPER_TABLE5.get(key[:3])
+        lines.append(f"| {key[0]} | {key[1]} | {METHOD_NAMES[key[2]]} | {key[3]} | "
+                     f"{value['mean_deg']:.3f} | {value['sun_line_mean_deg']:.3f} | "
+                     f"{'-' if paper is None else paper} |")
+    return lines
+
+
+def _differences(t5):
+    """The report's explanations, with the numbers of this run."""
+    def row(*case):
+        value = t5.get(case)
+        return "-" if value is None else f"{value['mean_deg']:.2f}"
+
+    over = [f"{' '.join(k)} ({v['mean_deg']:.2f} > {PAPER_TABLE5[k[:3]]})" for k, v in t5.items()
+            if k[:3] in PAPER_TABLE5 and v["mean_deg"] > PAPER_TABLE5[k[:3]]]
+    return [
+        "- Each CSS row against its baselines (TAM+CSS EKF, deg): gyro + magnetometer alone "
+        f"{row('tam', 'none', 'ekf', 'photodiodes')}; per photodiode: uncorrected "
+        f"{row('tam_css', 'none', 'ekf', 'photodiodes')}, exact albedo removed "
+        f"{row('tam_css', 'exact', 'ekf', 'photodiodes')}, Model 4 "
+        f"{row('tam_css', 'model4', 'ekf', 'photodiodes')}, AR "
+        f"{row('tam_css', 'ar', 'ekf', 'photodiodes')}; the paper's summed vector: uncorrected "
+        f"{row('tam_css', 'none', 'ekf', 'vector')}, exact {row('tam_css', 'exact', 'ekf', 'vector')}, "
+        f"Model 4 {row('tam_css', 'model4', 'ekf', 'vector')}, AR {row('tam_css', 'ar', 'ekf', 'vector')}.",
+        "- The single-frame SVD: per photodiode (a weighted least-squares fit of the currents for "
+        f"the sun direction) {row('tam_css', 'model4', 'svd', 'photodiodes')} deg with Model 4, "
+        f"{row('tam_css', 'exact', 'svd', 'photodiodes')} with the exact albedo removed; from the "
+        f"summed vector {row('tam_css', 'model4', 'svd', 'vector')} and "
+        f"{row('tam_css', 'exact', 'svd', 'vector')} (paper 1.87). Summing the currents pours the "
+        "albedo and the noise of the photodiodes the sun does not light into the sun vector.",
+        "- The filters' errors depend on the gyro (1e-4 rad/s) and magnetometer (300 nT) noise, "
+        "which are ours, not the paper's (it does not state them). Rows where ours exceed the "
+        "paper's: " + (", ".join(over) or "none") + ".",
+        "- CSS alone: the rotation about the sun line is not observable from sun directions; its "
+        "part of the error is the 'about the sun line' column.",
+    ]
+
+
 def _report(out, t4, cost, t5, t6, stds, runs, seeds, timings, maps):
     lines = ["# albedo-cosim: the paper reproduced", "",
              "Cilden-Guler, Schaub, Hajiyev, Kaymaz, *Attitude Estimation with Albedo Interference on "
              "Sun Sensor Measurements*: every table beside the paper's numbers, and the figures. "
              f"Seeds {list(seeds)} for Tables 4 and 5; {runs} Monte Carlo runs per case for Table 6.", "",
-             "## Assumptions (what the paper leaves open; DESIGN.md)", "",
+             "## Assumptions (what the paper leaves open)", "",
              "- CSS: 24 photodiodes, CSS platforms on all six faces with four photodiodes each, tilted "
              "30 deg from the face normal (our reading of Fig. 10), 60 deg half field of view, 1 A in "
              "full sun; white noise 2 % of 1 A on every photodiode and sample; 1 Hz.",
@@ -312,9 +374,12 @@ def _report(out, t4, cost, t5, t6, stds, runs, seeds, timings, maps):
              "sky at 10x10, Model 3 = Table 1 lookup (season 2 for Ref 1, 3 for Ref 2), Model 4 = 0.29, "
              "Model 5 = 0.15.",
              f"- Maps used here: clear sky {maps['clear'].name}, all sky {maps['all'].name}.",
-             "- Filters: start 5 deg off the truth about a seeded axis, bias 0; CSS measurement noise "
-             "includes 0.3 A per component for the albedo the correction leaves (Model 4's albedo is "
-             "0.43 A off on average).", "",
+             "- Filters: start 5 deg off the truth about a seeded axis, bias 0. Per photodiode (our "
+             "default): each lit photodiode's current less the albedo removed from it, R = the "
+             "photodiode noise plus the removed albedo's uncertainty; the paper's summed vector "
+             f"(Eq. 25): R adds {_filter_parameter('css_model_std')} A per component for the albedo "
+             "the correction leaves.",
+             f"- Photodiodes clipped at 0 after the noise: {_css_parameter('clip_at_zero')}.", "",
              "## Metrics", "",
              "- Albedo RMS error: over the first 1000 s, the RMS of the norm of the error of the albedo "
              "vector in B [A] (the paper does not state its metric or units).",
@@ -343,42 +408,24 @@ def _report(out, t4, cost, t5, t6, stds, runs, seeds, timings, maps):
                      f"{_f(c.get('data_processing_s'), 3)} | "
                      f"{_f(None if c.get('per_step_s') is None else c['per_step_s'] * 1e3, 3)} |")
     raw1, raw2 = t4["Ref 1"]["raw measurement"]["estimation"], t4["Ref 2"]["raw measurement"]["estimation"]
-    lines += [f"| raw measurement z | | {_f(raw1)} / {_f(raw2)} | | |", "",
+    pd1 = t4["Ref 1"]["AR Model (photodiodes)"]["estimation"]
+    pd2 = t4["Ref 2"]["AR Model (photodiodes)"]["estimation"]
+    lines += [f"| AR Model per photodiode | | {_f(pd1)} / {_f(pd2)} | | |",
+              f"| raw measurement z | | {_f(raw1)} / {_f(raw2)} | | |", "",
               "The paper's computation times are for its own code and machine; ours are measured here "
               "(the data processing is reading the map and precomputing the integral).", "",
               "## Attitude estimation (Fig. 20, 21, Table 5)", ""]
     for fig in ("fig20a_tam_css_model4", "fig20b_tam_css_ar", "fig21a_css_model4", "fig21b_css_ar"):
         lines += [f"![{fig}]({fig}.png)", ""]
-    lines += ["| sensors | correction | method | mean error [deg] | about the sun line [deg] | paper [deg] |",
-              "|---|---|---|---|---|---|"]
-    for key, value in t5.items():
-        lines.append(f"| {key[0]} | {key[1]} | {METHOD_NAMES[key[2]]} | {value['mean_deg']:.3f} | "
-                     f"{value['sun_line_mean_deg']:.3f} | {PAPER_TABLE5[key]} |")
-    lines += ["", f"## Monte Carlo (Table 6, {runs} runs per case)", "",
-              "| sensors | method | NRMS Model 4 [%] (paper) | NRMS AR [%] (paper) |", "|---|---|---|---|"]
-    for (sensors, method), paper in PAPER_TABLE6.items():
-        m4, ar = t6[f"{sensors} {method} model4"], t6[f"{sensors} {method} ar"]
-        lines.append(f"| {sensors} | {METHOD_NAMES[method]} | {_f(m4['nrms_percent'], 2)} ({paper[0]}) | "
-                     f"{_f(ar['nrms_percent'], 2)} ({paper[1]}) |")
-    lines += ["", "## Where and why our numbers differ", "",
-              "- The albedo errors are larger in absolute terms than the paper's: under our noise model "
-              "the raw albedo measurement has about 0.056 A of noise per component; the ratios (AR against "
-              "Model 4 alone, AR against the raw measurement) are what compare.",
-              "- The single-frame SVD is several times worse than the paper's. Along the seed-1 "
-              "trajectory of the attitude scenarios, with the albedo removed exactly, one CSS vector "
-              "with 2 % of I_max noise on all 24 photodiodes gives the sun direction to 3.0 deg on "
-              "average, and the SVD to 4.1 deg (field and sun are often near-parallel, which leaves "
-              "the rotation about them ill-determined); with noise relative to each photodiode's "
-              "current (`css.noise_model = \"relative\"`) the bound is 1.7 deg. With Model 4 the "
-              "correction itself leaves 0.43 A of the albedo vector (0.29 against clear-sky albedos "
-              "near 0.12), 5 deg in the sun direction: 9 deg for the SVD at the true attitude. The "
-              "paper's SVD numbers need a much smaller albedo residual and noise than our validated "
-              "albedo and DESIGN.md's noise model give.",
-              "- The filters' errors depend on the gyro (1e-4 rad/s) and magnetometer (300 nT) noise, "
-              "which are ours, not the paper's (it does not state them). Rows of Table 5 where ours "
-              "exceed the paper's: " + (", ".join(
-                  f"{k[0]} {k[1]} {METHOD_NAMES[k[2]]} ({v['mean_deg']:.2f} > {PAPER_TABLE5[k]})"
-                  for k, v in t5.items() if v["mean_deg"] > PAPER_TABLE5[k]) or "none") + ".",
+    lines += _table5_lines(t5) + ["", f"## Monte Carlo (Table 6, {runs} runs per case)", "",
+                                  "| sensors | correction | method | CSS measurement | NRMS [%] "
+                                  "| mean error [deg] | paper NRMS [%] |", "|---|---|---|---|---|---|---|"]
+    for key, row in t6.items():
+        case = key.split()
+        paper = PAPER_TABLE6.get((case[0], case[2]), (None, None))[0 if case[1] == "model4" else 1]
+        lines.append(f"| {case[0]} | {case[1]} | {METHOD_NAMES[case[2]]} | {case[3]} | "
+                     f"{_f(row['nrms_percent'], 2)} | {_f(row['mean_deg'], 3)} | {_f(paper, 2)} |")
+    lines += ["", "## Where and why our numbers differ", ""] + _differences(t5) + [
               "- Scenario 1 uses the 2018 yearly maps and our photodiode tilt; the paper used its own maps.",
               "", "## Run time", ""]
     for name, seconds in timings.items():

@@ -111,7 +111,7 @@ def test_photodiode_rows_match_finite_differences_and_skip_nan_and_edges():
             c = float(C.normals_B[i] @ (att.mrp_to_dcm(sigma) @ np.asarray(s_N)))
             assert c >= math.cos(C.fov[i] - math.radians(2.0)) - 1e-12     # not at the edge
             assert e[j] == pytest.approx(currents[i] - albedo[i] - _h(sigma, s_N, 0.97, i))
-            assert R[j] == pytest.approx(4e-4 + 0.002 ** 2)
+            assert R[j] == pytest.approx(4e-4 + af._CORRELATED * 0.002 ** 2)
             step = 1e-7
             fd = [(_h(np.add(sigma, step * np.eye(3)[a]), s_N, 0.97, i)
                    - _h(np.subtract(sigma, step * np.eye(3)[a]), s_N, 0.97, i)) / (2 * step)

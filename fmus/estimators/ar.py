@@ -120,6 +120,19 @@ class RecursiveLeastSquares:
     def update_one(self, c, xc, zc):
         """Update series ``c`` alone with the regressors ``xc`` (p,) and the sample ``zc``."""
         p, lam = self.p, self.lam
+        if p == 2:                                # the default order, written out
+            x0, x1 = xc
+            (g00, g01), (g10, g11) = self._gamma[c]
+            phi = self._phi[c]
+            a, b = g00 * x0 + g01 * x1, g10 * x0 + g11 * x1
+            denom = lam + x0 * a + x1 * b
+            k0, k1 = a / denom, b / denom
+            err = zc - x0 * phi[0] - x1 * phi[1]
+            phi[0] += k0 * err
+            phi[1] += k1 * err
+            self._gamma[c] = [[(g00 - k0 * a) / lam, (g01 - k0 * b) / lam],
+                              [(g10 - k1 * a) / lam, (g11 - k1 * b) / lam]]
+            return
         xc = [float(v) for v in xc]
         g, phi = self._gamma[c], self._phi[c]
         gx = [sum(g[i][j] * xc[j] for j in range(p)) for i in range(p)]
@@ -232,6 +245,14 @@ class CompanionKalman:
         x, P = self._x[c], self._P[c]
         p = self.p
         e = float(z) - h
+        if p == 2:                                # the default order, written out
+            (x0, x1), ((p00, p01), (p10, p11)) = x, P
+            a, b = p00 * H, p10 * H
+            s = H * a + r
+            k0, k1 = a / s, b / s
+            self._x[c] = [x0 + k0 * e, x1 + k1 * e]
+            self._P[c] = [[p00 - k0 * a, p01 - k0 * b], [p10 - k1 * a, p11 - k1 * b]]
+            return e
         ph = [P[i][0] * H for i in range(p)]                # P H^T
         s = H * ph[0] + r
         k = [v / s for v in ph]
@@ -491,16 +512,18 @@ class PhotodiodeAlbedoCore(Stateful):
         for (n1, n2, n3, cf, fov, g, bias), current in zip(photodiode_rows(self.constellation),
                                                            currents):
             c = n1 * s1 + n2 * s2 + n3 * s3
-            angle = math.acos(max(-1.0, min(1.0, c)))
-            direct = factor * g * c if in_field_of_view(c, cf) else 0.0
+            lit = in_field_of_view(c, cf)
+            direct = factor * g * c if lit else 0.0
             z.append(current - bias - direct)
-            if current != current or abs(angle - fov) < margin:
-                slopes2.append(None)                       # NaN, or at the edge: uncorrected
-            else:
-                slope = factor * g * math.sin(angle) if direct else 0.0
-                slopes2.append(slope * slope * theta2)
             if current != current:
+                slopes2.append(None)                       # NaN: uncorrected
                 continue
+            if abs(math.acos(max(-1.0, min(1.0, c))) - fov) < margin:
+                slopes2.append(None)                       # at the edge: uncorrected
+            elif lit:                                      # (k g sin(angle))^2 theta^2
+                slopes2.append(direct * direct / (c * c) * (1.0 - c * c) * theta2)
+            else:
+                slopes2.append(0.0)
             y1 += current * n1
             y2 += current * n2
             y3 += current * n3

@@ -506,10 +506,13 @@ class AttitudeFilterCore(Stateful):
         innov = (B_meas[0] - b_B[0], B_meas[1] - b_B[1], B_meas[2] - b_B[2])
         return innov, _cross_rows(b_B, G)
 
-    def _attitude_std(self):
-        """[rad] 1-sigma attitude uncertainty, the largest of the three axes."""
-        ss = float(self.sigma @ self.sigma)
-        return 4.0 * math.sqrt(max(self.P[0, 0], self.P[1, 1], self.P[2, 2])) / (1.0 + ss)
+    def _sun_direction_std(self, G, s_N):
+        """[rad] 1-sigma uncertainty of the predicted sun direction in B: the attitude covariance
+        G P_sigma G^T seen across the sun line, sqrt(trace([s x] P_theta [s x]^T)) (a rotation
+        about the sun line, unobservable with the CSS alone, does not move it)."""
+        sigma = tuple(map(float, self.sigma))
+        S = np.array(_cross_rows(mrp_rotate(sigma, s_N), G))       # d s_B / d sigma
+        return math.sqrt(max(0.0, float(np.einsum("ij,jk,ik->", S, self.P[:3, :3], S))))
 
     def _gated(self, H, e, R):
         """True if the measurement (rows ``H`` on sigma, innovation ``e``, covariance ``R``)
@@ -530,7 +533,7 @@ class AttitudeFilterCore(Stateful):
         if css is not None:
             e, H, R, used, nan = photodiode_update_rows(
                 self.constellation, sigma, G, s_N, factor, css[0], css[1], self.css_var,
-                self.albedo_rel_std, 3.0 * self._attitude_std())
+                self.albedo_rel_std, 3.0 * self._sun_direction_std(G, s_N))
             self.css_skipped += nan
             if e:
                 He = np.array(H)
