@@ -229,8 +229,12 @@ class Master:
                         raise ScenarioError(f"connection {c}: {inst}.{n} is not Real")
                 ends.append(names)
             if len(ends[0]) != len(ends[1]):
-                raise ScenarioError(f"connection {c}: {len(ends[0])} components into "
-                                    f"{len(ends[1])}")
+                hint = (" (a photodiode vector: the two FMUs were built from different "
+                        "constellations; build both from the same constellation file)"
+                        if c.source_var.startswith("I") and c.target_var.startswith("I") else "")
+                raise ScenarioError(f"connection {c}: {c.source}.{c.source_var} has "
+                                    f"{len(ends[0])} components, {c.target}.{c.target_var} has "
+                                    f"{len(ends[1])}{hint}")
             out.append((c.source, ends[0], c.target, ends[1], c.text))
         return out
 

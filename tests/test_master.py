@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from cosim import run_scenario
-from cosim.master import RunError
+from cosim.master import RunError, run as run_master
 from cosim.mcapread import read_log
 from cosim.scenario import ScenarioError, apply_overrides, load
 from fmus.common.attitude import mrp_to_dcm
@@ -312,3 +312,34 @@ def test_cli_scenarios_inspect_and_plot(tmp_path, demo_log):
     proc = _cli("plot", str(demo_log[0]), "--signal", "truth.omega", "--out", str(png))
     _, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 2 and "no field 'omega'" in stderr
+
+
+def test_a_filter_built_for_another_constellation_is_refused_with_both_counts(tmp_path):
+    """An AttitudeFilter built from the one-per-face constellation (6 photodiodes) wired to the
+    24-photodiode CssAlbedo: refused at set-up, naming both counts; nothing runs."""
+    from cosim.build import build_fmu
+
+    filter_fmu = build_fmu("AttitudeFilter", tmp_path / "six", constellation="one-per-face")
+    sc = load("paper-attitude-model4", stop_time=2.0)
+    sc.instances["filter"].fmu = str(filter_fmu)
+    with pytest.raises(ScenarioError) as info:
+        run_master(sc, tmp_path / "mismatch.mcap", say=lambda line: None)
+    message = str(info.value)
+    assert "css.I has 24 components, filter.I has 6" in message, message
+    assert "different constellations" in message, message
+
+
+def test_shared_values_reach_their_targets_and_a_mismatch_is_in_the_metadata(tmp_path):
+    sc = apply_overrides(load("paper-attitude-model4", stop_time=3.0),
+                         ["shared.css_noise_std=0.03"])
+    run_master(sc, tmp_path / "shared.mcap", say=lambda line: None)
+    meta = read_log(tmp_path / "shared.mcap").metadata["albedo-cosim"]
+    shared = json.loads(meta["shared"]) if isinstance(meta["shared"], str) else meta["shared"]
+    assert shared["css_noise_std"] == {"css.noise_std": 0.03, "filter.css_noise_std": 0.03}
+    sc = apply_overrides(load("paper-attitude-model4", stop_time=3.0),
+                         ["filter.css_noise_std=0.05"])
+    run_master(sc, tmp_path / "mismatch.mcap", say=lambda line: None)
+    meta = read_log(tmp_path / "mismatch.mcap").metadata["albedo-cosim"]
+    assert "shared css_noise_std differs between its targets" in meta["notes"], meta["notes"]
+    with pytest.raises(ScenarioError, match="shares no 'css_noise'"):
+        apply_overrides(load("paper-attitude-model4"), ["shared.css_noise=0.1"])

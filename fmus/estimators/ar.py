@@ -241,7 +241,8 @@ class CompanionKalman:
     def update_one(self, c, z, h, H, r):
         """Correct filter ``c`` alone with a scalar measurement ``z`` whose prediction is ``h`` and
         whose derivative with respect to the first state is ``H``, variance ``r`` (an extended
-        Kalman update; h = x_0, H = 1, r = self.r[c] is Eq. 37-39). Returns the innovation."""
+        Kalman update; h = x_0, H = 1, r = self.r[c] is Eq. 37-39). Returns the innovation and
+        its variance."""
         x, P = self._x[c], self._P[c]
         p = self.p
         e = float(z) - h
@@ -252,13 +253,13 @@ class CompanionKalman:
             k0, k1 = a / s, b / s
             self._x[c] = [x0 + k0 * e, x1 + k1 * e]
             self._P[c] = [[p00 - k0 * a, p01 - k0 * b], [p10 - k1 * a, p11 - k1 * b]]
-            return e
+            return e, s
         ph = [P[i][0] * H for i in range(p)]                # P H^T
         s = H * ph[0] + r
         k = [v / s for v in ph]
         self._x[c] = [x[i] + k[i] * e for i in range(p)]
         self._P[c] = [[P[i][j] - k[i] * ph[j] for j in range(p)] for i in range(p)]
-        return e
+        return e, s
 
 
 _SQRT2 = math.sqrt(2.0)
@@ -463,7 +464,8 @@ class PhotodiodeAlbedoCore(Stateful):
     as (mean, min, max) over the photodiodes; ``updated``: photodiodes corrected in this step.
     """
 
-    STATE = ("rls", "kf", "history", "n_history", "skipped", "visible", "values")
+    STATE = ("rls", "kf", "history", "n_history", "skipped", "visible", "neg_log_likelihood",
+             "values")
 
     def __init__(self, constellation, ar_order=2, rls_forgetting=1.0, q=1.6e-7, noise_std=0.02,
                  attitude_lag=0.0, gamma0=0.1, edge_margin_deg=0.0, clipped=True, trend=0.94):
@@ -497,6 +499,9 @@ class PhotodiodeAlbedoCore(Stateful):
         self.n_history = 0
         self.skipped = 0
         self.visible = False
+        # sum over the corrections of e^2 / S + ln S (innovation e, its variance S): twice the
+        # negative log-likelihood of the readings under the model, up to a constant
+        self.neg_log_likelihood = 0.0
         self.values = {"I_albedo_est": [0.0] * self.k, "albedo_meas_B": [0.0] * 3,
                        "albedo_est_B": [0.0] * 3, "y_corr_B": [0.0] * 3, "ar_phi": [0.0] * 3,
                        "skipped": [0.0], "albedo_visible": [0.0], "updated": [0.0]}
@@ -529,6 +534,15 @@ class PhotodiodeAlbedoCore(Stateful):
             y3 += current * n3
         return z, slopes2, (y1, y2, y3)
 
+    def _project(self):
+        """An albedo current cannot be negative: states below 0 are set to 0 (the estimate's
+        projection onto that constraint). Without it a state that drifted below 0 would stay
+        there: a clipped reading's slope Phi(mu / std) vanishes for mu << 0."""
+        for x in self.kf._x:
+            for j, v in enumerate(x):
+                if v < 0.0:
+                    x[j] = 0.0
+
     def _correct(self, z, extra, currents):
         """Stage 2's correction on the photodiodes with a usable measurement (``extra``: the
         variance [A^2] the attitude error adds, None: uncorrected), then stage 1 on those;
@@ -542,9 +556,10 @@ class PhotodiodeAlbedoCore(Stateful):
                 continue
             if self.clipped:
                 mean, var, slope = clipped_gaussian(kf._x[i][0] + bias[i] - direct[i], std)
-                kf.update_one(i, currents[i], mean, slope, var + add)
+                e, s = kf.update_one(i, currents[i], mean, slope, var + add)
             else:
-                kf.update_one(i, z[i], kf._x[i][0], 1.0, std * std + add)
+                e, s = kf.update_one(i, z[i], kf._x[i][0], 1.0, std * std + add)
+            self.neg_log_likelihood += e * e / s + math.log(s)
             if self.n_history >= self.p:
                 rls.update_one(i, self.history[i], kf._x[i][0])
             count += 1
@@ -588,6 +603,7 @@ class PhotodiodeAlbedoCore(Stateful):
             else:
                 self.kf.predict(self.rls._phi)
             count = self._correct(z, extra, I)
+            self._project()
             first = self.kf.first()
             self.history = [[v] + h[:-1] for v, h in zip(first, self.history)]
             self.n_history += 1
