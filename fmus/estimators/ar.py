@@ -30,13 +30,14 @@ NaN or missing input skips the update, counted in ``skipped``.
 import math
 
 import numpy as np
+from scipy.special import ndtr as _ndtr
 
 from ..common.attitude import mrp_advance, mrp_rotate
 from ..common.constants import R_EARTH_MEAN
 from ..common.errors import ConfigError
 from ..common.state import Stateful
 from ..css_albedo.constellation import in_field_of_view
-from .css_model import flux_factor, photodiode_rows, predicted_vector
+from .css_model import flux_factor, predicted_vector
 
 MODES = ("ar", "model")
 
@@ -77,15 +78,12 @@ class RecursiveLeastSquares:
     ``phi`` (c, p) starts at [1, 0, ...] (a random walk); ``gamma`` (c, p, p) at gamma0 I.
     """
 
-    def __init__(self, p, forgetting=1.0, gamma0=1e3, components=3, phi0=None):
+    def __init__(self, p, forgetting=1.0, gamma0=1e3, components=3):
         if not (0.0 < forgetting <= 1.0):
             raise ConfigError(f"rls_forgetting={forgetting} must be in (0, 1]")
         self.p = p
         self.lam = float(forgetting)
-        start = [1.0] + [0.0] * (p - 1) if phi0 is None else [float(v) for v in phi0]
-        if len(start) != p:
-            raise ConfigError(f"the AR prior has {len(start)} parameters for an AR({p}) model")
-        self._phi = [list(start) for _ in range(components)]
+        self._phi = [[1.0] + [0.0] * (p - 1) for _ in range(components)]
         self._gamma = [[[gamma0 if i == j else 0.0 for j in range(p)] for i in range(p)]
                        for _ in range(components)]
 
@@ -115,35 +113,17 @@ class RecursiveLeastSquares:
                                   [(g10 - k1 * a) / lam, (g11 - k1 * b) / lam]]
             return
         for c, (xc, zc) in enumerate(zip(x, z)):
-            self.update_one(c, xc, zc)
-
-    def update_one(self, c, xc, zc):
-        """Update series ``c`` alone with the regressors ``xc`` (p,) and the sample ``zc``."""
-        p, lam = self.p, self.lam
-        if p == 2:                                # the default order, written out
-            x0, x1 = xc
-            (g00, g01), (g10, g11) = self._gamma[c]
-            phi = self._phi[c]
-            a, b = g00 * x0 + g01 * x1, g10 * x0 + g11 * x1
-            denom = lam + x0 * a + x1 * b
-            k0, k1 = a / denom, b / denom
-            err = zc - x0 * phi[0] - x1 * phi[1]
-            phi[0] += k0 * err
-            phi[1] += k1 * err
-            self._gamma[c] = [[(g00 - k0 * a) / lam, (g01 - k0 * b) / lam],
-                              [(g10 - k1 * a) / lam, (g11 - k1 * b) / lam]]
-            return
-        xc = [float(v) for v in xc]
-        g, phi = self._gamma[c], self._phi[c]
-        gx = [sum(g[i][j] * xc[j] for j in range(p)) for i in range(p)]
-        denom = lam + sum(xc[i] * gx[i] for i in range(p))
-        gain = [v / denom for v in gx]
-        err = float(zc) - sum(xc[i] * phi[i] for i in range(p))
-        for i in range(p):
-            phi[i] += gain[i] * err
-            row = g[i]
-            for j in range(p):
-                row[j] = (row[j] - gain[i] * gx[j]) / lam
+            xc = [float(v) for v in xc]
+            g, phi = self._gamma[c], self._phi[c]
+            gx = [sum(g[i][j] * xc[j] for j in range(p)) for i in range(p)]
+            denom = lam + sum(xc[i] * gx[i] for i in range(p))
+            gain = [v / denom for v in gx]
+            err = float(zc) - sum(xc[i] * phi[i] for i in range(p))
+            for i in range(p):
+                phi[i] += gain[i] * err
+                row = g[i]
+                for j in range(p):
+                    row[j] = (row[j] - gain[i] * gx[j]) / lam
 
 
 class CompanionKalman:
@@ -173,17 +153,10 @@ class CompanionKalman:
         """[z_k estimate] per component, as floats."""
         return [xc[0] for xc in self._x]
 
-    def reset(self, z, step_var=None):
-        """Start at ``z`` (c,): every state z_k = .. = z_{k-p+1} = z with the measurement variance
-        r; with ``step_var`` [A^2], the past values differ from z by a random walk of that
-        variance per step (cov(z_{k-i}, z_{k-j}) = r + step_var min(i, j)), else independently."""
+    def reset(self, z):
         p = self.p
         self._x = [[float(v)] * p for v in z]
-        if step_var is None:
-            self._P = [[[r if i == j else 0.0 for j in range(p)] for i in range(p)] for r in self.r]
-        else:
-            self._P = [[[r + step_var * min(i, j) for j in range(p)] for i in range(p)]
-                       for r in self.r]
+        self._P = [[[r if i == j else 0.0 for j in range(p)] for i in range(p)] for r in self.r]
         self.started = True
 
     def shift(self, delta):
@@ -238,46 +211,20 @@ class CompanionKalman:
         return out
 
 
-    def update_one(self, c, z, h, H, r):
-        """Correct filter ``c`` alone with a scalar measurement ``z`` whose prediction is ``h`` and
-        whose derivative with respect to the first state is ``H``, variance ``r`` (an extended
-        Kalman update; h = x_0, H = 1, r = self.r[c] is Eq. 37-39). Returns the innovation and
-        its variance."""
-        x, P = self._x[c], self._P[c]
-        p = self.p
-        e = float(z) - h
-        if p == 2:                                # the default order, written out
-            (x0, x1), ((p00, p01), (p10, p11)) = x, P
-            a, b = p00 * H, p10 * H
-            s = H * a + r
-            k0, k1 = a / s, b / s
-            self._x[c] = [x0 + k0 * e, x1 + k1 * e]
-            self._P[c] = [[p00 - k0 * a, p01 - k0 * b], [p10 - k1 * a, p11 - k1 * b]]
-            return e, s
-        ph = [P[i][0] * H for i in range(p)]                # P H^T
-        s = H * ph[0] + r
-        k = [v / s for v in ph]
-        self._x[c] = [x[i] + k[i] * e for i in range(p)]
-        self._P[c] = [[P[i][j] - k[i] * ph[j] for j in range(p)] for i in range(p)]
-        return e, s
-
-
-_SQRT2 = math.sqrt(2.0)
 _SQRT2PI = math.sqrt(2.0 * math.pi)
 
 
 def clipped_gaussian(mu, std):
     """(mean, variance, d mean / d mu) of max(0, X) for X ~ N(mu, std^2): the reading of a
-    photodiode whose current cannot be negative, for an expected current ``mu`` [A] and noise
-    ``std`` [A]. mean = mu Phi(a) + std phi(a), a = mu / std; d mean / d mu = Phi(a)."""
-    if not std > 0.0:
-        return max(mu, 0.0), 0.0, 1.0 if mu > 0.0 else 0.0
-    a = mu / std
-    cdf = 0.5 * (1.0 + math.erf(a / _SQRT2))
-    pdf = math.exp(-0.5 * a * a) / _SQRT2PI
+    photodiode whose current cannot be negative, for an expected current ``mu`` [A] (a float or
+    an array) and noise ``std`` > 0 [A]. mean = mu Phi(a) + std phi(a), a = mu / std;
+    d mean / d mu = Phi(a)."""
+    a = np.asarray(mu, dtype=float) / std
+    cdf = _ndtr(a)
+    pdf = np.exp(-0.5 * a * a) / _SQRT2PI
     mean = mu * cdf + std * pdf
     second = (mu * mu + std * std) * cdf + mu * std * pdf
-    return mean, max(second - mean * mean, 1e-12 * std * std), cdf
+    return mean, np.maximum(second - mean * mean, 1e-12 * std * std), cdf
 
 
 def sees_sunlit_ground(r_BN_N, sHat_N, radius=R_EARTH_MEAN):
@@ -464,8 +411,8 @@ class PhotodiodeAlbedoCore(Stateful):
     as (mean, min, max) over the photodiodes; ``updated``: photodiodes corrected in this step.
     """
 
-    STATE = ("rls", "kf", "history", "n_history", "skipped", "visible", "neg_log_likelihood",
-             "values")
+    STATE = ("phi", "gamma", "x", "P", "history", "n_history", "started", "skipped", "visible",
+             "neg_log_likelihood", "values")
 
     def __init__(self, constellation, ar_order=2, rls_forgetting=1.0, q=1.6e-7, noise_std=0.02,
                  attitude_lag=0.0, gamma0=0.1, edge_margin_deg=0.0, clipped=True, trend=0.94):
@@ -474,103 +421,102 @@ class PhotodiodeAlbedoCore(Stateful):
         for name, value in (("q_photodiode", q), ("noise_std", noise_std)):
             if not (value > 0.0 and math.isfinite(value)):
                 raise ConfigError(f"{name}={value} must be > 0")
+        if not (0.0 < rls_forgetting <= 1.0):
+            raise ConfigError(f"rls_forgetting={rls_forgetting} must be in (0, 1]")
         if not (attitude_lag >= 0.0):
             raise ConfigError(f"attitude_lag={attitude_lag} s must be >= 0")
         if not (0.0 <= edge_margin_deg < 90.0):
             raise ConfigError(f"edge_margin_deg={edge_margin_deg} must be in [0, 90)")
+        if not (0.0 <= trend < 1.0):
+            raise ConfigError(f"trend={trend} must be in [0, 1)")
         self.constellation = constellation
-        self.k = len(constellation)
-        self.p = int(ar_order)
+        k = self.k = len(constellation)
+        p = self.p = int(ar_order)
         self.noise_std = float(noise_std)
+        self.q = float(q)
+        self.lam = float(rls_forgetting)
         self.clipped = bool(clipped)
         self.attitude_lag = float(attitude_lag)
         self.edge_margin = math.radians(edge_margin_deg)
-        # variance of the albedo current's change over one step, for the filters' start: that of
-        # the damped trend z_k - z_{k-1} = rho (z_{k-1} - z_{k-2}) + e implied by the AR prior
-        rho = float(trend) if self.p == 2 else 0.0
-        self.step_var = float(q) / max(1e-6, 1.0 - rho * rho)
-        if not (0.0 <= trend < 1.0):
-            raise ConfigError(f"trend={trend} must be in [0, 1)")
-        phi0 = [1.0 + trend, -trend] if self.p == 2 else None
-        self.rls = RecursiveLeastSquares(self.p, rls_forgetting, gamma0, components=self.k,
-                                         phi0=phi0)
-        self.kf = CompanionKalman(self.p, q, [self.noise_std ** 2] * self.k)
-        self.history = [[0.0] * self.p for _ in range(self.k)]
+        self.normals = constellation.normals_B
+        self.cos_fov, self.fov = constellation.cos_fov, constellation.fov
+        self.gain = constellation.i_max * constellation.scale        # g [A]
+        self.bias = constellation.bias
+        phi0 = [1.0 + trend, -trend] if p == 2 else [1.0] + [0.0] * (p - 1)
+        self.phi = np.tile(np.array(phi0), (k, 1))                   # (k, p) stage 1
+        self.gamma = np.tile(np.eye(p) * float(gamma0), (k, 1, 1))   # (k, p, p) its covariance
+        # stage 2's start: every past value the first reading, differing from it by the damped
+        # trend's step change, whose variance is q / (1 - trend^2)
+        lags = np.arange(p)
+        self._P0 = self.noise_std ** 2 + q / (1.0 - (trend if p == 2 else 0.0) ** 2) \
+            * np.minimum.outer(lags, lags)
+        self.x = np.zeros((k, p))                                    # (k, p) stage 2
+        self.P = np.tile(self._P0, (k, 1, 1))
+        self.history = np.zeros((k, p))          # [z_{k-1} .. z_{k-p}] of each photodiode
         self.n_history = 0
+        self.started = False
         self.skipped = 0
         self.visible = False
         # sum over the corrections of e^2 / S + ln S (innovation e, its variance S): twice the
         # negative log-likelihood of the readings under the model, up to a constant
         self.neg_log_likelihood = 0.0
-        self.values = {"I_albedo_est": [0.0] * self.k, "albedo_meas_B": [0.0] * 3,
+        self.values = {"I_albedo_est": [0.0] * k, "albedo_meas_B": [0.0] * 3,
                        "albedo_est_B": [0.0] * 3, "y_corr_B": [0.0] * 3, "ar_phi": [0.0] * 3,
                        "skipped": [0.0], "albedo_visible": [0.0], "updated": [0.0]}
 
-    def _measurements(self, currents, sigma, s_N, factor, theta):
-        """(z (k,), R (k,) or None where uncorrected, y_css (3,)) for the currents at the attitude
-        ``sigma`` known to ``theta`` [rad] (1 sigma)."""
-        s1, s2, s3 = mrp_rotate(sigma, s_N)
-        margin = max(3.0 * theta, self.edge_margin)
-        theta2 = theta * theta
-        z, slopes2 = [], []
-        y1 = y2 = y3 = 0.0
-        for (n1, n2, n3, cf, fov, g, bias), current in zip(photodiode_rows(self.constellation),
-                                                           currents):
-            c = n1 * s1 + n2 * s2 + n3 * s3
-            lit = in_field_of_view(c, cf)
-            direct = factor * g * c if lit else 0.0
-            z.append(current - bias - direct)
-            if current != current:
-                slopes2.append(None)                       # NaN: uncorrected
-                continue
-            if abs(math.acos(max(-1.0, min(1.0, c))) - fov) < margin:
-                slopes2.append(None)                       # at the edge: uncorrected
-            elif lit:                                      # (k g sin(angle))^2 theta^2
-                slopes2.append(direct * direct / (c * c) * (1.0 - c * c) * theta2)
-            else:
-                slopes2.append(0.0)
-            y1 += current * n1
-            y2 += current * n2
-            y3 += current * n3
-        return z, slopes2, (y1, y2, y3)
+    def _predict(self):
+        """X^- = F X, P^- = F P F^T + B Q B^T for every photodiode (Eq. 33-36)."""
+        phi, x, P = self.phi, self.x, self.P
+        new = np.empty_like(x)
+        new[:, 0] = np.einsum("kp,kp->k", phi, x)
+        new[:, 1:] = x[:, :-1]
+        FP = np.empty_like(P)
+        FP[:, 0, :] = np.einsum("kp,kpj->kj", phi, P)
+        FP[:, 1:, :] = P[:, :-1, :]
+        P = np.empty_like(FP)
+        P[:, :, 0] = np.einsum("kij,kj->ki", FP, phi)
+        P[:, :, 1:] = FP[:, :, :-1]
+        P[:, 0, 0] += self.q
+        self.x, self.P = new, P
 
-    def _project(self):
-        """An albedo current cannot be negative: states below 0 are set to 0 (the estimate's
-        projection onto that constraint). Without it a state that drifted below 0 would stay
-        there: a clipped reading's slope Phi(mu / std) vanishes for mu << 0."""
-        for x in self.kf._x:
-            for j, v in enumerate(x):
-                if v < 0.0:
-                    x[j] = 0.0
-
-    def _correct(self, z, extra, currents):
-        """Stage 2's correction on the photodiodes with a usable measurement (``extra``: the
-        variance [A^2] the attitude error adds, None: uncorrected), then stage 1 on those;
-        returns how many were corrected."""
-        kf, rls, std = self.kf, self.rls, self.noise_std
-        bias = self.constellation.bias.tolist()
-        direct = [zi - (current - b) for zi, current, b in zip(z, currents, bias)]  # -(direct)
-        count = 0
-        for i, add in enumerate(extra):
-            if add is None:
-                continue
-            if self.clipped:
-                mean, var, slope = clipped_gaussian(kf._x[i][0] + bias[i] - direct[i], std)
-                e, s = kf.update_one(i, currents[i], mean, slope, var + add)
-            else:
-                e, s = kf.update_one(i, z[i], kf._x[i][0], 1.0, std * std + add)
-            self.neg_log_likelihood += e * e / s + math.log(s)
-            if self.n_history >= self.p:
-                rls.update_one(i, self.history[i], kf._x[i][0])
-            count += 1
+    def _correct(self, I, z, direct, use, extra):
+        """Stage 2's correction where ``use``: the reading I (clipped model) or z, with the
+        attitude's ``extra`` variance [A^2]; returns how many photodiodes were corrected."""
+        std = self.noise_std
+        x0 = self.x[:, 0]
+        if self.clipped:
+            mean, var, H = clipped_gaussian(x0 + self.bias + direct, std)
+            e = I - mean
+        else:
+            e, var, H = z - x0, std * std, np.ones(self.k)
+        PH = self.P[:, :, 0] * H[:, None]                 # P H^T, H on the first state
+        S = H * PH[:, 0] + var + extra
+        e = np.where(use, e, 0.0)
+        K = PH * (use / S)[:, None]                       # no gain where not corrected
+        self.x = self.x + K * e[:, None]
+        self.P = self.P - K[:, :, None] * PH[:, None, :]
+        count = int(use.sum())
+        if count:
+            self.neg_log_likelihood += float(np.dot(use, e * e / S + np.log(S)))
         return count
+
+    def _learn(self, use):
+        """Stage 1 (RLS, Eq. 30-32) where ``use``, from stage 2's estimate as the sample."""
+        if self.n_history < self.p:
+            return
+        h, G = self.history, self.gamma
+        gx = np.einsum("kij,kj->ki", G, h)
+        K = gx * (use / (self.lam + np.einsum("ki,ki->k", h, gx)))[:, None]
+        err = self.x[:, 0] - np.einsum("ki,ki->k", h, self.phi)
+        self.phi = self.phi + K * err[:, None]
+        new = (G - K[:, :, None] * gx[:, None, :]) / self.lam
+        self.gamma = np.where(use[:, None, None], new, G)
 
     def step(self, currents, sigma_BN, sHat_N, shadow, sun_distance, r_BN_N,
              omega_B=(0.0, 0.0, 0.0), P_sigma=(0.0, 0.0, 0.0)):
         """One sample of the ``currents`` [A] (k,) at the attitude ``sigma_BN`` whose MRP
         covariance diagonal is ``P_sigma``; returns ``self.values``."""
         out = self.values
-        I = list(map(float, currents))
         sigma = tuple(map(float, sigma_BN))
         s_N = tuple(map(float, sHat_N))
         r_N = tuple(map(float, r_BN_N))
@@ -581,53 +527,58 @@ class PhotodiodeAlbedoCore(Stateful):
             self.skipped += 1               # no attitude or geometry: hold everything
             out["skipped"] = [float(self.skipped)]
             return out
-        # a NaN current skips that photodiode alone (counted): its filter only predicts
-        self.skipped += sum(1 for v in I if v != v)
+        I = np.array(currents, dtype=float)
+        nan = np.isnan(I)
+        any_nan = bool(nan.any())
+        if any_nan:
+            self.skipped += int(nan.sum())  # a NaN current skips that photodiode alone
         if self.attitude_lag > 0.0:
             sigma = mrp_advance(sigma, omega, self.attitude_lag)
         ss = sigma[0] * sigma[0] + sigma[1] * sigma[1] + sigma[2] * sigma[2]
         p_max = max(map(float, P_sigma))
         theta = 4.0 * math.sqrt(p_max) / (1.0 + ss) if p_max > 0.0 else 0.0
-        z, extra, y = self._measurements(I, sigma, s_N, flux_factor(shadow, sun_distance), theta)
+        c = self.normals @ np.array(mrp_rotate(sigma, s_N))
+        lit = in_field_of_view(c, self.cos_fov)
+        kg = flux_factor(shadow, sun_distance) * self.gain
+        direct = np.where(lit, kg * c, 0.0)
+        z = I - self.bias - direct
+        edge = np.abs(np.arccos(np.clip(c, -1.0, 1.0)) - self.fov) < max(3.0 * theta,
+                                                                        self.edge_margin)
+        use = ~(edge | nan) if any_nan else ~edge
+        extra = np.where(lit, kg * kg * (1.0 - c * c) * (theta * theta), 0.0) if theta else 0.0
         self.visible = sees_sunlit_ground(r_N, s_N)
-        out["albedo_visible"] = [1.0 if self.visible else 0.0]
+        count = 0
         if not self.visible:
             # nothing to estimate: the albedo is zero; the filters wait for the next pass
-            self.kf.started = False
+            self.started = False
             self.n_history = 0
-            estimate, count = [0.0] * self.k, 0
+            estimate = np.zeros(self.k)
         else:
-            if not self.kf.started:
-                self.kf.reset([zi if a is not None else 0.0 for zi, a in zip(z, extra)],
-                              self.step_var)
+            if not self.started:
+                self.x = np.repeat(np.where(use, z, 0.0)[:, None], self.p, axis=1)
+                self.P = np.tile(self._P0, (self.k, 1, 1))
+                self.started = True
             else:
-                self.kf.predict(self.rls._phi)
-            count = self._correct(z, extra, I)
-            self._project()
-            first = self.kf.first()
-            self.history = [[v] + h[:-1] for v, h in zip(first, self.history)]
+                self._predict()
+            count = self._correct(I, z, direct, use, extra)
+            np.maximum(self.x, 0.0, out=self.x)       # an albedo current cannot be negative
+            self._learn(use)
+            self.history = np.concatenate([self.x[:, :1], self.history[:, :-1]], axis=1)
             self.n_history += 1
-            estimate = [v if v > 0.0 else 0.0 for v in first]
-        self._publish(z, estimate, y, count)
+            estimate = self.x[:, 0]
+        if any_nan:
+            z, I = np.where(nan, 0.0, z), np.where(nan, 0.0, I)
+        self._publish(z, estimate, I, count)
         return out
 
-    def _publish(self, z, estimate, y, count):
+    def _publish(self, z, estimate, I, count):
         out = self.values
-        normals = self.constellation.normals_B.tolist()
-        e1 = e2 = e3 = m1 = m2 = m3 = 0.0
-        for (n1, n2, n3), zi, ei in zip(normals, z, estimate):
-            if zi == zi:
-                m1 += zi * n1
-                m2 += zi * n2
-                m3 += zi * n3
-            e1 += ei * n1
-            e2 += ei * n2
-            e3 += ei * n3
-        out["I_albedo_est"] = estimate
+        (m1, m2, m3), (e1, e2, e3), (y1, y2, y3) = (np.stack([z, estimate, I]) @ self.normals).tolist()
+        out["I_albedo_est"] = estimate.tolist()
         out["albedo_meas_B"] = [m1, m2, m3]
         out["albedo_est_B"] = [e1, e2, e3]
-        out["y_corr_B"] = [y[0] - e1, y[1] - e2, y[2] - e3]
-        sums = [sum(ph) for ph in self.rls._phi]
+        out["y_corr_B"] = [y1 - e1, y2 - e2, y3 - e3]
+        sums = self.phi.sum(axis=1).tolist()
         out["ar_phi"] = [sum(sums) / len(sums), min(sums), max(sums)]
         out["skipped"] = [float(self.skipped)]
         out["updated"] = [float(count)]
