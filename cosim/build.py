@@ -1,12 +1,19 @@
 """Build the project's FMUs with pythonfmu, bundling the ``fmus`` package source into resources/.
 
-Each FMU's slave module has a file name of its own (two pythonfmu FMUs whose slave modules share a
-name collide in one interpreter), and needs only a Python with the project's dependencies.
+An FMU runs only the code in its own resources, whatever the host has imported or installed: the
+package is bundled under a private name, ``albedo_cosim_fmus_<digest>`` (a digest of its sources
+and of this file), and its absolute imports of ``fmus`` are rewritten to that name; the slave
+module is ``<script>_<digest>``. A host that imported another package called ``fmus`` (this
+project installed, another version of it, anything else) cannot shadow it, and two different
+builds of one FMU in one process each run their own code. An FMU needs only a Python with the
+project's dependencies.
 The FMUs that model the CSS are built from one constellation file, copied into their resources as
 ``css_constellation.toml``; an albedo map given at build time is bundled as ``albedo_map.<ext>``.
 """
 
+import hashlib
 import os
+import re
 import shutil
 import sys
 import tempfile
@@ -57,6 +64,53 @@ def _extras(model, folder, constellation, albedo_map):
     return files
 
 
+def source_digest():
+    """12 hex digits over the ``fmus`` package's sources, this build module and the pythonfmu
+    version: the private name of an FMU's code, and part of the FMU cache's key."""
+    from importlib import metadata
+
+    digest = hashlib.sha256()
+    for path in sorted(FMUS_DIR.rglob("*.py")) + sorted(FMUS_DIR.rglob("*.toml")) + \
+            sorted(FMUS_DIR.rglob("*.shc")):
+        if "__pycache__" not in path.parts:
+            digest.update(str(path.relative_to(FMUS_DIR)).encode())
+            digest.update(path.read_bytes())
+    digest.update(Path(__file__).read_bytes())
+    try:
+        digest.update(metadata.version("pythonfmu").encode())
+    except metadata.PackageNotFoundError:
+        pass
+    return digest.hexdigest()[:12]
+
+
+_IMPORT = re.compile(r"^(\s*)(from|import) fmus(?=[\s.])", re.M)
+
+
+def _private_copy(staging, model):
+    """Copy the package into ``staging`` under its private name, imports rewritten; returns
+    (the package folder, the slave script with its private module name)."""
+    digest = source_digest()
+    name = f"albedo_cosim_fmus_{digest}"
+    package = Path(staging) / name
+    shutil.copytree(FMUS_DIR, package, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    for path in package.rglob("*.py"):
+        text = path.read_text()
+        new = _IMPORT.sub(lambda m: f"{m.group(1)}{m.group(2)} {name}", text)
+        if new != text:
+            path.write_text(new)
+    original = package / SLAVES[model]
+    script = Path(staging) / f"{original.stem}_{digest}.py"
+    shutil.copyfile(original, script)
+    return package, script
+
+
+def _forget(package, module):
+    """Drop the private package and the slave module from ``sys.modules`` (a build imports them
+    from a temporary copy, which is gone afterwards)."""
+    for name in [n for n in sys.modules if n == module or n.split(".")[0] == package]:
+        del sys.modules[name]
+
+
 def _shadowed():
     """True when the ``pythonfmu`` this process would build with is not the installed package.
 
@@ -102,21 +156,25 @@ def build_fmu(model, out_dir=DEFAULT_OUT, constellation=None, albedo_map=None):
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    script = FMUS_DIR / SLAVES[model]
     saved_path = list(sys.path)
     # build into a temporary folder first, so a failed build never leaves a half-written FMU
     with tempfile.TemporaryDirectory(prefix="albedo_cosim_build_") as tmp:
         extras = Path(tmp) / "extras"
         extras.mkdir()
         files = _extras(model, extras, constellation, albedo_map)
+        staging = Path(tmp) / "staging"
+        staging.mkdir()
+        package, script = _private_copy(staging, model)
+        _forget(package.name, script.stem)
         try:
             built = FmuBuilder.build_FMU(script, dest=Path(tmp) / "out",
-                                         project_files=[FMUS_DIR, *files],
+                                         project_files=[package, *files],
                                          canGetAndSetFMUstate=True, canSerializeFMUstate=True)
         except Exception as exc:
             raise BuildError(f"building {model} from {script} failed: {exc}") from exc
         finally:
             sys.path[:] = saved_path
+            _forget(package.name, script.stem)    # pythonfmu imported them from the staging copy
         complete_model_description(built)
         target = out_dir / f"{model}.fmu"
         shutil.move(str(built), str(target))

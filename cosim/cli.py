@@ -46,6 +46,11 @@ def _cmd_data(args):
         print(f"(data folder: ${data.ENV_FOLDER} = {os.environ.get(data.ENV_FOLDER) or 'not set'}; "
               f"cache: {data.cache_dir()})")
         return 0
+    if not args.names:
+        print("albedo-cosim data fetch: error: name the maps to fetch (see 'albedo-cosim data "
+              "list'), e.g. albedo-cosim data fetch Earth_ALB_2018_CERES_Clear_1x1.csv",
+              file=sys.stderr)
+        return 2
     for name in args.names:
         path = data.fetch(name)
         print(f"{name}: {path} (SHA-256 verified)")
@@ -85,22 +90,31 @@ def _cmd_run(args):
         return 2
     sc = scenario.load(args.scenario, seed=args.seed, stop_time=args.stop_time)
     scenario.apply_overrides(sc, args.set)
-    if out.exists():
-        out.unlink()
     out.parent.mkdir(parents=True, exist_ok=True)
+    # an existing file is replaced only by a run that got as far as stepping: the new log goes to
+    # a file beside it first (without one to keep, straight to --out, so that a killed run
+    # leaves its messages there)
+    target = out.with_name(f".{out.name}.partial-{os.getpid()}") if out.exists() else out
     progress = _Progress()
     try:
-        summary = master.run(sc, out, progress=progress)
+        summary = master.run(sc, target, progress=progress)
     except master.Interrupted as exc:
         progress.done()
+        _settle(target, out, keep=True)
         done = exc.summary.steps if exc.summary else 0
         print(f"albedo-cosim run: interrupted after {done} steps; {out} is complete up to "
               f"t = {done * sc.step_size:g} s", file=sys.stderr)
         return 130
     except master.RunError as exc:
         progress.done()
-        print(f"albedo-cosim run: error: {exc}", file=sys.stderr)
-        return 1
+        kept = _settle(target, out, keep=bool(exc.step))
+        print(f"albedo-cosim run: error: {exc}" + ("" if kept else f" ({out} is unchanged)"),
+              file=sys.stderr)
+        return 1 if exc.step else 2         # refused at set-up or initialisation: bad input
+    except BaseException:
+        _settle(target, out, keep=False)
+        raise
+    _settle(target, out, keep=True)
     progress.done()
     print(f"{sc.name}: {summary.steps} steps of {sc.step_size:g} s; wrote {out}")
     from .evaluate import summary_lines
@@ -110,6 +124,18 @@ def _cmd_run(args):
     print(f"({summary.seconds:.1f} s, {summary.loop_seconds / max(1, summary.steps) * 1e3:.2f} "
           f"ms/step after {summary.seconds - summary.loop_seconds:.1f} s of set-up)", file=sys.stderr)
     return 0
+
+
+def _settle(written, out, keep):
+    """Put the log ``written`` in place as ``out`` (keep) or drop it; True if ``out`` is new."""
+    if written == out:
+        return True
+    if keep:
+        os.replace(written, out)
+        return True
+    if os.path.exists(written):
+        os.unlink(written)
+    return False
 
 
 def _cmd_scenarios(args):
@@ -128,6 +154,10 @@ def _cmd_inspect(args):
     from .mcapread import read_log
 
     log = read_log(args.file)
+    if not log.complete and not log.topics and not log.metadata:
+        print(f"albedo-cosim inspect: error: {args.file} is not an MCAP log "
+              f"({log.problem or 'nothing readable'})", file=sys.stderr)
+        return 2
     state = "complete" if log.complete else f"INCOMPLETE (no summary; {log.problem or 'ended early'})"
     print(f"{args.file}: {state}")
     start = min((t.log_times[0] for t in log.topics.values() if t.log_times), default=None)
@@ -172,7 +202,7 @@ def _cmd_plot(args):
         try:
             t, values = log.signal(spec)
         except (KeyError, ValueError) as exc:
-            raise ValueError(f"--signal {spec}: {exc}") from None
+            raise ValueError(f"--signal {spec}: {exc.args[0] if exc.args else exc}") from None
         if values.ndim == 2:
             for i in range(values.shape[1]):
                 ax.plot(t, values[:, i], label=f"{spec}[{i + 1}]")
@@ -327,8 +357,16 @@ def main(argv=None):
         status = 130
     except BrokenPipeError:                 # e.g. 'albedo-cosim inspect FILE | head'
         status = 0
-    except (ValueError, RuntimeError, OSError) as exc:
-        print(f"albedo-cosim {args.command}: error: {exc}", file=sys.stderr)
+    except (ValueError, RuntimeError, OSError, KeyError, LookupError) as exc:
+        text = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
+        print(f"albedo-cosim {args.command}: error: {text}", file=sys.stderr)
+        status = 2
+    except Exception as exc:                # anything else: one line, and the way out below
+        print(f"albedo-cosim {args.command}: error: {type(exc).__name__}: {exc} (set "
+              "ALBEDO_COSIM_TRACEBACK=1 for the traceback)", file=sys.stderr)
+        if os.environ.get("ALBEDO_COSIM_TRACEBACK") == "1":
+            import traceback
+            traceback.print_exc()
         status = 2
     sys.stdout.flush()
     sys.stderr.flush()

@@ -61,6 +61,28 @@ def safe_extract(fmu_path, target):
     return target
 
 
+class NotAnFmuError(ValueError):
+    """A file named as an FMU is not one (not a zip archive, or no modelDescription.xml)."""
+
+
+def describe(path, name="fmu"):
+    """FMPy's model description of the FMU at ``path``, or :class:`NotAnFmuError` naming the
+    instance and the file."""
+    import zipfile
+
+    if not zipfile.is_zipfile(path):
+        raise NotAnFmuError(f"instance '{name}': {path} is not an FMU (not a zip archive)")
+    with zipfile.ZipFile(path) as z:
+        if "modelDescription.xml" not in z.namelist():
+            raise NotAnFmuError(f"instance '{name}': {path} is not an FMU (no "
+                                "modelDescription.xml in the archive)")
+    try:
+        return read_model_description(str(path))
+    except Exception as exc:                       # FMPy's XML and schema errors
+        raise NotAnFmuError(f"instance '{name}': {path}: unreadable modelDescription.xml "
+                            f"({exc})") from None
+
+
 class FmuInstance:
     """One FMI 2.0 co-simulation instance of the FMU at ``path``, named ``name``.
 
@@ -75,7 +97,7 @@ class FmuInstance:
         self.time = None
         if not self.path.is_file():
             raise FileNotFoundError(f"instance '{name}': no FMU at {self.path}")
-        self.model_description = md = read_model_description(str(self.path))
+        self.model_description = md = describe(self.path, name)
         if md.coSimulation is None:
             raise ValueError(f"instance '{name}': {self.path} is not a co-simulation FMU")
         self.variables = {v.name: v for v in md.modelVariables}

@@ -1,7 +1,7 @@
 """The project's FMUs, built once per source version and build options, then reused.
 
-The cache key is a SHA-256 over the ``fmus`` package's files, the constellation text and the
-albedo map's content. The cache lives in ``$ALBEDO_COSIM_FMU_CACHE``, else
+The cache key is a SHA-256 over the ``fmus`` package's files, ``cosim/build.py``, the pythonfmu
+version (:func:`cosim.build.source_digest`), the constellation text and the albedo map's content. The cache lives in ``$ALBEDO_COSIM_FMU_CACHE``, else
 ``$XDG_CACHE_HOME/albedo-cosim/fmus`` (default ``~/.cache/albedo-cosim/fmus``).
 """
 
@@ -11,7 +11,7 @@ import shutil
 import tempfile
 from pathlib import Path
 
-from .build import FMUS_DIR, SLAVES, build_fmu
+from .build import SLAVES, build_fmu, source_digest
 
 
 def cache_root():
@@ -26,11 +26,7 @@ def _key(constellation, albedo_map):
     from fmus.css_albedo.constellation import Constellation
     from fmus.css_albedo.data import resolve
 
-    digest = hashlib.sha256()
-    for path in sorted(FMUS_DIR.rglob("*")):
-        if path.is_file() and "__pycache__" not in path.parts:
-            digest.update(str(path.relative_to(FMUS_DIR)).encode())
-            digest.update(path.read_bytes())
+    digest = hashlib.sha256(source_digest().encode())     # sources, build.py, pythonfmu
     source = Constellation.from_toml(constellation) if constellation else Constellation.default()
     digest.update(source.to_toml().encode())
     if albedo_map:

@@ -116,6 +116,9 @@ def check_value(instance, var, value):
                             f"({type(value).__name__}) does not fit")
     if kind == "Real" and not math.isfinite(float(value)):
         raise ScenarioError(f"{instance}.{var.name} = {value!r}: a finite number is required")
+    if kind == "Integer" and not -2**31 <= value < 2**31:
+        raise ScenarioError(f"{instance}.{var.name} = {value!r}: an FMI Integer is 32 bits "
+                            f"({-2**31} .. {2**31 - 1})")
     return value
 
 
@@ -194,7 +197,10 @@ class Master:
         try:
             resolve(given)
         except DataError as exc:
-            if not self.scenario.allow_embedded_map:
+            # the embedded map stands in only for the scenario's own map, never for a file the
+            # user named with --set
+            if not self.scenario.allow_embedded_map or \
+                    (name, "albedo_map_file") in self.scenario.overridden:
                 raise ScenarioError(f"{name}.albedo_map_file: {exc}") from None
             values["albedo_map_file"] = ""
             self.note(f"{name}: albedo map {given} is not at hand; this scenario allows the "
@@ -204,6 +210,7 @@ class Master:
     def _connections(self):
         """[(source, [source vars], target, [target vars], text)] with vectors expanded."""
         out = []
+        fed = {}                                  # (target, input) -> the connection feeding it
         for c in self.scenario.connections:
             ends = []
             for inst, var, causality in ((c.source, c.source_var, "output"),
@@ -235,6 +242,11 @@ class Master:
                 raise ScenarioError(f"connection {c}: {c.source}.{c.source_var} has "
                                     f"{len(ends[0])} components, {c.target}.{c.target_var} has "
                                     f"{len(ends[1])}{hint}")
+            for n in ends[1]:
+                if (c.target, n) in fed:
+                    raise ScenarioError(f"{c.target}.{n} is fed twice: by {fed[c.target, n]} and "
+                                        f"by {c}; an input takes one connection")
+                fed[c.target, n] = c.text
             out.append((c.source, ends[0], c.target, ends[1], c.text))
         return out
 
@@ -294,6 +306,7 @@ class Master:
         t0_ns = epoch.unix_ns()
         log = None
         summary = None
+        end = None                          # (status, reason) of a run that stopped early
         started = time.perf_counter()
         try:
             paths = {name: resolve_fmu(sc, spec.fmu) for name, spec in sc.instances.items()}
@@ -426,6 +439,7 @@ class Master:
             return summary
         except FmuError as exc:
             done = summary.steps if summary else 0
+            end = ("failed", f"{exc.call} of instance '{exc.instance}' failed")
             if log is not None:
                 log.metadata("albedo-cosim-failure", {"instance": exc.instance, "call": exc.call,
                                                       "time_s": repr(exc.time), "step": str(done),
@@ -435,11 +449,19 @@ class Master:
         except KeyboardInterrupt:
             if summary is not None:
                 summary.interrupted = True
+            end = ("interrupted", "Ctrl-C (SIGINT)")
             raise Interrupted(summary) from None
         finally:
             for n in reversed(list(self.instances)):
                 self.instances[n].close()
             if log is not None:
+                done = summary.steps if summary else 0
+                status, why = end if end else (("completed", "stop time reached")
+                                                if summary and done == steps else
+                                                ("failed", "an error in the master"))
+                log.metadata("albedo-cosim-end", {"status": status, "reason": why,
+                                                  "steps": str(done), "planned_steps": str(steps),
+                                                  "end_time_s": repr(done * h)})
                 log.finish()
             if summary is not None:
                 summary.seconds = time.perf_counter() - started

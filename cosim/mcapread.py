@@ -45,14 +45,21 @@ class LogData:
         data = self.instance(inst)
         index = None
         if var.endswith("]") and "[" in var:
-            var, index = var[:-1].split("[")
-            index = int(index) - 1
+            var, text = var[:-1].split("[", 1)
+            try:
+                index = int(text)
+            except ValueError:
+                raise KeyError(f"{spec}: the index {text!r} is not a whole number") from None
         if var not in data:
             keys = [k for k in data if k != "log_time_ns"]
             raise KeyError(f"/{inst} has no field {var!r}; fields: {', '.join(keys)}")
         values = data[var]
         if index is not None:
-            values = values[:, index]
+            size = values.shape[1] if values.ndim == 2 else 1
+            if values.ndim != 2 or not 1 <= index <= size:
+                raise KeyError(f"{spec}: {inst}.{var} has {size} component(s), numbered 1 to "
+                               f"{size}")
+            values = values[:, index - 1]
         return data["time"], values
 
 

@@ -95,6 +95,7 @@ class Scenario:
     build: dict = field(default_factory=dict)
     tf: dict = field(default_factory=dict)
     shared: dict = field(default_factory=dict)      # name -> {"value": v, "to": [(inst, param)]}
+    overridden: set = field(default_factory=set)    # (instance, param) set by --set
 
     def shared_for(self, instance):
         """{param: value} the [shared] table gives ``instance``."""
@@ -158,8 +159,8 @@ def load(scenario, seed=None, stop_time=None):
     stop = _number(data, "stop_time", 600.0, path) if stop_time is None else float(stop_time)
     if not step > 0:
         raise ScenarioError(f"{path}: step_size must be > 0, got {step}")
-    if not stop > 0:
-        raise ScenarioError(f"stop time must be > 0 s, got {stop}")
+    if not (stop > 0 and math.isfinite(stop)):
+        raise ScenarioError(f"stop time must be a finite number > 0 s, got {stop}")
     if abs(stop / step - round(stop / step)) > 1e-9 * max(1.0, stop / step):
         raise ScenarioError(f"stop time {stop} s is not a whole number of steps of {step} s")
     master_seed = data.get("seed", 0) if seed is None else seed
@@ -245,4 +246,5 @@ def apply_overrides(scenario, overrides):
                                 f"{suggest(instance, scenario.instances)}; instances: "
                                 f"{', '.join(scenario.instances)}")
         scenario.instances[instance].parameters[param] = value
+        scenario.overridden.add((instance, param))
     return scenario

@@ -14,8 +14,8 @@ import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 
-from fmpy import read_model_description
 
+from .fmi import describe
 from .master import Master, resolve_fmu
 from .scenario import ScenarioError
 
@@ -33,8 +33,8 @@ def _q(prefix, tag):
 class _Described:
     """What Master._parameters needs of an instance, from the model description alone."""
 
-    def __init__(self, path):
-        self.model_description = read_model_description(str(path))
+    def __init__(self, path, name):
+        self.model_description = describe(path, name)
         self.variables = {v.name: v for v in self.model_description.modelVariables}
 
 
@@ -44,7 +44,7 @@ def export_ssp(scenario, out, say=print):
     notes = []
     master = Master(scenario, None, say=notes.append)
     paths = {name: resolve_fmu(scenario, spec.fmu) for name, spec in scenario.instances.items()}
-    described = {name: _Described(path) for name, path in paths.items()}
+    described = {name: _Described(path, name) for name, path in paths.items()}
     master.instances = described
     params = {name: master._parameters(name, d) for name, d in described.items()}
     connections = master._connections()

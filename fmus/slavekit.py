@@ -11,10 +11,34 @@ N, x``; the unit is also kept in ``UNITS`` so that the build can write ``unit`` 
 """
 
 import copy
+import importlib
+import pkgutil
 import traceback
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
+
+import fmus as _package           # the private name inside an FMU (cosim/build.py)
+from fmus import __version__
+from fmus.common.state import dumps, loads
+
+
+_everything_imported = False
+
+
+def _import_everything():
+    """Import every module of the package now. Inside an FMU the package is loaded from the
+    extracted resources of the first instance of this build (any of its five FMUs); a host that
+    frees that instance removes the folder, while later instances reuse the imported modules.
+    Everything imported here is in memory then; an import first made later would look for files
+    that are gone."""
+    global _everything_imported
+    if _everything_imported:
+        return
+    for info in pkgutil.walk_packages(_package.__path__, _package.__name__ + "."):
+        importlib.import_module(info.name)
+    _everything_imported = True
+
 
 _AXES = ("x", "y", "z", "w")
 
@@ -27,6 +51,7 @@ class CoreSlave(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
+        _import_everything()      # at the first instance: every import complete, its folder there
         self.params = {}
         self.inputs = {}
         self.outputs = {}
@@ -166,7 +191,6 @@ class CoreSlave(Fmi2Slave):
     def _get_fmu_state(self):
         """Everything a restored instance needs to replay: parameters, inputs, outputs, times and
         the core's mutable state (its random generator included), as plain data."""
-        from fmus import __version__
         return {"albedo_cosim_state": 1, "model": self.modelName, "version": __version__,
                 "params": copy.deepcopy(self.params), "inputs": copy.deepcopy(self.inputs),
                 "outputs": copy.deepcopy(self.outputs), "start_time": self.start_time,
@@ -174,7 +198,6 @@ class CoreSlave(Fmi2Slave):
                 "core": None if self.core is None else self.core.snapshot()}
 
     def _set_fmu_state(self, state):
-        from fmus import __version__
         if not isinstance(state, dict) or state.get("albedo_cosim_state") != 1:
             raise ValueError(f"{self.modelName} '{self.instance_name}': this FMU state was not "
                              "saved by an albedo-cosim FMU; refusing to restore it")
@@ -208,12 +231,10 @@ class CoreSlave(Fmi2Slave):
 
     @staticmethod
     def _fmu_state_to_bytes(state):
-        from fmus.common.state import dumps
         return dumps(state)
 
     @staticmethod
     def _fmu_state_from_bytes(blob):
-        from fmus.common.state import loads
         return loads(blob)
 
     # helper for subclasses: copy a core's name -> list dict into the outputs

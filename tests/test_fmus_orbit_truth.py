@@ -1,5 +1,6 @@
 """OrbitEnvironment and AttitudeTruth built as real FMUs and simulated with FMPy."""
 
+import re
 import zipfile
 import xml.etree.ElementTree as ET
 
@@ -26,8 +27,11 @@ def test_fmu_layout_units_in_descriptions_and_unique_module(fmu_dir, model):
         module = z.read("resources/slavemodule.txt").decode()
         root = ET.fromstring(z.read("modelDescription.xml"))
     assert "binaries/linux64/" + model + ".so" in names
-    assert any(n.startswith("resources/fmus/common/") for n in names), "fmus package not bundled"
-    assert module.startswith("fmu_") and module != "model"
+    # the package under its private, versioned name (hermetic FMUs, cosim/build.py)
+    assert any(re.match(r"resources/albedo_cosim_fmus_[0-9a-f]{12}/common/", n) for n in names), \
+        "fmus package not bundled under its private name"
+    assert not any(n.startswith("resources/fmus/") for n in names)
+    assert re.fullmatch(r"fmu_\w+_[0-9a-f]{12}", module), module
     md = read_model_description(str(path))
     for v in md.modelVariables:
         if v.type == "Real":

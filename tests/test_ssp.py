@@ -1,5 +1,6 @@
 """SSP export, run by libcosim and by FMPy's simulate_ssp, against our master in Jacobi stepping."""
 
+import json
 import subprocess
 import sys
 import zipfile
@@ -95,3 +96,49 @@ def test_export_refuses_unknown_names_and_the_cli_writes_the_archive(tmp_path):
                            str(out)], capture_output=True, text=True, timeout=300)
     assert run_.returncode == 0, run_.stderr
     assert "wrote" in run_.stdout and zipfile.is_zipfile(out)
+
+
+RUN_SSP = """
+import json, math, os, sys
+ssp, host = sys.argv[1], sys.argv[2]
+if host == "libcosim":
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+    log_output_level(CosimLogLevel.ERROR)
+    execution = CosimExecution.from_ssp_file(ssp, step_size=10**9)
+    observer = CosimObserver.create_last_value()
+    execution.add_observer(observer)
+    ok = execution.simulate_until(200 * 10**9)
+    values = []
+    for index in range(execution.num_slaves()):
+        refs = [v.reference for v in execution.slave_variables(index)
+                if v.causality == 2]                    # outputs
+        values += observer.last_real_values(index, refs)
+    print(json.dumps({"ok": bool(ok), "finite": all(math.isfinite(v) for v in values),
+                      "n": len(values)}))
+else:
+    from fmpy.ssp.simulation import simulate_ssp
+    result = simulate_ssp(ssp, stop_time=200.0, step_size=1.0)
+    rows = [list(row)[1:] for row in result]
+    print(json.dumps({"ok": len(result) == 200, "n": len(rows[-1]),
+                      "finite": all(math.isfinite(v) for row in rows for v in row)}))
+sys.stdout.flush()
+os._exit(0)
+"""
+
+
+@pytest.mark.parametrize("host", ["libcosim", "fmpy"])
+@pytest.mark.parametrize("name", ["demo", "paper-albedo", "paper-attitude-ar",
+                                  "paper-attitude-model4"])
+def test_every_builtin_scenario_runs_200_s_as_ssp_in_another_host(name, host, tmp_path):
+    """Each host in its own process: an FMU that reported fatal would abort libcosim's process.
+    The FMUs start from whatever the host gives them (libcosim and FMPy hand zeros to inputs
+    whose sources have not stepped yet) and stay finite."""
+    ssp = tmp_path / f"{name}.ssp"
+    export_ssp(load(name, stop_time=200.0), ssp, say=lambda line: None)
+    done = subprocess.run([sys.executable, "-c", RUN_SSP, str(ssp), host], capture_output=True,
+                          text=True, timeout=900)
+    assert done.returncode == 0, (done.returncode, done.stderr[-3000:])
+    result = json.loads(done.stdout.strip().splitlines()[-1])
+    assert result["ok"] and result["finite"] and result["n"] > 0, result

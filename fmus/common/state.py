@@ -52,11 +52,16 @@ _ALLOWED |= {("numpy", "ndarray"), ("numpy", "dtype"), ("numpy.core.multiarray",
              ("numpy.core.numeric", "_frombuffer")}
 
 
+#: this package's top-level name: ``fmus``, or the private name it has inside an FMU
+_PACKAGE = __name__.split(".")[0]
+
+
 class _Restricted(pickle.Unpickler):
-    """Only plain data and numpy arrays; anything else in a state blob is refused."""
+    """Only plain data, numpy arrays and this package's own classes; anything else in a state
+    blob is refused."""
 
     def find_class(self, module, name):
-        if (module, name) in _ALLOWED or module.startswith("fmus."):
+        if (module, name) in _ALLOWED or module.split(".")[0] == _PACKAGE:
             return super().find_class(module, name)
         raise pickle.UnpicklingError(f"an FMU state may not hold {module}.{name}")
 

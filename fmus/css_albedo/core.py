@@ -88,6 +88,7 @@ class CssAlbedoCore(Stateful):
         self.constellation = constellation
         self.albedo_map = albedo_map
         self.integrator = None if albedo_map is None else albedo_map.integrator(planet_radius)
+        self.planet_radius = float(planet_radius)
         self.noise_std = float(noise_std)
         self.rng = np.random.default_rng(int(seed))
         k = len(constellation)
@@ -111,9 +112,13 @@ class CssAlbedoCore(Stateful):
         dcm_BN = mrp_to_dcm(sigma_BN)
         to_sun = s - r
         d_sun = math.sqrt(to_sun @ to_sun)
-        sHat_B = dcm_BN @ (to_sun / d_sun)
-        direct = c.direct(sHat_B, min(1.0, max(0.0, shadow)), d_sun)
-        if self.integrator is not None:
+        # no sun or no position outside the planet yet (an importer's start values of 0 before
+        # the orbit's outputs arrive): no sun and no albedo, the noise still drawn
+        placed = d_sun > 0.0 and float(s @ s) > 0.0 and float(r @ r) > self.planet_radius ** 2
+        sHat_B = dcm_BN @ (to_sun / d_sun) if placed else np.zeros(3)
+        direct = c.direct(sHat_B, min(1.0, max(0.0, shadow)), d_sun) if placed \
+            else np.zeros(len(c))
+        if self.integrator is not None and placed:
             dcm = dcm_EN(gmst)
             normals_E = c.normals_B @ (dcm @ dcm_BN.T).T
             ratio = self.integrator.ratio(dcm @ r, dcm @ s, normals_E, c.cos_fov)

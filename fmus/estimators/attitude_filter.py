@@ -597,6 +597,8 @@ class AttitudeFilterCore(Stateful):
         """(sigma (3,), P_theta (3, 3) [rad^2]) of Wahba's problem for the magnetometer and the
         sun direction, or None. The SVD weighs each direction by its inverse variance (the
         sun's: the mean of its two tangent variances); P_theta adds their full information."""
+        if not (np.linalg.norm(B_meas) > 0.0 and np.linalg.norm(B_N) > 0.0):
+            return None                   # no field yet (an importer's start values)
         sun = self._sun_direction(css, factor)
         if sun is None:
             return None

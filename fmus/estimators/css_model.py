@@ -86,8 +86,10 @@ def vector_and_jacobian(constellation, s_B, factor=1.0):
 
 
 def flux_factor(shadow, sun_distance):
-    """k = f (AU / d)^2 for the shadow fraction ``shadow`` and the distance [m] to the sun."""
-    return float(shadow) * (AU / float(sun_distance)) ** 2
+    """k = f (AU / d)^2 for the shadow fraction ``shadow`` and the distance [m] to the sun; 0 when
+    there is no sun distance yet (an importer's start value of 0: no sun)."""
+    d = float(sun_distance)
+    return float(shadow) * (AU / d) ** 2 if d > 0.0 else 0.0
 
 
 def _tangents(s):

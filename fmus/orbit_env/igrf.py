@@ -29,16 +29,26 @@ from ..common.errors import ConfigError, StepError
 from ..common.utc import julian_day_number
 
 _DEFAULT_FILE = os.path.join(os.path.dirname(__file__), "data", "IGRF14.shc")
+# read when the module is imported: inside an FMU the module may outlive the folder it came from
+# (a host that frees an instance removes its extracted files; a later instance of the same build
+# in that process reuses the imported module)
+with open(_DEFAULT_FILE) as _f:
+    _DEFAULT_TEXT = _f.read()
 
 
 class IgrfRangeError(ConfigError):
     """An epoch outside the IGRF model's interval of validity."""
 
 
-def _read_shc(path):
-    """Epochs [year] (T,), degree n (K,), order m (K,), g (K, T) and h (K, T) [nT] of an .shc file."""
-    with open(path) as f:
-        rows = [line.split() for line in f if line.strip() and not line.startswith("#")]
+def _read_shc(path=None):
+    """Epochs [year] (T,), degree n (K,), order m (K,), g (K, T) and h (K, T) [nT] of an .shc file
+    (``None``: the bundled IGRF-14)."""
+    if path is None:
+        lines = _DEFAULT_TEXT.splitlines()
+    else:
+        with open(path) as f:
+            lines = f.read().splitlines()
+    rows = [line.split() for line in lines if line.strip() and not line.startswith("#")]
     header, epochs = rows[0], np.array([float(v) for v in rows[1]])
     n_max = int(header[1])
     g, h = {}, {}
@@ -114,7 +124,7 @@ class Igrf:
     """The IGRF field model. ``Igrf(path=None)`` reads the bundled IGRF-14 coefficients."""
 
     def __init__(self, path=None):
-        epochs, self.n, self.m, self._g, self._h = _read_shc(path or _DEFAULT_FILE)
+        epochs, self.n, self.m, self._g, self._h = _read_shc(path)
         self.first_year, self.last_year = float(epochs[0]), float(epochs[-1])
         #: [day] Julian dates of 1 January of each epoch year
         self._epoch_jd = np.array([julian_day_number(int(y), 1, 1) - 0.5 for y in epochs])
