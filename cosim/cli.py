@@ -107,10 +107,17 @@ def _cmd_run(args):
         return 130
     except master.RunError as exc:
         progress.done()
-        kept = _settle(target, out, keep=bool(exc.step))
-        print(f"albedo-cosim run: error: {exc}" + ("" if kept else f" ({out} is unchanged)"),
+        if exc.step:                        # it stepped: the log up to the failure is kept
+            _settle(target, out, keep=True)
+            print(f"albedo-cosim run: error: {exc}", file=sys.stderr)
+            return 1
+        # refused at initialisation (a parameter the model does not accept): one line, the
+        # model's own reason; the log of the attempt is dropped if it would replace a file
+        kept = _settle(target, out, keep=True) if target == out else _settle(target, out, False)
+        print(f"albedo-cosim run: error: instance '{exc.instance}' refused to initialise: "
+              f"{_first_error(exc)}" + ("" if kept else f" ({out} is unchanged)"),
               file=sys.stderr)
-        return 1 if exc.step else 2         # refused at set-up or initialisation: bad input
+        return 2
     except BaseException:
         _settle(target, out, keep=False)
         raise
@@ -124,6 +131,15 @@ def _cmd_run(args):
     print(f"({summary.seconds:.1f} s, {summary.loop_seconds / max(1, summary.steps) * 1e3:.2f} "
           f"ms/step after {summary.seconds - summary.loop_seconds:.1f} s of set-up)", file=sys.stderr)
     return 0
+
+
+def _first_error(exc):
+    """The model's own reason for a failed FMI call: its first error message, on one line."""
+    for line in exc.log:
+        if "[error]" in line:
+            text = line.split("[error]", 1)[1].strip()
+            return text.split("\n")[0]
+    return str(exc).split("\n")[0]
 
 
 def _settle(written, out, keep):

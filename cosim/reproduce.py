@@ -224,8 +224,39 @@ def _table6(out, runs, workers, say):
     return result
 
 
+#: the public maps a reproduction needs: the reference (clear sky 1x1), Model 1 (all sky 1x1),
+#: Model 2 (clear sky 10x10); Scenario 1 uses the two 1x1 maps
+REQUIRED_MAPS = ("Earth_ALB_2018_CERES_Clear_1x1.csv", "Earth_ALB_2018_CERES_All_1x1.csv",
+                 "Earth_ALB_2018_CERES_Clear_10x10.csv")
+
+
+class ReproduceError(ValueError):
+    """A reproduction cannot start; the message says what to do."""
+
+
+def require_maps(say=print):
+    """Every map of REQUIRED_MAPS at hand: found, or fetched with its pinned checksum; else a
+    ReproduceError with the exact command to run. A reproduction never falls back to the
+    embedded Table 1 map (its zonal albedo would make Models 1-3 exact and Fig. 15 flat)."""
+    from fmus.css_albedo.data import DataError, fetch
+
+    missing = []
+    for name in REQUIRED_MAPS:
+        try:
+            fetch(name, timeout=30.0)            # found locally, or downloaded and verified
+        except DataError as exc:
+            missing.append((name, exc))
+    if missing:
+        names = " ".join(name for name, _ in missing)
+        raise ReproduceError(f"the reproduction needs the CERES maps {names} ({missing[0][1]}); "
+                             f"run 'albedo-cosim data fetch {names}' or set ALBEDO_COSIM_DATA to "
+                             "a folder that holds them")
+    say(f"maps: {', '.join(REQUIRED_MAPS)} at hand")
+
+
 def reproduce(out_dir, runs=100, seeds=(1, 2, 3), workers=2, orbits=3.0, say=print):
     """Run everything and write the report; returns the path of report.md."""
+    require_maps(say)
     out = Path(out_dir)
     (out / "logs").mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()

@@ -225,11 +225,13 @@ fmu = "CssAlbedo"
 
 
 def test_missing_map_falls_back_only_where_allowed(tmp_path, monkeypatch):
+    """The embedded map stands in for a scenario's own map when the scenario allows it, never
+    for one the user named with --set."""
     monkeypatch.setenv("ALBEDO_COSIM_DATA", str(tmp_path))
     monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "xdg"))
-    sc = apply_overrides(load("demo", stop_time=2.0),
-                         ["css.albedo_model=map", "css.albedo_map_file=Earth_ALB_2018_CERES_Clear_1x1.csv"])
     from cosim.master import run
+    sc = load("paper-attitude-model4", stop_time=2.0)          # its css names the CERES map
+    sc.allow_embedded_map = False
     with pytest.raises(ScenarioError, match="css.albedo_map_file: albedo map Earth_ALB"):
         run(sc, tmp_path / "a.mcap", say=lambda line: None)
     sc.allow_embedded_map = True
@@ -238,6 +240,11 @@ def test_missing_map_falls_back_only_where_allowed(tmp_path, monkeypatch):
     assert any("is not at hand; this scenario allows the embedded map" in n for n in notes)
     meta = read_log(tmp_path / "b.mcap").metadata["albedo-cosim"]
     assert "allows the embedded map" in meta["notes"]
+    sc = apply_overrides(load("paper-attitude-model4", stop_time=2.0),
+                         ["css.albedo_map_file=Earth_ALB_2018_CERES_Clear_1x1.csv"])
+    assert sc.allow_embedded_map
+    with pytest.raises(ScenarioError, match="css.albedo_map_file: albedo map Earth_ALB"):
+        run(sc, tmp_path / "c.mcap", say=lambda line: None)
 
 
 def _cli(*args, **kwargs):
