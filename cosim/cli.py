@@ -285,6 +285,20 @@ def make_parser():
     from fmus import __version__
     parser.add_argument("--version", action="version", version=f"albedo-cosim {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
+    _add_build(sub)
+    _add_run(sub)
+    _add_export_ssp(sub)
+    _add_montecarlo(sub)
+    _add_reproduce(sub)
+    _add_scenarios(sub)
+    _add_inspect(sub)
+    _add_plot(sub)
+    _add_sweep(sub)
+    _add_data(sub)
+    return parser
+
+
+def _add_build(sub):
     p = sub.add_parser("build", help="build every FMU of the project")
     p.add_argument("--out", default="build/fmus", help="output folder (default: build/fmus)")
     p.add_argument("--constellation", help="CSS constellation TOML file or bundled name "
@@ -293,6 +307,8 @@ def make_parser():
                    "CssAlbedo.fmu (default: none; chosen at run time)")
     p.set_defaults(func=_cmd_build)
 
+
+def _add_run(sub):
     p = sub.add_parser("run", help="run a scenario and log every signal to MCAP")
     p.add_argument("scenario", help="a scenario file or a built-in name (see 'scenarios')")
     p.add_argument("--out", required=True, help="the MCAP file to write")
@@ -303,6 +319,8 @@ def make_parser():
     p.add_argument("--force", action="store_true", help="overwrite --out if it exists")
     p.set_defaults(func=_cmd_run)
 
+
+def _add_export_ssp(sub):
     p = sub.add_parser("export-ssp", help="export a scenario as an SSP 1.0 archive")
     p.add_argument("scenario")
     p.add_argument("--out", required=True, help="the .ssp file to write")
@@ -312,6 +330,8 @@ def make_parser():
     p.add_argument("--force", action="store_true")
     p.set_defaults(func=_cmd_export_ssp)
 
+
+def _add_montecarlo(sub):
     p = sub.add_parser("montecarlo", help="a seeded Monte Carlo campaign on Dask (resumable)")
     p.add_argument("scenario")
     p.add_argument("--runs", type=int, required=True)
@@ -324,6 +344,8 @@ def make_parser():
     p.add_argument("--out", required=True, help="campaign folder (resumed if it holds this campaign)")
     p.set_defaults(func=_cmd_montecarlo)
 
+
+def _add_reproduce(sub):
     p = sub.add_parser("reproduce", help="the paper's tables and figures in one command")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--runs", type=int, default=100, help="Monte Carlo runs per case (default 100)")
@@ -332,13 +354,19 @@ def make_parser():
     p.add_argument("--orbits", type=float, default=3.0, help="orbits in Fig. 17 (default 3)")
     p.set_defaults(func=_cmd_reproduce)
 
+
+def _add_scenarios(sub):
     p = sub.add_parser("scenarios", help="list the built-in scenarios")
     p.set_defaults(func=_cmd_scenarios)
 
+
+def _add_inspect(sub):
     p = sub.add_parser("inspect", help="topics, counts, time span and metadata of an MCAP log")
     p.add_argument("file")
     p.set_defaults(func=_cmd_inspect)
 
+
+def _add_plot(sub):
     p = sub.add_parser("plot", help="plot signals of an MCAP log to a PNG")
     p.add_argument("file")
     p.add_argument("--signal", action="append", required=True, metavar="INSTANCE.VAR",
@@ -346,6 +374,8 @@ def make_parser():
     p.add_argument("--out", required=True, help="the PNG to write")
     p.set_defaults(func=_cmd_plot)
 
+
+def _add_sweep(sub):
     p = sub.add_parser("sweep", help="the paper's Scenario 1 sweeps (Fig. 14, Fig. 15)")
     p.add_argument("kind", choices=["altitude", "longitude"])
     p.add_argument("--out", default="results/scenario1", help="output folder")
@@ -356,11 +386,12 @@ def make_parser():
     p.add_argument("--alt-km", type=float, default=800.0, help="longitude sweep: altitude [km]")
     p.set_defaults(func=_cmd_sweep)
 
+
+def _add_data(sub):
     p = sub.add_parser("data", help="list or fetch the public albedo maps (SHA-256 pinned)")
     p.add_argument("action", choices=["list", "fetch"])
     p.add_argument("names", nargs="*", help="map names for fetch (see 'data list')")
     p.set_defaults(func=_cmd_data)
-    return parser
 
 
 def main(argv=None):

@@ -144,6 +144,7 @@ class Master:
         self.say = say or (lambda line: print(line, file=sys.stderr))
         self.notes = []
         self.instances = {}
+        self.shared = {}
 
     def note(self, line):
         self.notes.append(line)
@@ -297,145 +298,28 @@ class Master:
 
     def _run(self, stop):
         sc = self.scenario
-        epoch = UtcEpoch.parse(sc.epoch_utc, "epoch_utc")
         h = sc.step_size
         h_ns = int(round(h * 1e9))
         if abs(h_ns - h * 1e9) > 1e-3:
             raise ScenarioError(f"step_size {h} s is not a whole number of nanoseconds")
+        t0_ns = UtcEpoch.parse(sc.epoch_utc, "epoch_utc").unix_ns()
         steps = sc.steps
-        t0_ns = epoch.unix_ns()
-        log = None
-        summary = None
-        end = None                          # (status, reason) of a run that stopped early
+        log = summary = end = None          # end: (status, reason) of a run that stopped early
         started = time.perf_counter()
         try:
-            paths = {name: resolve_fmu(sc, spec.fmu) for name, spec in sc.instances.items()}
-            for name, path in paths.items():
-                self.instances[name] = self.instance_factory(path, name, logging_on=True)
-            params = {name: self._parameters(name, fmu) for name, fmu in self.instances.items()}
-            shared = self._shared_check(params)
-            connections = self._connections()
-            order, delayed = self._order(connections)
-            self.note(f"execution order: {' -> '.join(order)}")
-            for text in delayed:
-                self.note(f"loop: {text} uses the previous step's value (one-step delay)")
-            # outputs read after each step, and each input's place in its source's outputs
-            outputs = {n: [v.name for v in f.model_description.modelVariables
-                           if v.causality == "output" and v.type == "Real"]
-                       for n, f in self.instances.items()}
-            readers = {n: self.instances[n].reader(outputs[n]) for n in order}
-            index = {n: {v: i for i, v in enumerate(outputs[n])} for n in order}
-            feeds = {n: [] for n in order}            # target -> [(source, [output index])]
-            inputs = {n: [] for n in order}           # target -> [input names] in feed order
-            for src, src_vars, dst, dst_vars, _ in connections:
-                feeds[dst].append((src, [index[src][v] for v in src_vars]))
-                inputs[dst].extend(dst_vars)
-            writers = {n: self.instances[n].writer(inputs[n]) for n in order if inputs[n]}
-            seeds = {n: params[n].get("seed") for n in order if "seed" in params[n]}
-            values = {}
-
-            def gather(name):
-                row = []
-                for src, picks in feeds[name]:
-                    buf = values[src]
-                    row.extend(buf[i] for i in picks)
-                return row
-
+            paths, params, wiring = self._set_up()
             if self.log_path is not None:
                 log = McapLog(self.log_path)
-                groups = {n: log.add_instance(n, self.instances[n].model_description) for n in order}
-                layout = {}
-                for n in order:
-                    spans = []
-                    for key, variables in groups[n]:
-                        picks = [index[n][v.name] for v in variables]
-                        vector = len(picks) > 1 or variables[0].name.endswith("]")
-                        contiguous = picks == list(range(picks[0], picks[0] + len(picks)))
-                        # a slice where the FMU lists a vector's components together
-                        spans.append((key, slice(picks[0], picks[-1] + 1) if contiguous else picks,
-                                      vector))
-                    layout[n] = spans
-                tf = []
-                if sc.tf:
-                    log.add_tf()
-                    for frame, source in sc.tf.items():
-                        inst, var = source.split(".", 1)
-                        picks = [index[inst][v] for v in outputs[inst]
-                                 if v.split("[")[0] == var]
-                        if len(picks) not in (3, 4):
-                            raise ScenarioError(f"log.tf.{frame} = {source}: needs a quaternion (4) "
-                                                f"or MRP (3) output, found {len(picks)} components")
-                        tf.append((frame, inst, picks))
-                log.metadata("albedo-cosim", {
-                    "scenario_name": sc.name, "scenario_file": str(sc.path), "scenario": sc.text,
-                    "epoch_utc": sc.epoch_utc, "step_size_s": repr(h), "stop_time_s": repr(sc.stop_time),
-                    "master_seed": str(sc.seed), "instance_seeds": seeds,
-                    "parameters": {n: params[n] for n in order}, "shared": shared,
-                    "fmus": {n: str(p) for n, p in paths.items()},
-                    "versions": package_versions(), "order": order, "delayed": delayed,
-                    "notes": list(self.notes)})
-
-                def record(k):
-                    t_ns = t0_ns + k * h_ns
-                    t = k * h
-                    for n in order:
-                        buf = values[n]
-                        payload = {"time": t}
-                        for key, where, vector in layout[n]:
-                            if not vector:
-                                payload[key] = buf[where.start]
-                            elif isinstance(where, slice):
-                                payload[key] = buf[where]
-                            else:
-                                payload[key] = [buf[i] for i in where]
-                        log.write(n, t_ns, payload)
-                    for frame, inst, picks in tf:
-                        buf = values[inst]
-                        log.write_tf(t_ns, frame, quaternion_of([buf[i] for i in picks]))
+                record = self._log_layout(log, wiring, t0_ns, h_ns)
+                log.metadata("albedo-cosim", self._metadata(paths, params, wiring))
             else:
-                def record(k):
-                    pass
-
-            # initialisation, in execution order so that each instance sees its sources' t = 0
-            for n in order:
-                fmu = self.instances[n]
-                fmu.set(params[n])
-                fmu.initialize(0.0, sc.stop_time, enter_only=True)
-            for n in order:
-                if n in writers:
-                    for src, _ in feeds[n]:
-                        if src not in values:
-                            values[src] = list(readers[src]())
-                    writers[n](gather(n))
-                self.instances[n].exit_initialization()
-                values[n] = list(readers[n]())
-            record(0)
-            k = 0
-            report_every = max(1, steps // 200)
-            summary = RunSummary(str(self.log_path), 0, steps, order, delayed, self.notes)
-            loop_start = time.perf_counter()
-            jacobi = self.stepping == "jacobi"
-            for k in range(steps):
-                t = k * h
-                if jacobi:
-                    for n in writers:
-                        writers[n](gather(n))
-                for n in order:
-                    if n in writers and not jacobi:
-                        writers[n](gather(n))
-                    self.instances[n].step(t, h)
-                    if not jacobi:
-                        values[n] = readers[n]()[:]
-                if jacobi:
-                    for n in order:
-                        values[n] = readers[n]()[:]
-                record(k + 1)
-                summary.steps = k + 1
-                if self.progress is not None and (k + 1) % report_every == 0:
-                    self.progress(k + 1, steps)
-                if stop["asked"]:
-                    raise KeyboardInterrupt
-            summary.loop_seconds = time.perf_counter() - loop_start
+                record = None
+            self._initialise(params, wiring)
+            if record:
+                record(0, wiring["values"])
+            summary = RunSummary(str(self.log_path), 0, steps, wiring["order"], wiring["delayed"],
+                                 self.notes)
+            self._step_all(wiring, record, summary, stop)
             return summary
         except FmuError as exc:
             done = summary.steps if summary else 0
@@ -455,16 +339,166 @@ class Master:
             for n in reversed(list(self.instances)):
                 self.instances[n].close()
             if log is not None:
-                done = summary.steps if summary else 0
-                status, why = end if end else (("completed", "stop time reached")
-                                                if summary and done == steps else
-                                                ("failed", "an error in the master"))
-                log.metadata("albedo-cosim-end", {"status": status, "reason": why,
-                                                  "steps": str(done), "planned_steps": str(steps),
-                                                  "end_time_s": repr(done * h)})
+                self._log_end(log, summary, end, steps, h)
                 log.finish()
             if summary is not None:
                 summary.seconds = time.perf_counter() - started
+
+    # --- the steps of a run ------------------------------------------------------------------------
+    def _set_up(self):
+        """Instantiate every FMU, check the parameters and wire them: (paths, params, wiring) with
+        wiring = order, delayed connections, readers, writers, feeds, output names and indices."""
+        sc = self.scenario
+        paths = {name: resolve_fmu(sc, spec.fmu) for name, spec in sc.instances.items()}
+        for name, path in paths.items():
+            self.instances[name] = self.instance_factory(path, name, logging_on=True)
+        params = {name: self._parameters(name, fmu) for name, fmu in self.instances.items()}
+        self.shared = self._shared_check(params)
+        connections = self._connections()
+        order, delayed = self._order(connections)
+        self.note(f"execution order: {' -> '.join(order)}")
+        for text in delayed:
+            self.note(f"loop: {text} uses the previous step's value (one-step delay)")
+        # outputs read after each step, and each input's place in its source's outputs
+        outputs = {n: [v.name for v in f.model_description.modelVariables
+                       if v.causality == "output" and v.type == "Real"]
+                   for n, f in self.instances.items()}
+        index = {n: {v: i for i, v in enumerate(outputs[n])} for n in order}
+        feeds = {n: [] for n in order}            # target -> [(source, [output index])]
+        inputs = {n: [] for n in order}           # target -> [input names] in feed order
+        for src, src_vars, dst, dst_vars, _ in connections:
+            feeds[dst].append((src, [index[src][v] for v in src_vars]))
+            inputs[dst].extend(dst_vars)
+        wiring = {"order": order, "delayed": delayed, "outputs": outputs, "index": index,
+                  "feeds": feeds, "values": {},
+                  "readers": {n: self.instances[n].reader(outputs[n]) for n in order},
+                  "writers": {n: self.instances[n].writer(inputs[n]) for n in order if inputs[n]}}
+        return paths, params, wiring
+
+    @staticmethod
+    def _gather(wiring, name):
+        """The input values of ``name``, from its sources' current outputs."""
+        values, row = wiring["values"], []
+        for src, picks in wiring["feeds"][name]:
+            buf = values[src]
+            row.extend(buf[i] for i in picks)
+        return row
+
+    def _log_layout(self, log, wiring, t0_ns, h_ns):
+        """Topics and /tf channels of the log; returns record(k, values) that writes step k."""
+        sc, order, index = self.scenario, wiring["order"], wiring["index"]
+        groups = {n: log.add_instance(n, self.instances[n].model_description) for n in order}
+        layout = {}
+        for n in order:
+            spans = []
+            for key, variables in groups[n]:
+                picks = [index[n][v.name] for v in variables]
+                vector = len(picks) > 1 or variables[0].name.endswith("]")
+                contiguous = picks == list(range(picks[0], picks[0] + len(picks)))
+                # a slice where the FMU lists a vector's components together
+                spans.append((key, slice(picks[0], picks[-1] + 1) if contiguous else picks, vector))
+            layout[n] = spans
+        tf = []
+        if sc.tf:
+            log.add_tf()
+            for frame, source in sc.tf.items():
+                inst, var = source.split(".", 1)
+                picks = [index[inst][v] for v in wiring["outputs"][inst] if v.split("[")[0] == var]
+                if len(picks) not in (3, 4):
+                    raise ScenarioError(f"log.tf.{frame} = {source}: needs a quaternion (4) "
+                                        f"or MRP (3) output, found {len(picks)} components")
+                tf.append((frame, inst, picks))
+        h = sc.step_size
+
+        def record(k, values):
+            t_ns = t0_ns + k * h_ns
+            t = k * h
+            for n in order:
+                buf = values[n]
+                payload = {"time": t}
+                for key, where, vector in layout[n]:
+                    if not vector:
+                        payload[key] = buf[where.start]
+                    elif isinstance(where, slice):
+                        payload[key] = buf[where]
+                    else:
+                        payload[key] = [buf[i] for i in where]
+                log.write(n, t_ns, payload)
+            for frame, inst, picks in tf:
+                buf = values[inst]
+                log.write_tf(t_ns, frame, quaternion_of([buf[i] for i in picks]))
+        return record
+
+    def _metadata(self, paths, params, wiring):
+        sc, order = self.scenario, wiring["order"]
+        seeds = {n: params[n].get("seed") for n in order if "seed" in params[n]}
+        return {"scenario_name": sc.name, "scenario_file": str(sc.path), "scenario": sc.text,
+                "epoch_utc": sc.epoch_utc, "step_size_s": repr(sc.step_size),
+                "stop_time_s": repr(sc.stop_time), "master_seed": str(sc.seed),
+                "instance_seeds": seeds, "parameters": {n: params[n] for n in order},
+                "shared": self.shared, "fmus": {n: str(p) for n, p in paths.items()},
+                "versions": package_versions(), "order": order, "delayed": wiring["delayed"],
+                "notes": list(self.notes)}
+
+    def _initialise(self, params, wiring):
+        """Parameters, then initialisation in execution order, so that each instance sees its
+        sources' t = 0 outputs."""
+        values, readers, writers = wiring["values"], wiring["readers"], wiring["writers"]
+        for n in wiring["order"]:
+            fmu = self.instances[n]
+            fmu.set(params[n])
+            fmu.initialize(0.0, self.scenario.stop_time, enter_only=True)
+        for n in wiring["order"]:
+            if n in writers:
+                for src, _ in wiring["feeds"][n]:
+                    if src not in values:
+                        values[src] = list(readers[src]())
+                writers[n](self._gather(wiring, n))
+            self.instances[n].exit_initialization()
+            values[n] = list(readers[n]())
+
+    def _step_all(self, wiring, record, summary, stop):
+        """The stepping loop: at step k every instance advances from k h to (k + 1) h."""
+        sc = self.scenario
+        h, steps = sc.step_size, sc.steps
+        order, values = wiring["order"], wiring["values"]
+        readers, writers, gather = wiring["readers"], wiring["writers"], self._gather
+        report_every = max(1, steps // 200)
+        jacobi = self.stepping == "jacobi"
+        loop_start = time.perf_counter()
+        for k in range(steps):
+            t = k * h
+            if jacobi:
+                for n in writers:
+                    writers[n](gather(wiring, n))
+            for n in order:
+                if n in writers and not jacobi:
+                    writers[n](gather(wiring, n))
+                self.instances[n].step(t, h)
+                if not jacobi:
+                    values[n] = readers[n]()[:]
+            if jacobi:
+                for n in order:
+                    values[n] = readers[n]()[:]
+            if record:
+                record(k + 1, values)
+            summary.steps = k + 1
+            if self.progress is not None and (k + 1) % report_every == 0:
+                self.progress(k + 1, steps)
+            if stop["asked"]:
+                raise KeyboardInterrupt
+        summary.loop_seconds = time.perf_counter() - loop_start
+
+    @staticmethod
+    def _log_end(log, summary, end, steps, h):
+        """Where and why the run stopped, as the log's last metadata record."""
+        done = summary.steps if summary else 0
+        status, why = end if end else (("completed", "stop time reached")
+                                       if summary and done == steps else
+                                       ("failed", "an error in the master"))
+        log.metadata("albedo-cosim-end", {"status": status, "reason": why, "steps": str(done),
+                                          "planned_steps": str(steps),
+                                          "end_time_s": repr(done * h)})
 
 
 def run(scenario, out=None, progress=None, say=None, stepping="gauss-seidel"):

@@ -14,6 +14,7 @@ whose worker dies is retried by Dask on another worker (``distributed.scheduler.
 times); if it keeps failing it is reported failed and the campaign goes on.
 """
 
+import contextlib
 import hashlib
 import json
 import math
@@ -151,10 +152,28 @@ def run_campaign(scenario, runs, out_dir, workers=2, scheduler=None, master_seed
     if scheduler is None and (not isinstance(workers, int) or workers < 1):
         raise CampaignError(f"--workers {workers!r}: at least 1 worker")
     sc = apply_overrides(load(scenario, stop_time=stop_time), list(overrides))
-    stop = sc.stop_time
     out = Path(out_dir)
     (out / "runs").mkdir(parents=True, exist_ok=True)
-    identity = _identity(sc, overrides, master_seed, stop)
+    identity = _claim(out, _identity(sc, overrides, master_seed, sc.stop_time))
+    done = _finished_runs(out, runs)
+    failed = {}
+    todo = [i for i in range(runs) if i not in done]
+    if todo:
+        with _dask_client(client, scheduler, workers, connect_timeout) as dask_client:
+            futures = {}
+            for i in todo:
+                seed = run_seed(master_seed, i)
+                mcap = str((out / "runs" / f"run_{i:05d}.mcap").resolve()) if keep_mcap else None
+                future = dask_client.submit(
+                    task, sc.text, str(sc.path), seed, list(overrides), sc.stop_time, mcap,
+                    key=f"run-{identity['scenario_sha256'][:8]}-{master_seed}-{i}", pure=False)
+                futures[future] = (i, seed)
+            _collect(futures, out, done, failed, runs, progress)
+    return _summarise(out, identity, runs, done, failed)
+
+
+def _claim(out, identity):
+    """Pin the campaign to its folder (campaign.json), or refuse a folder holding another."""
     marker = out / "campaign.json"
     if marker.exists():
         held = json.loads(marker.read_text())
@@ -164,6 +183,11 @@ def run_campaign(scenario, runs, out_dir, workers=2, scheduler=None, master_seed
                                 "another --out")
     else:
         _write_json(marker, identity)
+    return identity
+
+
+def _finished_runs(out, runs):
+    """{index: record} of the runs already done in ``out`` (a resumed campaign skips them)."""
     done = {}
     for i in range(runs):
         path = out / "runs" / f"run_{i:05d}.json"
@@ -171,52 +195,58 @@ def run_campaign(scenario, runs, out_dir, workers=2, scheduler=None, master_seed
             record = json.loads(path.read_text())
             if record.get("status") == "ok":
                 done[i] = record
-    todo = [i for i in range(runs) if i not in done]
-    failed = {}
-    if todo:
-        from distributed import Client, as_completed
+    return done
 
-        cluster = None
-        own_client = client is None
-        try:
-            if own_client and scheduler:
-                try:
-                    client = Client(scheduler, timeout=connect_timeout)
-                except (OSError, TimeoutError) as exc:
-                    raise CampaignError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
-            elif own_client:
-                cluster = local_cluster(workers)
-                client = Client(cluster)
+
+@contextlib.contextmanager
+def _dask_client(client, scheduler, workers, connect_timeout):
+    """The client to use: the one given, one on ``scheduler``, or one on a local cluster; what
+    this opened is closed afterwards."""
+    from distributed import Client
+
+    if client is not None:
+        yield client
+        return
+    cluster = None
+    try:
+        if scheduler:
             try:
-                futures = {}
-                for i in todo:
-                    seed = run_seed(master_seed, i)
-                    mcap = str((out / "runs" / f"run_{i:05d}.mcap").resolve()) if keep_mcap else None
-                    future = client.submit(task, sc.text, str(sc.path), seed, list(overrides),
-                                           stop, mcap, key=f"run-{identity['scenario_sha256'][:8]}-{master_seed}-{i}",
-                                           pure=False)
-                    futures[future] = (i, seed)
-                finished = len(done)
-                for future in as_completed(futures):
-                    i, seed = futures[future]
-                    try:
-                        result = future.result()
-                        record = {"run": i, "status": "ok", **result}
-                        done[i] = record
-                    except Exception as exc:            # the task raised, or its worker died
-                        record = {"run": i, "seed": seed, "status": "failed",
-                                  "error": f"{type(exc).__name__}: {exc}"}
-                        failed[i] = record
-                    _write_json(out / "runs" / f"run_{i:05d}.json", record)
-                    finished += 1
-                    if progress is not None:
-                        progress(finished, runs)
-            finally:
-                if own_client:
-                    client.close()
+                client = Client(scheduler, timeout=connect_timeout)
+            except (OSError, TimeoutError) as exc:
+                raise CampaignError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
+        else:
+            cluster = local_cluster(workers)
+            client = Client(cluster)
+        try:
+            yield client
         finally:
-            if cluster is not None:
-                cluster.close()
+            client.close()
+    finally:
+        if cluster is not None:
+            cluster.close()
+
+
+def _collect(futures, out, done, failed, runs, progress):
+    """Each run's record written as soon as it is back (ok, or failed with its error)."""
+    from distributed import as_completed
+
+    finished = len(done)
+    for future in as_completed(futures):
+        i, seed = futures[future]
+        try:
+            record = {"run": i, "status": "ok", **future.result()}
+            done[i] = record
+        except Exception as exc:            # the task raised, or its worker died
+            record = {"run": i, "seed": seed, "status": "failed",
+                      "error": f"{type(exc).__name__}: {exc}"}
+            failed[i] = record
+        _write_json(out / "runs" / f"run_{i:05d}.json", record)
+        finished += 1
+        if progress is not None:
+            progress(finished, runs)
+
+
+def _summarise(out, identity, runs, done, failed):
     records = [done.get(i) or failed.get(i) for i in range(runs)]
     ok = [r for r in records if r and r["status"] == "ok"]
     keys = sorted({k for r in ok for k in r["metrics"]})

@@ -288,7 +288,14 @@ def reproduce(out_dir, runs=100, seeds=(1, 2, 3), workers=2, orbits=3.0, say=pri
     t6 = _table6(out, runs, workers, say)
     timings[f"Monte Carlo ({runs} runs x {len(TABLE6_CASES)} cases)"] = time.perf_counter() - t0
 
-    # tables as CSV and JSON
+    _write_tables(out, t4, cost, t5, t6)
+    timings["total"] = time.perf_counter() - started
+    report = _report(out, t4, cost, t5, t6, stds, runs, seeds, timings, maps)
+    return report
+
+
+def _write_tables(out, t4, cost, t5, t6):
+    """Tables 4, 5 and 6 as CSV and JSON, each row beside the paper's number."""
     rows4, data4 = [], {}
     for name in list(PAPER_TABLE4) + ["AR Model (photodiodes)", "raw measurement"]:
         paper = PAPER_TABLE4.get(name, (None, None, None, None))
@@ -321,9 +328,6 @@ def reproduce(out_dir, runs=100, seeds=(1, 2, 3), workers=2, orbits=3.0, say=pri
     _write_table(out, "table6", ["sensors", "correction", "method", "css_measurement",
                                  "nrms_percent", "mean_deg", "paper_nrms_percent", "runs"],
                  rows6, data6)
-    timings["total"] = time.perf_counter() - started
-    report = _report(out, t4, cost, t5, t6, stds, runs, seeds, timings, maps)
-    return report
 
 
 def _f(v, digits=4):
@@ -386,7 +390,25 @@ def _differences(t5):
 
 
 def _report(out, t4, cost, t5, t6, stds, runs, seeds, timings, maps):
-    lines = ["# albedo-cosim: the paper reproduced", "",
+    lines = (_intro_lines(runs, seeds, maps) + _scenario1_lines(stds) + _table4_lines(t4, cost)
+             + ["## Attitude estimation (Fig. 20, 21, Table 5)", ""])
+    for fig in ("fig20a_tam_css_model4", "fig20b_tam_css_ar", "fig21a_css_model4", "fig21b_css_ar"):
+        lines += [f"![{fig}]({fig}.png)", ""]
+    lines += _table5_lines(t5) + _table6_lines(t6, runs)
+    lines += ["", "## Where and why our numbers differ", ""] + _differences(t5) + [
+              "- Scenario 1 uses the 2018 yearly maps and our photodiode tilt; the paper used its own maps.",
+              "", "## Run time", ""]
+    for name, seconds in timings.items():
+        lines.append(f"- {name}: {seconds:.0f} s")
+    path = out / "report.md"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+
+
+def _intro_lines(runs, seeds, maps):
+    return ["# albedo-cosim: the paper reproduced", "",
              "Cilden-Guler, Schaub, Hajiyev, Kaymaz, *Attitude Estimation with Albedo Interference on "
              "Sun Sensor Measurements*: every table beside the paper's numbers, and the figures. "
              f"Seeds {list(seeds)} for Tables 4 and 5; {runs} Monte Carlo runs per case for Table 6.", "",
@@ -418,15 +440,22 @@ def _report(out, t4, cost, t5, t6, stds, runs, seeds, timings, maps):
              "the estimated and the true attitude [deg].",
              "- NRMS (Table 6): 100 sqrt(sum_k |sigma_est,k - sigma_k|^2 / sum_k |sigma_k|^2) [%] over "
              "the first 1000 s, the estimate taken in the MRP set closest to the truth; averaged over "
-             "the runs.", "",
-             "## Scenario 1 (Fig. 14, 15)", "",
+             "the runs.", ""]
+
+
+def _scenario1_lines(stds):
+    lines = ["## Scenario 1 (Fig. 14, 15)", "",
              "![Fig. 14](fig14_altitude.png)", "", "![Fig. 15](fig15_longitude.png)", "",
              "Standard deviation over longitude of the face-4 CSS-1 albedo current [A]:", "",
              "| latitude | clear: ours | clear: paper | all: ours | all: paper |", "|---|---|---|---|---|"]
     for j, lat in enumerate(sweeps.LATITUDES):
         lines.append(f"| {lat:+.0f} | {stds['clear'][j]:.4f} | {sweeps.PAPER_STD['clear'][j]:.3f} | "
                      f"{stds['all'][j]:.4f} | {sweeps.PAPER_STD['all'][j]:.3f} |")
-    lines += ["", "## Albedo estimation (Fig. 17, 18, Table 4)", "",
+    return lines
+
+
+def _table4_lines(t4, cost):
+    lines = ["", "## Albedo estimation (Fig. 17, 18, Table 4)", "",
               "![Fig. 17](fig17_reference_albedo.png)", "",
               "![Fig. 18, Ref 1](fig18_models_ref1.png)", "", "![Fig. 18, Ref 2](fig18_models_ref2.png)", "",
               "| model | model only Ref 1 / Ref 2 (paper) | estimation Ref 1 / Ref 2 (paper) | "
@@ -444,26 +473,20 @@ def _report(out, t4, cost, t5, t6, stds, runs, seeds, timings, maps):
     lines += [f"| AR Model per photodiode | | {_f(pd1)} / {_f(pd2)} | | |",
               f"| raw measurement z | | {_f(raw1)} / {_f(raw2)} | | |", "",
               "The paper's computation times are for its own code and machine; ours are measured here "
-              "(the data processing is reading the map and precomputing the integral).", "",
-              "## Attitude estimation (Fig. 20, 21, Table 5)", ""]
-    for fig in ("fig20a_tam_css_model4", "fig20b_tam_css_ar", "fig21a_css_model4", "fig21b_css_ar"):
-        lines += [f"![{fig}]({fig}.png)", ""]
-    lines += _table5_lines(t5) + ["", f"## Monte Carlo (Table 6, {runs} runs per case)", "",
-                                  "| sensors | correction | method | CSS measurement | NRMS [%] "
-                                  "| mean error [deg] | paper NRMS [%] |", "|---|---|---|---|---|---|---|"]
+              "(the data processing is reading the map and precomputing the integral).", ""]
+    return lines
+
+
+def _table6_lines(t6, runs):
+    lines = ["", f"## Monte Carlo (Table 6, {runs} runs per case)", "",
+             "| sensors | correction | method | CSS measurement | NRMS [%] | mean error [deg] "
+             "| paper NRMS [%] |", "|---|---|---|---|---|---|---|"]
     for key, row in t6.items():
         case = key.split()
         paper = PAPER_TABLE6.get((case[0], case[2]), (None, None))[0 if case[1] == "model4" else 1]
         lines.append(f"| {case[0]} | {case[1]} | {METHOD_NAMES[case[2]]} | {case[3]} | "
                      f"{_f(row['nrms_percent'], 2)} | {_f(row['mean_deg'], 3)} | {_f(paper, 2)} |")
-    lines += ["", "## Where and why our numbers differ", ""] + _differences(t5) + [
-              "- Scenario 1 uses the 2018 yearly maps and our photodiode tilt; the paper used its own maps.",
-              "", "## Run time", ""]
-    for name, seconds in timings.items():
-        lines.append(f"- {name}: {seconds:.0f} s")
-    path = out / "report.md"
-    path.write_text("\n".join(lines) + "\n")
-    return path
+    return lines
 
 
 __all__ = ["reproduce"]

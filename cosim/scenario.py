@@ -166,16 +166,7 @@ def load(scenario, seed=None, stop_time=None):
     master_seed = data.get("seed", 0) if seed is None else seed
     if isinstance(master_seed, bool) or not isinstance(master_seed, int) or master_seed < 0:
         raise ScenarioError(f"seed must be an integer >= 0, got {master_seed!r}")
-    instances = {}
-    for name, spec in (data.get("instances") or {}).items():
-        if not isinstance(spec, dict) or "fmu" not in spec:
-            raise ScenarioError(f"{path}: [instances.{name}] needs fmu = \"...\"")
-        extra = set(spec) - {"fmu", "parameters"}
-        if extra:
-            raise ScenarioError(f"{path}: [instances.{name}] has unknown key(s) {sorted(extra)}")
-        instances[name] = Instance(name, str(spec["fmu"]), dict(spec.get("parameters", {})))
-    if not instances:
-        raise ScenarioError(f"{path}: no [instances.*] tables")
+    instances = _instances(data, path)
     connections = [parse_connection(c, path) for c in data.get("connections", [])]
     for c in connections:
         for inst in (c.source, c.target):
@@ -196,6 +187,21 @@ def load(scenario, seed=None, stop_time=None):
                     connections=connections, description=data.get("description", ""),
                     allow_embedded_map=bool(data.get("allow_embedded_map", False)),
                     build=dict(data.get("build", {})), tf=tf, shared=shared)
+
+
+def _instances(data, path):
+    """{name: Instance} of the [instances.*] tables, checked."""
+    instances = {}
+    for name, spec in (data.get("instances") or {}).items():
+        if not isinstance(spec, dict) or "fmu" not in spec:
+            raise ScenarioError(f"{path}: [instances.{name}] needs fmu = \"...\"")
+        extra = set(spec) - {"fmu", "parameters"}
+        if extra:
+            raise ScenarioError(f"{path}: [instances.{name}] has unknown key(s) {sorted(extra)}")
+        instances[name] = Instance(name, str(spec["fmu"]), dict(spec.get("parameters", {})))
+    if not instances:
+        raise ScenarioError(f"{path}: no [instances.*] tables")
+    return instances
 
 
 def _shared(table, instances, path):

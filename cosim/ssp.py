@@ -61,37 +61,13 @@ def export_ssp(scenario, out, say=print):
                        "generationTool": "albedo-cosim"})
     system = ET.SubElement(root, _q("ssd", "System"), name=scenario.name)
     elements = ET.SubElement(system, _q("ssd", "Elements"))
-    connected = {name: {"input": [], "output": []} for name in scenario.instances}
-    for src, src_vars, dst, dst_vars, _ in connections:
-        for v in src_vars:
-            if v not in connected[src]["output"]:
-                connected[src]["output"].append(v)
-        connected[dst]["input"].extend(v for v in dst_vars if v not in connected[dst]["input"])
+    connected = _connectors(scenario, connections)
     sources = {}
     for name, path in paths.items():
         source = sources.setdefault(str(path), f"resources/{Path(path).stem}.fmu")
         if list(sources.values()).count(source) > 1:           # two FMUs with one file name
             source = sources[str(path)] = f"resources/{name}_{Path(path).stem}.fmu"
-        component = ET.SubElement(elements, _q("ssd", "Component"),
-                                  {"name": name, "source": source,
-                                   "type": "application/x-fmu-sharedlibrary"})
-        connectors = ET.SubElement(component, _q("ssd", "Connectors"))
-        for kind in ("input", "output"):
-            for v in connected[name][kind]:
-                c = ET.SubElement(connectors, _q("ssd", "Connector"), name=v, kind=kind)
-                ET.SubElement(c, _q("ssc", "Real"))
-        if params[name]:
-            bindings = ET.SubElement(component, _q("ssd", "ParameterBindings"))
-            binding = ET.SubElement(bindings, _q("ssd", "ParameterBinding"))
-            values = ET.SubElement(binding, _q("ssd", "ParameterValues"))
-            pset = ET.SubElement(values, _q("ssv", "ParameterSet"), version="1.0", name=name)
-            plist = ET.SubElement(pset, _q("ssv", "Parameters"))
-            for var, value in params[name].items():
-                kind = described[name].variables[var].type
-                p = ET.SubElement(plist, _q("ssv", "Parameter"), name=var)
-                text = (("true" if value else "false") if kind == "Boolean"
-                        else repr(float(value)) if kind == "Real" else str(value))
-                ET.SubElement(p, _q("ssv", kind), value=text)
+        _component(elements, name, source, connected[name], params[name], described[name])
     links = ET.SubElement(system, _q("ssd", "Connections"))
     for src, src_vars, dst, dst_vars, _ in connections:
         for a, b in zip(src_vars, dst_vars):
@@ -101,6 +77,51 @@ def export_ssp(scenario, out, say=print):
     ET.SubElement(root, _q("ssd", "DefaultExperiment"),
                   {"startTime": "0.0", "stopTime": repr(scenario.stop_time)})
     ET.indent(root)
+    _write_archive(out, root, sources)
+    for line in notes:
+        say(line)
+    return notes
+
+
+def _connectors(scenario, connections):
+    """{instance: {"input": [names], "output": [names]}}: only connected variables (FMPy's
+    simulate_ssp writes 0.0 to every declared input)."""
+    connected = {name: {"input": [], "output": []} for name in scenario.instances}
+    for src, src_vars, dst, dst_vars, _ in connections:
+        for v in src_vars:
+            if v not in connected[src]["output"]:
+                connected[src]["output"].append(v)
+        connected[dst]["input"].extend(v for v in dst_vars if v not in connected[dst]["input"])
+    return connected
+
+
+def _component(elements, name, source, connected, params, described):
+    """One ssd:Component with its connectors and an inline parameter set of ``params``."""
+    component = ET.SubElement(elements, _q("ssd", "Component"),
+                              {"name": name, "source": source,
+                               "type": "application/x-fmu-sharedlibrary"})
+    connectors = ET.SubElement(component, _q("ssd", "Connectors"))
+    for kind in ("input", "output"):
+        for v in connected[kind]:
+            c = ET.SubElement(connectors, _q("ssd", "Connector"), name=v, kind=kind)
+            ET.SubElement(c, _q("ssc", "Real"))
+    if not params:
+        return
+    bindings = ET.SubElement(component, _q("ssd", "ParameterBindings"))
+    binding = ET.SubElement(bindings, _q("ssd", "ParameterBinding"))
+    values = ET.SubElement(binding, _q("ssd", "ParameterValues"))
+    pset = ET.SubElement(values, _q("ssv", "ParameterSet"), version="1.0", name=name)
+    plist = ET.SubElement(pset, _q("ssv", "Parameters"))
+    for var, value in params.items():
+        kind = described.variables[var].type
+        p = ET.SubElement(plist, _q("ssv", "Parameter"), name=var)
+        text = (("true" if value else "false") if kind == "Boolean"
+                else repr(float(value)) if kind == "Real" else str(value))
+        ET.SubElement(p, _q("ssv", kind), value=text)
+
+
+def _write_archive(out, root, sources):
+    """The .ssp zip (SystemStructure.ssd and the FMUs), written beside ``out`` and moved there."""
     out.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.NamedTemporaryFile(dir=out.parent, suffix=".ssp.tmp", delete=False) as tmp:
         tmp_path = Path(tmp.name)
@@ -114,6 +135,3 @@ def export_ssp(scenario, out, say=print):
     finally:
         if tmp_path.exists():
             tmp_path.unlink()
-    for line in notes:
-        say(line)
-    return notes

@@ -121,30 +121,10 @@ def read_ceres_monthly(path, sky="all", months=None, years=None, sw_variable=Non
     ``sky``: "all" or "clear"; ``months``: None (all), a month 1..12, a season name "DJF",
     "MAM", "JJA", "SON", or a sequence of months; ``years``: None, a year or (first, last).
     """
-    from . import lookup
-
     if sky not in SW_NAMES:
         raise _error(f"sky={sky!r}: choose 'all' or 'clear'")
     read = _open(path)
-    season_names = {"DJF": 1, "MAM": 2, "JJA": 3, "SON": 4}
-    if months is None:
-        wanted_months = set(range(1, 13))
-    elif isinstance(months, str):
-        if months.upper() not in season_names:
-            raise _error(f"months={months!r}: a season is one of {sorted(season_names)}")
-        wanted_months = set(lookup.SEASONS[season_names[months.upper()]])
-    elif isinstance(months, int):
-        wanted_months = {months}
-    else:
-        wanted_months = set(months)
-    if not wanted_months <= set(range(1, 13)):
-        raise _error(f"months={months!r}: months are 1..12")
-    if years is None:
-        first, last = -10**9, 10**9
-    elif isinstance(years, int):
-        first = last = years
-    else:
-        first, last = years
+    wanted_months, (first, last) = _wanted_months(months), _wanted_years(years)
 
     def variable(candidates, what):
         for name in candidates:
@@ -158,9 +138,7 @@ def read_ceres_monthly(path, sky="all", months=None, years=None, sw_variable=Non
                            f"{sky}-sky upward TOA shortwave")
     solar_name, solar = variable((solar_variable,) if solar_variable else SOLAR_NAMES,
                                  "incoming solar")
-    lat = read("lat")
-    lon = read("lon")
-    time = read("time")
+    lat, lon, time = read("lat"), read("lon"), read("time")
     if lat is None or lon is None:
         raise _error(f"{path}: needs 'lat' and 'lon' coordinate variables")
     lat, lon = lat[0].ravel(), lon[0].ravel()
@@ -179,13 +157,57 @@ def read_ceres_monthly(path, sky="all", months=None, years=None, sw_variable=Non
     if not selected.any():
         raise _error(f"{path}: no month matches months={months!r}, years={years!r} "
                      f"(the file covers {stamps[0]} to {stamps[-1]})")
+    albedo = _mean_albedo(sw[selected], solar[selected])
+    albedo, edges, lon0 = _oriented(albedo, lat, lon, path)
+    n = int(selected.sum())
+    label = f"{path.name if hasattr(path, 'name') else path}: {sky} sky, {n} month(s)"
+    return albedo, edges, lon0, label
+
+
+def _wanted_months(months):
+    """The set of months 1..12 that ``months`` names (see read_ceres_monthly)."""
+    from . import lookup
+
+    season_names = {"DJF": 1, "MAM": 2, "JJA": 3, "SON": 4}
+    if months is None:
+        wanted = set(range(1, 13))
+    elif isinstance(months, str):
+        if months.upper() not in season_names:
+            raise _error(f"months={months!r}: a season is one of {sorted(season_names)}")
+        wanted = set(lookup.SEASONS[season_names[months.upper()]])
+    elif isinstance(months, int):
+        wanted = {months}
+    else:
+        wanted = set(months)
+    if not wanted <= set(range(1, 13)):
+        raise _error(f"months={months!r}: months are 1..12")
+    return wanted
+
+
+def _wanted_years(years):
+    """(first, last) year of ``years``: None (all), a year or a pair."""
+    if years is None:
+        return -10**9, 10**9
+    if isinstance(years, int):
+        return years, years
+    first, last = years
+    return first, last
+
+
+def _mean_albedo(sw, solar):
+    """Per cell, the mean over the months of upward shortwave over incoming solar (months with no
+    sun or no data left out; NaN where none is left)."""
     with np.errstate(invalid="ignore", divide="ignore"):
-        monthly = np.where(solar[selected] > 0.0, sw[selected] / solar[selected], np.nan)
+        monthly = np.where(solar > 0.0, sw / solar, np.nan)
     monthly[monthly < 0.0] = np.nan
     counts = np.sum(np.isfinite(monthly), axis=0)
     with np.errstate(invalid="ignore"):
-        albedo = np.where(counts > 0, np.nansum(monthly, axis=0) / np.maximum(counts, 1), np.nan)
-    # orient: latitudes south->north, longitudes west->east starting at the first edge
+        return np.where(counts > 0, np.nansum(monthly, axis=0) / np.maximum(counts, 1), np.nan)
+
+
+def _oriented(albedo, lat, lon, path):
+    """(albedo, latitude edges, first longitude edge): latitudes south->north, longitudes
+    west->east from -180 deg; the grid must be regular."""
     if lat[0] > lat[-1]:
         albedo, lat = albedo[::-1], lat[::-1]
     order = np.argsort((lon + 180.0) % 360.0 - 180.0, kind="stable")
@@ -196,7 +218,4 @@ def read_ceres_monthly(path, sky="all", months=None, years=None, sw_variable=Non
         raise _error(f"{path}: the grid is not regular in latitude and longitude")
     edges = np.concatenate([[lat[0] - step_lat[0] / 2], lat + step_lat[0] / 2])
     edges = np.clip(edges, -90.0, 90.0)
-    lon0 = float(lon_sorted[0] - 180.0 / lon.size)
-    n = int(selected.sum())
-    label = f"{path.name if hasattr(path, 'name') else path}: {sky} sky, {n} month(s)"
-    return albedo, edges, lon0, label
+    return albedo, edges, float(lon_sorted[0] - 180.0 / lon.size)

@@ -343,28 +343,10 @@ class AlbedoEstimatorCore(Stateful):
             back = (-sigma[0], -sigma[1], -sigma[2])
             z = list(mrp_rotate(back, z))
         if self.mode == "ar":
-            if not kf.started:
-                kf.reset(z)
-            else:
-                kf.predict(self.rls._phi)
-                kf.update(z)
-            # stage 1 learns from the measurements (Eq. 29) or from stage 2's filtered values
-            sample = z if self.rls_input == "measurement" else kf.first()
-            if self.n_history >= self.p:
-                self.rls.update(self.history, sample)
-            self.history = [[v] + h[:-1] for v, h in zip(sample, self.history)]
-            self.n_history += 1
-            out["ar_phi"] = [float(sum(ph)) for ph in self.rls._phi]
+            self._ar_stages(z)
         else:
             m = [float(v) for v in albedo_model_B]
-            if inertial:
-                m = list(mrp_rotate(back, m))      # the model's albedo in the filter's frame
-            if not kf.started or self.previous_model is None:
-                kf.reset(z)
-            else:
-                kf.shift([m[i] - self.previous_model[i] for i in range(3)])
-                kf.update(z)
-            self.previous_model = m
+            self._model_driven(z, list(mrp_rotate(back, m)) if inertial else m)
         estimate = kf.first()
         if inertial:
             estimate = mrp_rotate(sigma, estimate)
@@ -372,6 +354,33 @@ class AlbedoEstimatorCore(Stateful):
         out["y_corr_B"] = [y[0] - estimate[0], y[1] - estimate[1], y[2] - estimate[2]]
         out["skipped"] = [float(self.skipped)]
         return out
+
+
+    def _ar_stages(self, z):
+        """Stage 2 (Kalman filter on the companion form) with ``z``, then stage 1 (RLS)."""
+        kf = self.kf
+        if not kf.started:
+            kf.reset(z)
+        else:
+            kf.predict(self.rls._phi)
+            kf.update(z)
+        # stage 1 learns from the measurements (Eq. 29) or from stage 2's filtered values
+        sample = z if self.rls_input == "measurement" else kf.first()
+        if self.n_history >= self.p:
+            self.rls.update(self.history, sample)
+        self.history = [[v] + h[:-1] for v, h in zip(sample, self.history)]
+        self.n_history += 1
+        self.values["ar_phi"] = [float(sum(ph)) for ph in self.rls._phi]
+
+    def _model_driven(self, z, m):
+        """The KF driven by the model's albedo ``m`` (in the filter's frame), corrected by z."""
+        kf = self.kf
+        if not kf.started or self.previous_model is None:
+            kf.reset(z)
+        else:
+            kf.shift([m[i] - self.previous_model[i] for i in range(3)])
+            kf.update(z)
+        self.previous_model = m
 
 
 class PhotodiodeAlbedoCore(Stateful):
@@ -464,6 +473,24 @@ class PhotodiodeAlbedoCore(Stateful):
                        "albedo_est_B": [0.0] * 3, "y_corr_B": [0.0] * 3, "ar_phi": [0.0] * 3,
                        "skipped": [0.0], "albedo_visible": [0.0], "updated": [0.0]}
 
+    def _measurements(self, I, finite, sigma, s_N, factor, P_sigma):
+        """(z, direct, use, extra) for the currents ``I`` at the attitude ``sigma`` whose MRP
+        covariance diagonal is ``P_sigma``: the albedo measurements z = I - bias - direct, the
+        direct-sun currents, the photodiodes to correct (``finite`` and away from their
+        field-of-view edge) and the variance the attitude error adds to each [A^2]."""
+        ss = sigma[0] * sigma[0] + sigma[1] * sigma[1] + sigma[2] * sigma[2]
+        p_max = max(map(float, P_sigma))
+        theta = 4.0 * math.sqrt(p_max) / (1.0 + ss) if p_max > 0.0 else 0.0
+        c = self.normals @ np.array(mrp_rotate(sigma, s_N))
+        lit = in_field_of_view(c, self.cos_fov)
+        kg = factor * self.gain
+        direct = np.where(lit, kg * c, 0.0)
+        edge = np.abs(np.arccos(np.clip(c, -1.0, 1.0)) - self.fov) < max(3.0 * theta,
+                                                                        self.edge_margin)
+        use = ~edge if finite is None else finite & ~edge
+        extra = np.where(lit, kg * kg * (1.0 - c * c) * (theta * theta), 0.0) if theta else 0.0
+        return I - self.bias - direct, direct, use, extra
+
     def _predict(self):
         """X^- = F X, P^- = F P F^T + B Q B^T for every photodiode (Eq. 33-36)."""
         phi, x, P = self.phi, self.x, self.P
@@ -534,18 +561,8 @@ class PhotodiodeAlbedoCore(Stateful):
             self.skipped += int(nan.sum())  # a NaN current skips that photodiode alone
         if self.attitude_lag > 0.0:
             sigma = mrp_advance(sigma, omega, self.attitude_lag)
-        ss = sigma[0] * sigma[0] + sigma[1] * sigma[1] + sigma[2] * sigma[2]
-        p_max = max(map(float, P_sigma))
-        theta = 4.0 * math.sqrt(p_max) / (1.0 + ss) if p_max > 0.0 else 0.0
-        c = self.normals @ np.array(mrp_rotate(sigma, s_N))
-        lit = in_field_of_view(c, self.cos_fov)
-        kg = flux_factor(shadow, sun_distance) * self.gain
-        direct = np.where(lit, kg * c, 0.0)
-        z = I - self.bias - direct
-        edge = np.abs(np.arccos(np.clip(c, -1.0, 1.0)) - self.fov) < max(3.0 * theta,
-                                                                        self.edge_margin)
-        use = ~(edge | nan) if any_nan else ~edge
-        extra = np.where(lit, kg * kg * (1.0 - c * c) * (theta * theta), 0.0) if theta else 0.0
+        z, direct, use, extra = self._measurements(I, ~nan if any_nan else None, sigma, s_N,
+                                                   flux_factor(shadow, sun_distance), P_sigma)
         self.visible = sees_sunlit_ground(r_N, s_N)
         count = 0
         if not self.visible:
