@@ -23,8 +23,8 @@ from pathlib import Path
 
 from fmpy import read_model_description
 
-from cosim.master import Master, resolve_fmu
-from cosim.scenario import load
+from cosim.runtime.master import Master, resolve_fmu
+from cosim.runtime.scenario import load
 
 
 class DirectInstance:

@@ -17,7 +17,7 @@ def main():
     parser.add_argument("--runs", type=int, default=6)
     parser.add_argument("--stop-time", type=float, default=1000.0)
     args = parser.parse_args()
-    from cosim.montecarlo import run_campaign
+    from cosim.analysis.montecarlo import run_campaign
 
     seconds = {}
     for workers in (1, 2):

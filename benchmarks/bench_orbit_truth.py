@@ -59,8 +59,8 @@ def main():
                  per_step(lambda k: truth.step(1.0, b_N), n), BUDGET_US))
 
     # the same through FMI: build, instantiate with FMPy, set inputs, doStep, get all outputs
-    from cosim.build import build_fmu
-    from cosim.fmi import FmuInstance
+    from cosim.runtime.build import build_fmu
+    from cosim.runtime.fmi import FmuInstance
 
     out = tempfile.mkdtemp(prefix="bench_fmus_")
     for model, inputs in (("OrbitEnvironment", []), ("AttitudeTruth", ["B_N[1]", "B_N[2]", "B_N[3]"])):

@@ -18,11 +18,11 @@ def run_scenario(scenario, out=None, stop_time=None, seed=None, overrides=(), sa
 
     ``out``: an .mcap path to keep (default: a temporary file, removed afterwards); ``stop_time``
     [s] and ``seed`` override the scenario's; ``overrides``: ``"instance.param=value"`` texts.
-    Returns a :class:`cosim.mcapread.LogData`: ``.instance(name)``, ``.signal("inst.var[i]")``.
+    Returns a :class:`cosim.runtime.mcapread.LogData`: ``.instance(name)``, ``.signal("inst.var[i]")``.
     """
-    from .master import run
-    from .mcapread import read_log
-    from .scenario import apply_overrides, load
+    from .runtime.master import run
+    from .runtime.mcapread import read_log
+    from .runtime.scenario import apply_overrides, load
 
     sc = apply_overrides(load(scenario, seed=seed, stop_time=stop_time), overrides)
     quiet = say or (lambda line: None)

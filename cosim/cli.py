@@ -7,7 +7,7 @@ import time
 
 
 def _cmd_build(args):
-    from .build import build_all
+    from .runtime.build import build_all
 
     t0 = time.perf_counter()
     paths = build_all(args.out, args.constellation, args.albedo_map)
@@ -18,7 +18,7 @@ def _cmd_build(args):
 
 
 def _cmd_sweep(args):
-    from . import sweeps
+    from .analysis import sweeps
 
     maps = sweeps.load_maps(args.map_clear, args.map_all)
     for sky, amap in maps.items():
@@ -81,7 +81,9 @@ class _Progress:
 def _cmd_run(args):
     from pathlib import Path
 
-    from . import master, scenario
+    from .runtime import master
+
+    from .runtime import scenario
 
     out = Path(args.out)
     if out.exists() and not args.force:
@@ -124,8 +126,8 @@ def _cmd_run(args):
     _settle(target, out, keep=True)
     progress.done()
     print(f"{sc.name}: {summary.steps} steps of {sc.step_size:g} s; wrote {out}")
-    from .evaluate import summary_lines
-    from .mcapread import read_log
+    from .analysis.evaluate import summary_lines
+    from .runtime.mcapread import read_log
     for line in summary_lines(read_log(out)):
         print(line)
     print(f"({summary.seconds:.1f} s, {summary.loop_seconds / max(1, summary.steps) * 1e3:.2f} "
@@ -155,7 +157,7 @@ def _settle(written, out, keep):
 
 
 def _cmd_scenarios(args):
-    from .scenario import builtin_scenarios, load
+    from .runtime.scenario import builtin_scenarios, load
 
     for name in builtin_scenarios():
         sc = load(name)
@@ -167,7 +169,7 @@ def _cmd_scenarios(args):
 def _cmd_inspect(args):
     import json
 
-    from .mcapread import read_log
+    from .runtime.mcapread import read_log
 
     log = read_log(args.file)
     if not log.complete and not log.topics and not log.metadata:
@@ -206,7 +208,7 @@ def _cmd_inspect(args):
 
 
 def _cmd_plot(args):
-    from .mcapread import read_log
+    from .runtime.mcapread import read_log
 
     import matplotlib
     matplotlib.use("Agg")
@@ -237,8 +239,8 @@ def _cmd_plot(args):
 def _cmd_export_ssp(args):
     from pathlib import Path
 
-    from .scenario import apply_overrides, load
-    from .ssp import export_ssp
+    from .runtime.scenario import apply_overrides, load
+    from .runtime.ssp import export_ssp
 
     out = Path(args.out)
     if out.exists() and not args.force:
@@ -251,7 +253,7 @@ def _cmd_export_ssp(args):
 
 
 def _cmd_montecarlo(args):
-    from .montecarlo import run_campaign
+    from .analysis.montecarlo import run_campaign
 
     progress = _Progress()
     summary = run_campaign(args.scenario, args.runs, args.out, workers=args.workers,
@@ -267,7 +269,7 @@ def _cmd_montecarlo(args):
 
 
 def _cmd_reproduce(args):
-    from .reproduce import reproduce
+    from .analysis.reproduce import reproduce
 
     seeds = tuple(int(v) for v in args.seeds.split(",") if v.strip())
     if args.runs < 1:
@@ -418,7 +420,8 @@ def main(argv=None):
     sys.stdout.flush()
     sys.stderr.flush()
     # A process that hosted pythonfmu FMUs can abort in the FMU binary's exit-time finalizer
-    # (FMI-NOTES.md); everything is written and flushed here, so leave without running it.
+    # (PythonFMU issues #228, #229); everything is written and flushed here, so leave without
+    # running it.
     os._exit(status)
 
 

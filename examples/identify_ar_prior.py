@@ -20,9 +20,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from cosim.master import run                      # noqa: E402
-from cosim.mcapread import read_log               # noqa: E402
-from cosim.scenario import load                   # noqa: E402
+from cosim.runtime.master import run                      # noqa: E402
+from cosim.runtime.mcapread import read_log               # noqa: E402
+from cosim.runtime.scenario import load                   # noqa: E402
 from fmus.css_albedo.constellation import Constellation       # noqa: E402
 from fmus.estimators.ar import PhotodiodeAlbedoCore           # noqa: E402
 

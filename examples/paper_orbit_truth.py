@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.fmi import FmuInstance
+from cosim.runtime.fmi import FmuInstance
 
 ORBIT_S = 5940
 

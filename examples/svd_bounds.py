@@ -23,9 +23,9 @@ import tempfile
 
 import numpy as np
 
-from cosim.master import run
-from cosim.mcapread import read_log
-from cosim.scenario import load
+from cosim.runtime.master import run
+from cosim.runtime.mcapread import read_log
+from cosim.runtime.scenario import load
 from fmus.common.attitude import dcm_to_quat, quat_to_mrp
 from fmus.css_albedo.constellation import Constellation
 from fmus.estimators.attitude_filter import attitude_error, wahba_svd

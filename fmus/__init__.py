@@ -1,6 +1,6 @@
 """albedo-cosim models: each FMU is a pure-numpy core plus a thin pythonfmu slave module.
 
-Sub-packages (who may import whom, see DESIGN.md):
+Sub-packages (who may import whom, see docs/design.md):
 
 - ``fmus.common``: time, frames, attitude math, constants; imports nothing of the project.
 - ``fmus.orbit_env``: SGP4 orbit, sun, eclipse, IGRF field, rigid-body truth attitude and sensors.

@@ -18,7 +18,7 @@ import traceback
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
 
-import fmus as _package           # the private name inside an FMU (cosim/build.py)
+import fmus as _package           # the private name inside an FMU (cosim/runtime/build.py)
 from fmus import __version__
 from fmus.common.state import dumps, loads
 

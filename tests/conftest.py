@@ -17,8 +17,8 @@ ALBEDO_DATA = SHARED / "data" / "albedo"
 
 @pytest.fixture(scope="session")
 def fmu_dir(tmp_path_factory):
-    """Folder holding every FMU of the project, built by ``cosim.build.build_all``."""
-    from cosim.build import build_all
+    """Folder holding every FMU of the project, built by ``cosim.runtime.build.build_all``."""
+    from cosim.runtime.build import build_all
 
     out = tmp_path_factory.mktemp("fmus")
     build_all(out)

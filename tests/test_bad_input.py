@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from cosim.mcapread import read_log
+from cosim.runtime.mcapread import read_log
 
 ROOT = Path(__file__).resolve().parents[1]
 

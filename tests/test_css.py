@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from conftest import ALBEDO_DATA
-from cosim.build import build_fmu
-from cosim.fmi import FmuError, FmuInstance
+from cosim.runtime.build import build_fmu
+from cosim.runtime.fmi import FmuError, FmuInstance
 from fmus.common.attitude import mrp_to_dcm, random_mrp
 from fmus.common.constants import AU
 from fmus.common.earth import dcm_EN

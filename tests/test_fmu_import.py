@@ -5,7 +5,7 @@ import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
-from cosim.fmi import FmuError, FmuInstance
+from cosim.runtime.fmi import FmuError, FmuInstance
 
 MODELS = ["OrbitEnvironment", "AttitudeTruth", "CssAlbedo", "ArAlbedoEstimator", "AttitudeFilter"]
 
@@ -81,7 +81,7 @@ def test_a_state_from_another_fmu_is_refused(fmu_dir):
 
 SHADOW = """
 import os, sys, tempfile, zipfile
-from cosim.build import build_fmu
+from cosim.runtime.build import build_fmu
 good = build_fmu("OrbitEnvironment", tempfile.mkdtemp())
 folder = tempfile.mkdtemp()
 zipfile.ZipFile(good).extractall(folder)

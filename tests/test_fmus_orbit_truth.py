@@ -9,7 +9,7 @@ import pytest
 from fmpy import read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
 
-from cosim.fmi import FmuDiscard, FmuInstance, UnsafeArchiveError, safe_extract
+from cosim.runtime.fmi import FmuDiscard, FmuInstance, UnsafeArchiveError, safe_extract
 
 from fmus.orbit_env.environment import OrbitEnvironmentCore
 from fmus.orbit_env.truth import AttitudeTruthCore
@@ -27,7 +27,7 @@ def test_fmu_layout_units_in_descriptions_and_unique_module(fmu_dir, model):
         module = z.read("resources/slavemodule.txt").decode()
         root = ET.fromstring(z.read("modelDescription.xml"))
     assert "binaries/linux64/" + model + ".so" in names
-    # the package under its private, versioned name (hermetic FMUs, cosim/build.py)
+    # the package under its private, versioned name (hermetic FMUs, cosim/runtime/build.py)
     assert any(re.match(r"resources/albedo_cosim_fmus_[0-9a-f]{12}/common/", n) for n in names), \
         "fmus package not bundled under its private name"
     assert not any(n.startswith("resources/fmus/") for n in names)

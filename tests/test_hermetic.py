@@ -21,7 +21,7 @@ HOST = textwrap.dedent("""
         sys.path.insert(0, foreign)
         import fmus                                  # a different package of that name
         assert fmus.FOREIGN is True
-    from cosim.fmi import FmuInstance
+    from cosim.runtime.fmi import FmuInstance
     inputs = {"r_BN_N[1]": 7.1e6, "r_BN_N[2]": 1.0e5, "r_SN_N[1]": 1.496e11, "shadow": 1.0,
               "sigma_BN[1]": 0.2, "seed": 3}
     with FmuInstance(sys.argv[1], "css") as fmu:
@@ -62,7 +62,7 @@ def test_an_fmu_ignores_a_foreign_fmus_package_in_the_host(fmu_dir, tmp_path):
 
 TWO_BUILDS = textwrap.dedent("""
     import os, sys
-    from cosim.fmi import FmuInstance
+    from cosim.runtime.fmi import FmuInstance
     blobs = []
     instances = [FmuInstance(path, f"css{i}") for i, path in enumerate(sys.argv[1:3])]
     for fmu in instances:
@@ -87,7 +87,7 @@ def test_two_builds_of_one_fmu_each_run_their_own_code_in_one_process(fmu_dir, t
     init.write_text("\n".join(line if not line.startswith("__version__") else
                               '__version__ = "9.9.9-test"' for line in text.splitlines()) + "\n")
     build = textwrap.dedent(f"""
-        import cosim.build as b
+        import cosim.runtime.build as b
         from pathlib import Path
         b.FMUS_DIR = Path({str(copy)!r})
         print(b.build_fmu("CssAlbedo", {str(tmp_path / "other")!r}))

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 from cosim import run_scenario
-from cosim.master import RunError, run as run_master
-from cosim.mcapread import read_log
-from cosim.scenario import ScenarioError, apply_overrides, load
+from cosim.runtime.master import RunError, run as run_master
+from cosim.runtime.mcapread import read_log
+from cosim.runtime.scenario import ScenarioError, apply_overrides, load
 from fmus.common.attitude import mrp_to_dcm
 
 HERE = Path(__file__).resolve().parent
@@ -31,7 +31,7 @@ def demo_log(tmp_path_factory):
     os.environ.setdefault("ALBEDO_COSIM_FMU_CACHE", str(tmp_path_factory.getbasetemp() / "fmu_cache"))
     path = tmp_path_factory.mktemp("demo") / "demo.mcap"
     sc = load("demo", stop_time=60.0)
-    from cosim.master import run
+    from cosim.runtime.master import run
     summary = run(sc, path, say=lambda line: None)
     return path, summary
 
@@ -75,7 +75,7 @@ def test_same_seed_same_messages_other_seed_other_noise(tmp_path):
     def messages(seed, name):
         path = tmp_path / name
         sc = load("demo", stop_time=20.0, seed=seed)
-        from cosim.master import run
+        from cosim.runtime.master import run
         run(sc, path, say=lambda line: None)
         log = read_log(path)
         return {t: topic.messages for t, topic in log.topics.items()}
@@ -174,7 +174,7 @@ fmu = "CssAlbedo"
 parameters = { albedo_model = "none", noise_std = 0.0 }
 """)
     notes = []
-    from cosim.master import run
+    from cosim.runtime.master import run
     summary = run(load(path), tmp_path / "loop.mcap", say=notes.append)
     assert summary.order == ["orbit", "truth", "css"]
     assert summary.delayed == ["css.y_css_B -> truth.torque_B"]
@@ -200,7 +200,7 @@ def test_bad_overrides_are_refused_with_suggestions(tmp_path, overrides, words):
         with pytest.raises(ScenarioError, match=words.replace("(", r"\(").replace(")", r"\)").replace("?", r"\?")):
             apply_overrides(load("demo", stop_time=2.0), overrides)
         return
-    from cosim.master import run
+    from cosim.runtime.master import run
     with pytest.raises(ScenarioError) as info:
         run(sc, tmp_path / "x.mcap", say=lambda line: None)
     assert words in str(info.value)
@@ -219,7 +219,7 @@ fmu = "OrbitEnvironment"
 [instances.css]
 fmu = "CssAlbedo"
 """)
-    from cosim.master import run
+    from cosim.runtime.master import run
     with pytest.raises(ScenarioError, match="has no output 'r_BN'.*did you mean 'r_BN_N'"):
         run(load(path), None, say=lambda line: None)
 
@@ -229,7 +229,7 @@ def test_missing_map_falls_back_only_where_allowed(tmp_path, monkeypatch):
     for one the user named with --set."""
     monkeypatch.setenv("ALBEDO_COSIM_DATA", str(tmp_path))
     monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "xdg"))
-    from cosim.master import run
+    from cosim.runtime.master import run
     sc = load("paper-attitude-model4", stop_time=2.0)          # its css names the CERES map
     sc.allow_embedded_map = False
     with pytest.raises(ScenarioError, match="css.albedo_map_file: albedo map Earth_ALB"):
@@ -324,7 +324,7 @@ def test_cli_scenarios_inspect_and_plot(tmp_path, demo_log):
 def test_a_filter_built_for_another_constellation_is_refused_with_both_counts(tmp_path):
     """An AttitudeFilter built from the one-per-face constellation (6 photodiodes) wired to the
     24-photodiode CssAlbedo: refused at set-up, naming both counts; nothing runs."""
-    from cosim.build import build_fmu
+    from cosim.runtime.build import build_fmu
 
     filter_fmu = build_fmu("AttitudeFilter", tmp_path / "six", constellation="one-per-face")
     sc = load("paper-attitude-model4", stop_time=2.0)

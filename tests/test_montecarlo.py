@@ -11,7 +11,7 @@ import time
 import pytest
 
 from conftest import ALBEDO_DATA
-from cosim.montecarlo import CampaignError, nrms_percent, run_campaign, run_one, run_seed
+from cosim.analysis.montecarlo import CampaignError, nrms_percent, run_campaign, run_one, run_seed
 
 pytest.importorskip("distributed")
 SCENARIO = "paper-attitude-ar"

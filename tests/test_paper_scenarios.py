@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from conftest import ALBEDO_DATA
-from cosim.paper import table4, table5
+from cosim.analysis.tables import table4, table5
 
 pytestmark = pytest.mark.skipif(not ALBEDO_DATA.is_dir(), reason="../shared/data/albedo not found")
 SEEDS = (1, 2, 3)
@@ -30,7 +30,7 @@ def albedo_table(tmp_path_factory):
 @pytest.fixture(scope="module")
 def albedo_table_unclipped(tmp_path_factory):
     """Table 4 with the paper's CSS model, Eq. 7: noise on the current, no clipping at 0."""
-    import cosim.paper as paper
+    import cosim.analysis.tables as paper
 
     os.environ["ALBEDO_COSIM_DATA"] = str(ALBEDO_DATA)
     os.environ.setdefault("ALBEDO_COSIM_FMU_CACHE", str(tmp_path_factory.getbasetemp() / "fmu_cache"))
@@ -174,7 +174,7 @@ def test_ekf_nees_within_its_95_percent_bounds_over_12_seeds(correction, tmp_pat
     correction: NEES averaged over 12 seeds inside chi-square(36)/12's 95 % bounds."""
     from scipy.stats import chi2
 
-    from cosim.paper import _run, attitude_scenario
+    from cosim.analysis.tables import _run, attitude_scenario
 
     os.environ["ALBEDO_COSIM_DATA"] = str(ALBEDO_DATA)
     runs = 12

@@ -8,10 +8,10 @@ import zipfile
 import numpy as np
 import pytest
 
-from cosim.master import run
-from cosim.mcapread import read_log
-from cosim.scenario import ScenarioError, load
-from cosim.ssp import export_ssp
+from cosim.runtime.master import run
+from cosim.runtime.mcapread import read_log
+from cosim.runtime.scenario import ScenarioError, load
+from cosim.runtime.ssp import export_ssp
 
 libcosim = pytest.importorskip("libcosimpy.CosimExecution")
 

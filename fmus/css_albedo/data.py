@@ -2,8 +2,8 @@
 
 A name (``Earth_ALB_2018_CERES_Clear_1x1.csv``) is looked for, in order, in
 
-1. the folder named by the environment variable ``ALBEDO_COSIM_DATA`` (tests and CI point it at
-   ``../shared/data/albedo``),
+1. the folder named by the environment variable ``ALBEDO_COSIM_DATA`` (the tests point it at the
+   project's copy of the maps),
 2. the user's cache (``$XDG_DATA_HOME/albedo-cosim/albedo``, by default
    ``~/.local/share/albedo-cosim/albedo``), filled by ``albedo-cosim data fetch NAME``.
 

@@ -61,7 +61,7 @@ class CssAlbedo(CoreSlave):
         self.add_param("noise_std", 0.02, "A", "photodiode white noise, 1 sigma per sample (with "
                        "noise_model relative: at I = I_max, scaled by I / I_max)")
         self.add_param("noise_model", "absolute", description="absolute (noise_std on every "
-                       "photodiode, DESIGN.md) or relative (proportional to the noise-free "
+                       "photodiode) or relative (proportional to the noise-free "
                        "current, none on a dark photodiode)")
         self.add_param("clip_at_zero", True, description="clip each current at 0 after the noise "
                        "(a photodiode cannot deliver a negative current)")

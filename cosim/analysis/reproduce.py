@@ -16,18 +16,17 @@ from pathlib import Path
 
 import numpy as np
 
-from . import evaluate, sweeps
-from .master import run
-from .mcapread import read_log
-from .montecarlo import local_cluster, run_campaign
-from .paper import (CORRECTIONS, PAPER_TABLE4, PAPER_TABLE5, table4, table5,
-                    table5_case_overrides)
-from .scenario import load
+from . import evaluate
 
-PAPER_TABLE6 = {  # (sensors, method): (Model 4, AR) attitude NRMS [%]
-    ("tam_css", "svd"): (1.20, 1.82), ("tam_css", "svd_ekf"): (0.53, 1.01),
-    ("tam_css", "ekf"): (0.38, 0.38), ("css", "ekf"): (2.34, 1.70),
-}
+from . import sweeps
+from ..runtime.master import run
+from ..runtime.mcapread import read_log
+from .montecarlo import local_cluster, run_campaign
+from .reference import PAPER_TABLE4, PAPER_TABLE5, PAPER_TABLE6
+from .tables import (CORRECTIONS, table4, table5,
+                    table5_case_overrides)
+from ..runtime.scenario import load
+
 REFERENCES = {"Ref 1": ("2018-03-01T00:00:00Z", 2), "Ref 2": ("2018-07-01T00:00:00Z", 3)}
 METHOD_NAMES = {"svd": "SVD", "svd_ekf": "SVD-aided EKF", "ekf": "EKF"}
 

@@ -18,9 +18,9 @@ from fmus.css_albedo import AlbedoMap, albedo_ratio
 from fmus.css_albedo.constellation import Constellation
 from fmus.css_albedo.data import DataError
 
+from .reference import PAPER_STD
+
 #: the paper's longitude standard deviations [A] for latitudes 60N, 30N, 0, 30S, 60S (Sec. V.A)
-PAPER_STD = {"clear": (0.018, 0.006, 0.004, 0.012, 0.018),
-             "all": (0.017, 0.005, 0.014, 0.011, 0.018)}
 LATITUDES = (60.0, 30.0, 0.0, -30.0, -60.0)
 MAPS = {"clear": "Earth_ALB_2018_CERES_Clear_1x1.csv", "all": "Earth_ALB_2018_CERES_All_1x1.csv"}
 

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .scenario import ScenarioError, apply_overrides, load
+from ..runtime.scenario import ScenarioError, apply_overrides, load
 
 
 class CampaignError(ValueError):
@@ -97,8 +97,8 @@ def run_one(scenario_text, scenario_path, seed, overrides, stop_time, mcap_path=
     """One run (a Dask task): returns {"seed", "metrics", "seconds", "host", "pid"}."""
     import socket
 
-    from .master import run
-    from .mcapread import read_log
+    from ..runtime.master import run
+    from ..runtime.mcapread import read_log
 
     start = time.perf_counter()
     path = Path(scenario_path)

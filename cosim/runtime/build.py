@@ -132,7 +132,7 @@ def _shadowed():
 def _build_in_subprocess(model, out_dir, constellation, albedo_map):
     import subprocess
 
-    command = [sys.executable, "-m", "cosim.build", model, str(out_dir),
+    command = [sys.executable, "-m", "cosim.runtime.build", model, str(out_dir),
                constellation or "", str(albedo_map or "")]
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     done = subprocess.run(command, capture_output=True, text=True, env=env,
@@ -247,6 +247,6 @@ def build_all(out_dir=DEFAULT_OUT, constellation=None, albedo_map=None):
     return {model: build_fmu(model, out_dir, constellation, albedo_map) for model in SLAVES}
 
 
-if __name__ == "__main__":          # python -m cosim.build MODEL OUT_DIR [CONSTELLATION] [MAP]
+if __name__ == "__main__":          # python -m cosim.runtime.build MODEL OUT_DIR [CONSTELLATION] [MAP]
     args = sys.argv[1:] + ["", ""]
     print(build_fmu(args[0], args[1], args[2] or None, args[3] or None))

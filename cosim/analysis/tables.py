@@ -8,9 +8,9 @@ import tempfile
 import numpy as np
 
 from . import evaluate
-from .master import run
-from .mcapread import read_log
-from .scenario import apply_overrides, load, parse_connection
+from ..runtime.master import run
+from ..runtime.mcapread import read_log
+from ..runtime.scenario import apply_overrides, load, parse_connection
 
 #: where the attitude scenarios' CSS albedo correction comes from: the scenario it starts from and
 #: the sources of the filter's albedo inputs (per photodiode, and the vector) that replace model4's
@@ -19,19 +19,6 @@ CORRECTIONS = {
     "exact": ("paper-attitude-model4", "css"),                    # the true albedo removed
     "model4": ("paper-attitude-model4", "model4"),                # Model 4 (constant 0.29)
     "ar": ("paper-attitude-ar", "ar"),                            # the AR estimator
-}
-
-#: the paper's numbers (Cilden-Guler et al., Table 4 and Table 5)
-PAPER_TABLE4 = {  # name: (model only Ref 1, Ref 2, estimation Ref 1, Ref 2)
-    "Model 1": (0.1201, 0.0902, 0.0028, 0.0027), "Model 2": (0.0395, 0.0216, 0.0028, 0.0027),
-    "Model 3": (0.0991, 0.0612, 0.0028, 0.0027), "Model 4": (0.0277, 0.0647, 0.0028, 0.0027),
-    "Model 5": (0.0897, 0.1274, 0.0028, 0.0027), "AR Model": (None, None, 0.0094, 0.0111),
-}
-PAPER_TABLE5 = {  # (sensors, correction, method): mean attitude error [deg]
-    ("tam_css", "model4", "svd"): 1.87, ("tam_css", "model4", "svd_ekf"): 0.58,
-    ("tam_css", "model4", "ekf"): 0.54, ("tam_css", "ar", "svd"): 2.35,
-    ("tam_css", "ar", "svd_ekf"): 1.45, ("tam_css", "ar", "ekf"): 1.09,
-    ("css", "model4", "ekf"): 2.45, ("css", "ar", "ekf"): 1.92,
 }
 
 

@@ -1,7 +1,7 @@
 """The project's FMUs, built once per source version and build options, then reused.
 
-The cache key is a SHA-256 over the ``fmus`` package's files, ``cosim/build.py``, the pythonfmu
-version (:func:`cosim.build.source_digest`), the constellation text and the albedo map's content. The cache lives in ``$ALBEDO_COSIM_FMU_CACHE``, else
+The cache key is a SHA-256 over the ``fmus`` package's files, ``cosim/runtime/build.py``, the pythonfmu
+version (:func:`cosim.runtime.build.source_digest`), the constellation text and the albedo map's content. The cache lives in ``$ALBEDO_COSIM_FMU_CACHE``, else
 ``$XDG_CACHE_HOME/albedo-cosim/fmus`` (default ``~/.cache/albedo-cosim/fmus``).
 """
 
