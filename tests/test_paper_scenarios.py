@@ -61,7 +61,7 @@ def test_table4_clipped_photodiodes_the_ar_per_photodiode_beats_the_vector_ar(al
     assert per < 0.85 * vector and per <= 0.5 * raw, (per, vector, raw)
 
 
-@pytest.mark.xfail(strict=True, reason="not met with clipped photodiodes: AR per photodiode 0.40 "
+@pytest.mark.xfail(strict=True, reason="not met with clipped photodiodes: AR per photodiode 0.42 "
                    "x Model 4 alone, the vector AR 0.52 (seeds 1-3); 0.22 without clipping")
 def test_table4_clipped_photodiodes_ar_against_model4_target(albedo_table):
     per = albedo_table["AR Model (photodiodes)"]["estimation"][0]

@@ -6,7 +6,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-from conftest import ALBEDO_DATA
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
@@ -38,27 +37,6 @@ def test_main_job_prints_what_the_readme_shows(tmp_path, tmp_path_factory):
     assert "embedded" in run.stderr
 
 
-def test_orbit_truth_example_prints_what_the_readme_shows(fmu_dir):
-    run = subprocess.run([sys.executable, str(ROOT / "examples" / "paper_orbit_truth.py"),
-                          "--fmus", str(fmu_dir)], capture_output=True, text=True, timeout=300)
-    assert run.returncode == 0, run.stderr
-    assert run.stdout.strip() == _blocks("text")[1].strip(), run.stdout
-
-
-def test_first_example_prints_what_the_readme_shows(fmu_dir, tmp_path):
-    code = _blocks("python")[0]
-    (tmp_path / "build").mkdir()
-    (tmp_path / "build" / "fmus").symlink_to(fmu_dir)
-    run = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True,
-                         text=True, timeout=300)
-    assert run.returncode == 0, run.stderr
-    assert run.stdout.strip() == _blocks("text")[2].strip(), run.stdout
-
-
-def test_albedo_example_prints_what_the_readme_shows():
-    code = _blocks("python")[1]
-    env = dict(os.environ, ALBEDO_COSIM_DATA=str(ALBEDO_DATA))
-    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         timeout=300, env=env)
-    assert run.returncode == 0, run.stderr
-    assert run.stdout.strip() == _blocks("text")[3].strip(), run.stdout
+def test_the_readme_is_short_and_shows_only_the_main_jobs_output():
+    assert len(README.splitlines()) <= 200
+    assert len(_blocks("text")) == 1 and not _blocks("python"), "output belongs in docs/"

@@ -1,6 +1,6 @@
 """The CSS constellation: photodiodes with normals, fields of view and full-sun currents.
 
-Paper Eq. 5-8 for one photodiode with unit normal n (in B), half field of view D and full-sun
+Paper Eq. 5-7 for one photodiode with unit normal n (in B), half field of view D and full-sun
 current I_max, for the unit sun vector s (in B), the shadow factor f (0..1) and the distance
 d_sun from the spacecraft to the sun:
 

@@ -51,7 +51,7 @@ NOISE_MODELS = ("absolute", "relative")
 
 
 class CssAlbedoCore(Stateful):
-    """Currents of a CSS constellation with albedo (paper Eq. 5-8, 25).
+    """Currents of a CSS constellation with albedo (paper Eq. 5-7, 25).
 
     ``CssAlbedoCore(constellation, albedo_map, planet_radius=R_EARTH_MEAN, noise_std=0.02, seed=0,
     noise_model="absolute", clip=True, i_sat_A=0.0)``: a :class:`Constellation`; an

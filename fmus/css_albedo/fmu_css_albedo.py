@@ -1,4 +1,4 @@
-"""CssAlbedo FMU: coarse-sun-sensor currents with Earth albedo summed over a map (paper Eq. 5-8, 25).
+"""CssAlbedo FMU: coarse-sun-sensor currents with Earth albedo summed over a map (paper Eq. 5-7, 25).
 
 The constellation is fixed when the FMU is built (``resources/css_constellation.toml``); an albedo
 map may be bundled (``resources/albedo_map.*``) or named at run time (``albedo_map_file``). The
@@ -42,7 +42,7 @@ class CssAlbedo(CoreSlave):
     """Albedo-interfered CSS constellation."""
 
     description = ("Coarse sun sensor currents with Earth albedo summed over a CERES grid "
-                   "(Cilden-Guler et al. Eq. 5-8, 25)")
+                   "(Cilden-Guler et al. Eq. 5-7, 25)")
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)

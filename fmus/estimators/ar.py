@@ -292,7 +292,7 @@ class AlbedoEstimatorCore(Stateful):
         self.skipped = 0
         self.visible = False
         self.values = {"albedo_meas_B": [0.0] * 3, "albedo_est_B": [0.0] * 3,
-                       "y_corr_B": [0.0] * 3, "ar_phi": [0.0] * 3, "skipped": [0.0],
+                       "y_corr_B": [0.0] * 3, "ar_phi_sum": [0.0] * 3, "skipped": [0.0],
                        "albedo_visible": [0.0]}
 
     def _attitude(self, sigma_BN, omega_B):
@@ -370,7 +370,7 @@ class AlbedoEstimatorCore(Stateful):
             self.rls.update(self.history, sample)
         self.history = [[v] + h[:-1] for v, h in zip(sample, self.history)]
         self.n_history += 1
-        self.values["ar_phi"] = [float(sum(ph)) for ph in self.rls._phi]
+        self.values["ar_phi_sum"] = [float(sum(ph)) for ph in self.rls._phi]
 
     def _model_driven(self, z, m):
         """The KF driven by the model's albedo ``m`` (in the filter's frame), corrected by z."""
@@ -416,7 +416,7 @@ class PhotodiodeAlbedoCore(Stateful):
     what remains 0.0004 A RMS. Stage 1 then adapts phi per photodiode.
     Outputs: ``I_albedo_est`` (k,) [A], each clamped at 0; ``albedo_est_B`` = sum_i n_i
     I_albedo_est_i, ``albedo_meas_B`` = sum_i n_i z_i, ``y_corr_B`` = y_css - albedo_est_B with
-    y_css = sum_i I_i n_i [A], in B; ``ar_phi``: the sum of each photodiode's AR parameters,
+    y_css = sum_i I_i n_i [A], in B; ``ar_phi_sum``: the sum of each photodiode's AR parameters,
     as (mean, min, max) over the photodiodes; ``updated``: photodiodes corrected in this step.
     """
 
@@ -470,7 +470,7 @@ class PhotodiodeAlbedoCore(Stateful):
         # negative log-likelihood of the readings under the model, up to a constant
         self.neg_log_likelihood = 0.0
         self.values = {"I_albedo_est": [0.0] * k, "albedo_meas_B": [0.0] * 3,
-                       "albedo_est_B": [0.0] * 3, "y_corr_B": [0.0] * 3, "ar_phi": [0.0] * 3,
+                       "albedo_est_B": [0.0] * 3, "y_corr_B": [0.0] * 3, "ar_phi_sum": [0.0] * 3,
                        "skipped": [0.0], "albedo_visible": [0.0], "updated": [0.0]}
 
     def _measurements(self, I, finite, sigma, s_N, factor, P_sigma):
@@ -596,6 +596,6 @@ class PhotodiodeAlbedoCore(Stateful):
         out["albedo_est_B"] = [e1, e2, e3]
         out["y_corr_B"] = [y1 - e1, y2 - e2, y3 - e3]
         sums = self.phi.sum(axis=1).tolist()
-        out["ar_phi"] = [sum(sums) / len(sums), min(sums), max(sums)]
+        out["ar_phi_sum"] = [sum(sums) / len(sums), min(sums), max(sums)]
         out["skipped"] = [float(self.skipped)]
         out["updated"] = [float(count)]

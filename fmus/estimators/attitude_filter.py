@@ -312,14 +312,19 @@ def photodiode_update_rows(constellation, sigma, G, s_N, factor, currents, albed
 
 
 def sun_information(s_B, tangents, P_t):
-    """(3, 3) information on the body-frame rotation error from a sun direction ``s_B`` whose error
-    has the covariance ``P_t`` (2x2) [rad^2] along ``tangents`` (t1, t2): [s x]^T T P_t^-1 T^T [s x]
-    (a sun direction says nothing about a rotation about itself)."""
-    T = np.array(tangents).T                              # (3, 2)
-    info_t = np.linalg.inv(np.array(P_t))
-    S = np.array(_cross_rows(tuple(s_B), np.eye(3).tolist()))
-    TS = T.T @ S
-    return TS.T @ info_t @ TS
+    """(3, 3) nested list: the information on the body-frame rotation error from a sun direction
+    ``s_B`` whose error has the covariance ``P_t`` (2x2) [rad^2] along ``tangents`` (t1, t2):
+    [s x]^T T P_t^-1 T^T [s x] = sum_ij (P_t^-1)_ij u_i u_j^T with u_i = t_i x s (a sun direction
+    says nothing about a rotation about itself)."""
+    (p11, p12), (_, p22) = P_t
+    det = p11 * p22 - p12 * p12
+    n11, n12, n22 = p22 / det, -p12 / det, p11 / det
+    s1, s2, s3 = s_B
+    (a1, a2, a3), (b1, b2, b3) = tangents
+    u = (a2 * s3 - a3 * s2, a3 * s1 - a1 * s3, a1 * s2 - a2 * s1)
+    v = (b2 * s3 - b3 * s2, b3 * s1 - b1 * s3, b1 * s2 - b2 * s1)
+    return [[n11 * u[i] * u[j] + n12 * (u[i] * v[j] + v[i] * u[j]) + n22 * v[i] * v[j]
+             for j in range(3)] for i in range(3)]
 
 
 class AttitudeFilterCore(Stateful):
@@ -384,7 +389,7 @@ class AttitudeFilterCore(Stateful):
         self.values = {"sigma_BN_est": [0.0] * 3, "omega_est_B": [0.0] * 3,
                        "gyro_bias_est_B": [0.0] * 3, "P_sigma_diag": [0.0] * 3,
                        "P_bias_diag": [0.0] * 3, "P_sigma_offdiag": [0.0] * 3,
-                       "innov_css_B": [0.0] * 3, "innov_tam_B": [0.0] * 3,
+                       "innov_css_B": [0.0] * 3, "innov_tam_B": [0.0] * 3, "innov_sigma": [0.0] * 3,
                        "skipped": [0.0], "rejected": [0.0], "repairs": [0.0],
                        "css_used": [0.0], "css_skipped": [0.0], "css_rejected": [0.0]}
 
@@ -458,19 +463,20 @@ class AttitudeFilterCore(Stateful):
         sun_ok = sun_ok and shadow >= self.shadow_min
         factor = flux_factor(shadow, sun_distance) if sun_ok else 0.0
         x = np.concatenate([self.sigma, self.bias])
+        innov_sigma = _ZERO3
         if self.method == "ekf":
             update = self._ekf_vector if self.css_measurement == "vector" else self._ekf_photodiodes
             x, innov_css, innov_tam = update(x, css if sun_ok else None, factor, s_N,
                                              B_meas if tam_ok else None, B_ref)
         else:
-            x, innov_css = self._svd_step(x, css if (sun_ok and tam_ok) else None, factor, s_N,
+            x, innov_sigma = self._svd_step(x, css if (sun_ok and tam_ok) else None, factor, s_N,
                                           B_meas, B_ref)
-            innov_tam = _ZERO3
+            innov_css = innov_tam = _ZERO3
         self.sigma, self.bias = x[:3], x[3:]
         self.sigma, self.P = shadow_switch(self.sigma, self.P)
         self.P, repaired = repair_covariance(self.P)
         self.repairs += int(repaired)
-        return self._publish(innov_css, innov_tam)
+        return self._publish(innov_css, innov_tam, innov_sigma)
 
     # --- EKF updates ----------------------------------------------------------------------------
     def _ekf_vector(self, x, y, factor, s_N, B_meas, B_ref):
@@ -578,7 +584,7 @@ class AttitudeFilterCore(Stateful):
             if s_B is None:
                 return None
             a = self.sun_from_css.angular_std(s_B, math.sqrt(self.R_css[0, 0])) ** -2
-            return s_B, a * (np.eye(3) - np.outer(s_B, s_B))
+            return s_B, (a * (np.eye(3) - np.outer(s_B, s_B))).tolist()
         currents, removed = css
         z, w = [], []
         for current, alb in zip(currents, removed):
@@ -591,25 +597,30 @@ class AttitudeFilterCore(Stateful):
         if fit is None:
             return None
         s_B, tangents, P_t = fit
-        return np.array(s_B), sun_information(s_B, tangents, P_t)
+        return s_B, sun_information(s_B, tangents, P_t)
 
     def _svd(self, css, factor, B_meas, B_N, sHat_N):
         """(sigma (3,), P_theta (3, 3) [rad^2]) of Wahba's problem for the magnetometer and the
-        sun direction, or None. The SVD weighs each direction by its inverse variance (the
-        sun's: the mean of its two tangent variances); P_theta adds their full information."""
-        if not (np.linalg.norm(B_meas) > 0.0 and np.linalg.norm(B_N) > 0.0):
+        sun direction, or None (3-float inputs). The SVD weighs each direction by its inverse
+        variance (the sun's: the mean of its two tangent variances); P_theta adds their full
+        information."""
+        nb = math.sqrt(B_meas[0] ** 2 + B_meas[1] ** 2 + B_meas[2] ** 2)
+        nr = math.sqrt(B_N[0] ** 2 + B_N[1] ** 2 + B_N[2] ** 2)
+        if not (nb > 0.0 and nr > 0.0):
             return None                   # no field yet (an importer's start values)
         sun = self._sun_direction(css, factor)
         if sun is None:
             return None
-        s_B, info_sun = sun
-        b_tam = B_meas / np.linalg.norm(B_meas)
-        r_tam = B_N / np.linalg.norm(B_N)
-        a_tam = (np.linalg.norm(B_N) / math.sqrt(self.R_tam[0, 0])) ** 2
-        a_css = 0.5 * float(np.trace(info_sun))
-        C, _ = wahba_svd([b_tam, s_B], [r_tam, sHat_N], [a_tam, a_css])
-        info = a_tam * (np.eye(3) - np.outer(b_tam, b_tam)) + info_sun
-        return quat_to_mrp(dcm_to_quat(C)), _inverse_sym3(info.tolist())
+        s_B, info = sun
+        b = (B_meas[0] / nb, B_meas[1] / nb, B_meas[2] / nb)
+        a_tam = nr * nr / self.R_tam[0, 0]
+        a_css = 0.5 * (info[0][0] + info[1][1] + info[2][2])
+        C, _ = wahba_svd([b, s_B], [(B_N[0] / nr, B_N[1] / nr, B_N[2] / nr), sHat_N],
+                         [a_tam, a_css])
+        for i in range(3):              # + a_tam (I - b b^T), the field direction's information
+            for j in range(3):
+                info[i][j] += a_tam * ((1.0 if i == j else 0.0) - b[i] * b[j])
+        return quat_to_mrp(dcm_to_quat(C)), _inverse_sym3(info)
 
     def _svd_step(self, x, css, factor, s_N, B_meas, B_ref):
         innov_css = _ZERO3
@@ -617,7 +628,7 @@ class AttitudeFilterCore(Stateful):
         if css is not None:
             if self.css_measurement == "vector":
                 css = np.array(css)
-            solution = self._svd(css, factor, np.array(B_meas), np.array(B_ref), np.array(s_N))
+            solution = self._svd(css, factor, B_meas, B_ref, s_N)
         if solution is None:
             return x, innov_css           # no solution (eclipse, bad data): keep the prediction
         if self.method == "svd":
@@ -634,7 +645,7 @@ class AttitudeFilterCore(Stateful):
         self.rejected += 0 if ok else 1
         return x, innov
 
-    def _publish(self, innov_css, innov_tam):
+    def _publish(self, innov_css, innov_tam, innov_sigma=_ZERO3):
         out = self.values
         out["sigma_BN_est"] = self.sigma.tolist()
         w = self.omega_prev if self.omega_prev is not None else _ZERO3
@@ -647,6 +658,7 @@ class AttitudeFilterCore(Stateful):
         out["P_sigma_offdiag"] = [float(P[0, 1]), float(P[0, 2]), float(P[1, 2])]
         out["innov_css_B"] = list(map(float, innov_css))
         out["innov_tam_B"] = list(map(float, innov_tam))
+        out["innov_sigma"] = list(map(float, innov_sigma))
         out["skipped"] = [float(self.skipped)]
         out["rejected"] = [float(self.rejected)]
         out["repairs"] = [float(self.repairs)]

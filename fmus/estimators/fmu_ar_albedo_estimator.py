@@ -15,7 +15,7 @@ OUTPUTS = {
     "albedo_meas_B": (3, "A", "albedo measurement z = y_css - predicted direct-sun vector, in B"),
     "albedo_est_B": (3, "A", "estimated albedo part of the CSS vector, in B"),
     "y_corr_B": (3, "A", "corrected CSS vector y_css - albedo_est, in B"),
-    "ar_phi": (3, "1", "sum of the AR parameters per filtered component (1: a random walk); on "
+    "ar_phi_sum": (3, "1", "sum of the AR parameters per filtered component (1: a random walk); on "
                "the photodiode path their mean, minimum and maximum over the photodiodes"),
     "skipped": (1, "1", "number of samples whose update was skipped (NaN or missing input)"),
     "albedo_visible": (1, "1", "1 when the spacecraft sees sunlit ground, else 0"),

@@ -17,7 +17,9 @@ OUTPUTS = {
     "P_bias_diag": (3, "rad2/s2", "covariance diagonal of the gyro bias"),
     "P_sigma_offdiag": (3, "1", "covariance of the MRP off the diagonal: (1,2), (1,3), (2,3)"),
     "innov_css_B": (3, "A", "CSS innovation: the vector's, or on the photodiode path "
-                    "sum_i e_i n_i over the photodiodes used (SVD-aided EKF: the MRP innovation)"),
+                    "sum_i e_i n_i over the photodiodes used (EKF)"),
+    "innov_sigma": (3, "1", "MRP innovation of the SVD-aided EKF (the SVD's attitude less the "
+                    "prediction)"),
     "innov_tam_B": (3, "T", "magnetometer innovation"),
     "skipped": (1, "1", "updates skipped for NaN or missing measurements"),
     "rejected": (1, "1", "updates refused by the innovation gate"),
