@@ -13,16 +13,13 @@ albedo. The defaults of the estimator are this script's answer for seed 1.
 import argparse
 import os
 import sys
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from cosim.runtime.master import run                      # noqa: E402
-from cosim.runtime.mcapread import read_log               # noqa: E402
-from cosim.runtime.scenario import load                   # noqa: E402
+from cosim import run_scenario                            # noqa: E402
 from fmus.css_albedo.constellation import Constellation       # noqa: E402
 from fmus.estimators.ar import PhotodiodeAlbedoCore           # noqa: E402
 
@@ -45,10 +42,7 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seed", type=int, default=1)
     args = parser.parse_args()
-    with tempfile.TemporaryDirectory() as folder:
-        path = os.path.join(folder, "identify.mcap")
-        run(load("paper-albedo", seed=args.seed), path, say=lambda line: None)
-        log = read_log(path)
+    log = run_scenario("paper-albedo", seed=args.seed)
     table = {(t, q): replay(log, trend=t, q=q) for t in TRENDS for q in QS}
     best = min(table, key=table.get)
     print(f"paper-albedo seed {args.seed}: 2 x negative log-likelihood (relative to the best)")

@@ -308,3 +308,23 @@ def test_ekf_is_consistent_nees_within_its_95_percent_bounds():
 def test_ekf_converges_from_five_degrees():
     _, errors = _simulate_filter(3, steps=300)
     assert errors[-100:].mean() < 0.5 and errors[0] < 6.0, (errors[0], errors[-100:].mean())
+
+
+def test_the_ar_prior_identification_example_runs_and_names_its_choice():
+    """examples/identify_ar_prior.py: the maximum-likelihood (trend, q) from the measured currents
+    of paper-albedo (no truth albedo involved)."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from conftest import ALBEDO_DATA
+
+    if not ALBEDO_DATA.is_dir():
+        pytest.skip("../shared/data/albedo not found")
+    root = Path(__file__).resolve().parents[1]
+    done = subprocess.run([sys.executable, str(root / "examples" / "identify_ar_prior.py")],
+                          env=dict(os.environ, ALBEDO_COSIM_DATA=str(ALBEDO_DATA)),
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    assert "maximum likelihood: trend" in done.stdout, done.stdout
