@@ -148,7 +148,7 @@ def test_reproduce_writes_the_report_figures_and_tables(tmp_path):
         assert data and len(rows) > 1 and len({len(r) for r in rows}) == 1, name
     table6 = json.loads((out / "table6.json").read_text())
     assert table6["tam_css model4 ekf photodiodes"]["nrms_percent"] > 0
-    assert table6["tam model4 ekf photodiodes"]["nrms_percent"] > 0          # the baseline
+    assert table6["tam none ekf photodiodes"]["nrms_percent"] > 0            # the baseline
     # the report's explanations carry this run's numbers, not fixed ones
     table5 = json.loads((out / "table5.json").read_text())
     for case in ("tam none ekf photodiodes", "tam_css exact svd vector",

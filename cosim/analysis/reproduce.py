@@ -196,7 +196,7 @@ def _attitude_figures(out, logs, seed):
 
 
 #: Table 6's campaigns: the paper's rows on both CSS paths, and gyro + magnetometer alone
-TABLE6_CASES = [("tam", "model4", "ekf", "photodiodes")] + [
+TABLE6_CASES = [("tam", "none", "ekf", "photodiodes")] + [
     (sensors, correction, method, path) for path in ("photodiodes", "vector")
     for sensors, method in PAPER_TABLE6 for correction in ("model4", "ar")]
 
