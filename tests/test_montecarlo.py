@@ -154,3 +154,14 @@ def test_reproduce_writes_the_report_figures_and_tables(tmp_path):
     for case in ("tam none ekf photodiodes", "tam_css exact svd vector",
                  "tam_css model4 svd photodiodes"):
         assert f"{table5[case]['mean_deg']:.2f}" in report, case
+
+
+def test_reproduce_log_names_are_the_same_in_every_process():
+    """Log names come from a digest of the overrides, not from hash(), which Python salts per
+    process."""
+    code = ("from cosim.analysis.tables import _log_name; "
+            "print(_log_name('paper-attitude-ar', 1, ['filter.method=\"svd\"']))")
+    names = {subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            timeout=120, env=dict(os.environ, PYTHONHASHSEED=str(seed))
+                            ).stdout.strip() for seed in (1, 2, 3)}
+    assert len(names) == 1 and next(iter(names)).startswith("paper-attitude-ar_seed1_"), names
