@@ -61,7 +61,7 @@ def main():
     print(f"final body rate [rad/s]: {np.round(rows[-1, 0:3], 4).tolist()}, "
           f"|omega| {math.sqrt(rows[-1, 0:3] @ rows[-1, 0:3]):.4f}")
     sys.stdout.flush()
-    os._exit(0)   # this process hosted pythonfmu FMUs: skip their exit-time finalizer (FMI-NOTES)
+    os._exit(0)   # this process hosted pythonfmu FMUs: skip their exit-time finalizer (#228, #229)
 
 
 if __name__ == "__main__":

@@ -89,7 +89,7 @@ def main():
         print(f"{case:<{width}}  {e.mean():8.2f}  {np.median(e):6.2f}  "
               f"{np.mean(sun_errors[case]):6.2f}")
     sys.stdout.flush()
-    os._exit(0)                    # see FMI-NOTES: the interpreter's exit can abort after FMUs
+    os._exit(0)                    # the interpreter's exit can abort after FMUs (PythonFMU #228, #229)
 
 
 if __name__ == "__main__":
