@@ -626,8 +626,6 @@ class AttitudeFilterCore(Stateful):
         innov_css = _ZERO3
         solution = None
         if css is not None:
-            if self.css_measurement == "vector":
-                css = np.array(css)
             solution = self._svd(css, factor, B_meas, B_ref, s_N)
         if solution is None:
             return x, innov_css           # no solution (eclipse, bad data): keep the prediction
