@@ -30,7 +30,7 @@ QS = tuple(float(q) for q in np.logspace(-8, -5, 7))
 def replay(log, **kwargs):
     """2 x negative log-likelihood of the logged readings under the estimator with ``kwargs``."""
     css, truth, orbit = log.instance("css"), log.instance("truth"), log.instance("orbit")
-    core = PhotodiodeAlbedoCore(Constellation.default(), **kwargs)
+    core = PhotodiodeAlbedoCore(Constellation.default(), likelihood=True, **kwargs)
     for k in range(1, len(css["time"])):
         core.step(css["I"][k].tolist(), truth["sigma_BN_meas"][k].tolist(),
                   orbit["sHat_N"][k].tolist(), orbit["shadow"][k], orbit["sun_distance"][k],

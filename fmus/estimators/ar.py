@@ -212,19 +212,20 @@ class CompanionKalman:
 
 
 _SQRT2PI = math.sqrt(2.0 * math.pi)
+_add = np.add.reduce                  # sum along an axis, without ndarray.sum's wrapper
 
 
 def clipped_gaussian(mu, std):
     """(mean, variance, d mean / d mu) of max(0, X) for X ~ N(mu, std^2): the reading of a
     photodiode whose current cannot be negative, for an expected current ``mu`` [A] (a float or
     an array) and noise ``std`` > 0 [A]. mean = mu Phi(a) + std phi(a), a = mu / std;
+    variance = E[max(0, X)^2] - mean^2 = std^2 Phi(a) + mean (mu - mean);
     d mean / d mu = Phi(a)."""
-    a = np.asarray(mu, dtype=float) / std
+    a = np.asarray(mu, dtype=float) * (1.0 / std)
     cdf = _ndtr(a)
-    pdf = np.exp(-0.5 * a * a) / _SQRT2PI
-    mean = mu * cdf + std * pdf
-    second = (mu * mu + std * std) * cdf + mu * std * pdf
-    return mean, np.maximum(second - mean * mean, 1e-12 * std * std), cdf
+    mean = mu * cdf + np.exp(a * a * -0.5) * (std / _SQRT2PI)
+    var = (std * std) * cdf + mean * (mu - mean)
+    return mean, np.maximum(var, 1e-12 * std * std), cdf
 
 
 def sees_sunlit_ground(r_BN_N, sHat_N, radius=R_EARTH_MEAN):
@@ -418,13 +419,20 @@ class PhotodiodeAlbedoCore(Stateful):
     I_albedo_est_i, ``albedo_meas_B`` = sum_i n_i z_i, ``y_corr_B`` = y_css - albedo_est_B with
     y_css = sum_i I_i n_i [A], in B; ``ar_phi_sum``: the sum of each photodiode's AR parameters,
     as (mean, min, max) over the photodiodes; ``updated``: photodiodes corrected in this step.
+
+    Arrays hold the photodiodes along their last axis, so that every element of the small
+    per-photodiode matrices is one contiguous row of k values: ``x`` (p, k) stage 2's states,
+    ``P`` (p, p, k) their covariances, ``phi`` (p, k) and ``gamma`` (p, p, k) stage 1's
+    parameters and covariances, ``history`` (p, k). A step is then a few dozen numpy operations
+    on rows of 24, whatever p.
     """
 
     STATE = ("phi", "gamma", "x", "P", "history", "n_history", "started", "skipped", "visible",
              "neg_log_likelihood", "values")
 
     def __init__(self, constellation, ar_order=2, rls_forgetting=1.0, q=1.6e-7, noise_std=0.02,
-                 attitude_lag=0.0, gamma0=0.1, edge_margin_deg=0.0, clipped=True, trend=0.94):
+                 attitude_lag=0.0, gamma0=0.1, edge_margin_deg=0.0, clipped=True, trend=0.94,
+                 likelihood=False):
         if isinstance(ar_order, bool) or int(ar_order) != ar_order or not 1 <= ar_order <= 20:
             raise ConfigError(f"ar_order={ar_order!r} must be an integer from 1 to 20")
         for name, value in (("q_photodiode", q), ("noise_std", noise_std)):
@@ -450,25 +458,30 @@ class PhotodiodeAlbedoCore(Stateful):
         self.normals = constellation.normals_B
         self.cos_fov, self.fov = constellation.cos_fov, constellation.fov
         self.gain = constellation.i_max * constellation.scale        # g [A]
+        self.gain2 = self.gain * self.gain
         self.bias = constellation.bias
         phi0 = [1.0 + trend, -trend] if p == 2 else [1.0] + [0.0] * (p - 1)
-        self.phi = np.tile(np.array(phi0), (k, 1))                   # (k, p) stage 1
-        self.gamma = np.tile(np.eye(p) * float(gamma0), (k, 1, 1))   # (k, p, p) its covariance
+        self.phi = np.repeat(np.array(phi0)[:, None], k, axis=1)     # (p, k) stage 1
+        self.gamma = np.repeat((np.eye(p) * float(gamma0))[:, :, None], k, axis=2)
         # stage 2's start: every past value the first reading, differing from it by the damped
         # trend's step change, whose variance is q / (1 - trend^2)
         lags = np.arange(p)
-        self._P0 = self.noise_std ** 2 + q / (1.0 - (trend if p == 2 else 0.0) ** 2) \
+        P0 = self.noise_std ** 2 + q / (1.0 - (trend if p == 2 else 0.0) ** 2) \
             * np.minimum.outer(lags, lags)
-        self.x = np.zeros((k, p))                                    # (k, p) stage 2
-        self.P = np.tile(self._P0, (k, 1, 1))
-        self.history = np.zeros((k, p))          # [z_{k-1} .. z_{k-p}] of each photodiode
+        self._P0 = np.repeat(P0[:, :, None], k, axis=2)              # (p, p, k)
+        self.x = np.zeros((p, k))                                    # (p, k) stage 2
+        self.P = self._P0.copy()
+        self.history = np.zeros((p, k))          # [z_{k-1} .. z_{k-p}] of each photodiode
         self.n_history = 0
         self.started = False
         self.skipped = 0
         self.visible = False
-        # sum over the corrections of e^2 / S + ln S (innovation e, its variance S): twice the
-        # negative log-likelihood of the readings under the model, up to a constant
+        # with ``likelihood``, the sum over the corrections of e^2 / S + ln S (innovation e, its
+        # variance S): twice the negative log-likelihood of the readings under the model, up to
+        # a constant (for identifying the prior: examples/identify_ar_prior.py)
+        self.likelihood = bool(likelihood)
         self.neg_log_likelihood = 0.0
+        self._rows = np.zeros((3, k))            # z, estimate and I, projected together
         self.values = {"I_albedo_est": [0.0] * k, "albedo_meas_B": [0.0] * 3,
                        "albedo_est_B": [0.0] * 3, "y_corr_B": [0.0] * 3, "ar_phi_sum": [0.0] * 3,
                        "skipped": [0.0], "albedo_visible": [0.0], "updated": [0.0]}
@@ -477,53 +490,64 @@ class PhotodiodeAlbedoCore(Stateful):
         """(z, direct, use, extra) for the currents ``I`` at the attitude ``sigma`` whose MRP
         covariance diagonal is ``P_sigma``: the albedo measurements z = I - bias - direct, the
         direct-sun currents, the photodiodes to correct (``finite`` and away from their
-        field-of-view edge) and the variance the attitude error adds to each [A^2]."""
+        field-of-view edge; a bool array) and the variance the attitude error adds to each [A^2]
+        (None with an exact attitude)."""
         ss = sigma[0] * sigma[0] + sigma[1] * sigma[1] + sigma[2] * sigma[2]
         p_max = max(map(float, P_sigma))
         theta = 4.0 * math.sqrt(p_max) / (1.0 + ss) if p_max > 0.0 else 0.0
         c = self.normals @ np.array(mrp_rotate(sigma, s_N))
         lit = in_field_of_view(c, self.cos_fov)
-        kg = factor * self.gain
-        direct = np.where(lit, kg * c, 0.0)
-        edge = np.abs(np.arccos(np.clip(c, -1.0, 1.0)) - self.fov) < max(3.0 * theta,
-                                                                        self.edge_margin)
-        use = ~edge if finite is None else finite & ~edge
-        extra = np.where(lit, kg * kg * (1.0 - c * c) * (theta * theta), 0.0) if theta else 0.0
+        lit_c = c * lit
+        direct = self.gain * (factor * lit_c)
+        margin = max(3.0 * theta, self.edge_margin)
+        use = finite
+        if margin > 0.0:
+            away = np.abs(np.arccos(np.minimum(c, 1.0)) - self.fov) >= margin
+            use = away if finite is None else finite & away
+        elif use is None:
+            use = np.ones(self.k, dtype=bool)
+        # (k g sin(angle) theta)^2 on the lit photodiodes
+        extra = self.gain2 * (factor * factor * theta * theta) * (lit - lit_c * c) if theta \
+            else None
         return I - self.bias - direct, direct, use, extra
 
     def _predict(self):
-        """X^- = F X, P^- = F P F^T + B Q B^T for every photodiode (Eq. 33-36)."""
+        """X^- = F X, P^- = F P F^T + B Q B^T for every photodiode (Eq. 33-36), F the companion
+        matrix of phi: its first row phi, then the shift."""
         phi, x, P = self.phi, self.x, self.P
-        new = np.empty_like(x)
-        new[:, 0] = np.einsum("kp,kp->k", phi, x)
-        new[:, 1:] = x[:, :-1]
-        FP = np.empty_like(P)
-        FP[:, 0, :] = np.einsum("kp,kpj->kj", phi, P)
-        FP[:, 1:, :] = P[:, :-1, :]
-        P = np.empty_like(FP)
-        P[:, :, 0] = np.einsum("kij,kj->ki", FP, phi)
-        P[:, :, 1:] = FP[:, :, :-1]
-        P[:, 0, 0] += self.q
-        self.x, self.P = new, P
+        first = _add(phi * x, 0)
+        x[1:] = x[:-1]                                     # in place: x is this core's own
+        x[0] = first
+        FP = np.empty_like(P)                              # F P: rows phi^T P, P[0], .. P[p-2]
+        FP[0] = _add(phi[:, None, :] * P, 0)
+        FP[1:] = P[:-1]
+        P = np.empty_like(FP)                              # (F P) F^T: the same on columns
+        P[:, 0] = _add(FP * phi[None, :, :], 1)
+        P[:, 1:] = FP[:, :-1]
+        P[0, 0] += self.q
+        self.P = P
 
     def _correct(self, I, z, direct, use, extra):
         """Stage 2's correction where ``use``: the reading I (clipped model) or z, with the
         attitude's ``extra`` variance [A^2]; returns how many photodiodes were corrected."""
         std = self.noise_std
-        x0 = self.x[:, 0]
+        x0 = self.x[0]
         if self.clipped:
             mean, var, H = clipped_gaussian(x0 + self.bias + direct, std)
             e = I - mean
+            PH = self.P[:, 0] * H                          # P H^T (p, k), H on the first state
+            S = H * PH[0] + var
         else:
-            e, var, H = z - x0, std * std, np.ones(self.k)
-        PH = self.P[:, :, 0] * H[:, None]                 # P H^T, H on the first state
-        S = H * PH[:, 0] + var + extra
-        e = np.where(use, e, 0.0)
-        K = PH * (use / S)[:, None]                       # no gain where not corrected
-        self.x = self.x + K * e[:, None]
-        self.P = self.P - K[:, :, None] * PH[:, None, :]
-        count = int(use.sum())
-        if count:
+            e = z - x0
+            PH = self.P[:, 0]
+            S = PH[0] + std * std
+        if extra is not None:
+            S = S + extra
+        K = PH * (use / S)                                 # no gain where not corrected
+        self.x = self.x + K * e
+        self.P = self.P - K[:, None, :] * PH[None, :, :]
+        count = int(np.count_nonzero(use))
+        if count and self.likelihood:
             self.neg_log_likelihood += float(np.dot(use, e * e / S + np.log(S)))
         return count
 
@@ -532,12 +556,14 @@ class PhotodiodeAlbedoCore(Stateful):
         if self.n_history < self.p:
             return
         h, G = self.history, self.gamma
-        gx = np.einsum("kij,kj->ki", G, h)
-        K = gx * (use / (self.lam + np.einsum("ki,ki->k", h, gx)))[:, None]
-        err = self.x[:, 0] - np.einsum("ki,ki->k", h, self.phi)
-        self.phi = self.phi + K * err[:, None]
-        new = (G - K[:, :, None] * gx[:, None, :]) / self.lam
-        self.gamma = np.where(use[:, None, None], new, G)
+        gx = _add(G * h[None, :, :], 1)              # Gamma x (p, k)
+        K = gx * (use / (self.lam + _add(h * gx, 0)))
+        err = self.x[0] - _add(h * self.phi, 0)
+        self.phi = self.phi + K * err
+        G = G - K[:, None, :] * gx[None, :, :]
+        if self.lam != 1.0:                                # forget only where corrected
+            G = G * np.where(use, 1.0 / self.lam, 1.0)
+        self.gamma = G
 
     def step(self, currents, sigma_BN, sHat_N, shadow, sun_distance, r_BN_N,
              omega_B=(0.0, 0.0, 0.0), P_sigma=(0.0, 0.0, 0.0)):
@@ -555,10 +581,11 @@ class PhotodiodeAlbedoCore(Stateful):
             out["skipped"] = [float(self.skipped)]
             return out
         I = np.array(currents, dtype=float)
-        nan = np.isnan(I)
-        any_nan = bool(nan.any())
+        any_nan = not math.isfinite(float(_add(I)))
         if any_nan:
+            nan = ~np.isfinite(I)
             self.skipped += int(nan.sum())  # a NaN current skips that photodiode alone
+            I[nan] = 0.0                    # (its reading is not used; 0 keeps the rows finite)
         if self.attitude_lag > 0.0:
             sigma = mrp_advance(sigma, omega, self.attitude_lag)
         z, direct, use, extra = self._measurements(I, ~nan if any_nan else None, sigma, s_N,
@@ -572,30 +599,33 @@ class PhotodiodeAlbedoCore(Stateful):
             estimate = np.zeros(self.k)
         else:
             if not self.started:
-                self.x = np.repeat(np.where(use, z, 0.0)[:, None], self.p, axis=1)
-                self.P = np.tile(self._P0, (self.k, 1, 1))
+                self.x = np.repeat((z * use)[None, :], self.p, axis=0)
+                self.P = self._P0.copy()
                 self.started = True
             else:
                 self._predict()
             count = self._correct(I, z, direct, use, extra)
             np.maximum(self.x, 0.0, out=self.x)       # an albedo current cannot be negative
             self._learn(use)
-            self.history = np.concatenate([self.x[:, :1], self.history[:, :-1]], axis=1)
+            self.history[1:] = self.history[:-1]
+            self.history[0] = self.x[0]
             self.n_history += 1
-            estimate = self.x[:, 0]
+            estimate = self.x[0]
         if any_nan:
-            z, I = np.where(nan, 0.0, z), np.where(nan, 0.0, I)
+            z = np.where(nan, 0.0, z)
         self._publish(z, estimate, I, count)
         return out
 
     def _publish(self, z, estimate, I, count):
         out = self.values
-        (m1, m2, m3), (e1, e2, e3), (y1, y2, y3) = (np.stack([z, estimate, I]) @ self.normals).tolist()
+        rows = self._rows
+        rows[0], rows[1], rows[2] = z, estimate, I
+        (m1, m2, m3), (e1, e2, e3), (y1, y2, y3) = (rows @ self.normals).tolist()
         out["I_albedo_est"] = estimate.tolist()
         out["albedo_meas_B"] = [m1, m2, m3]
         out["albedo_est_B"] = [e1, e2, e3]
         out["y_corr_B"] = [y1 - e1, y2 - e2, y3 - e3]
-        sums = self.phi.sum(axis=1).tolist()
+        sums = _add(self.phi, 0).tolist()
         out["ar_phi_sum"] = [sum(sums) / len(sums), min(sums), max(sums)]
         out["skipped"] = [float(self.skipped)]
         out["updated"] = [float(count)]
