@@ -65,6 +65,55 @@ def attitude_errors(log, estimate="filter", truth="truth", css="css", until=1000
     return out
 
 
+def mrp_covariances(est, k):
+    """(3, 3) MRP covariance of the filter at log sample ``k`` from its logged diagonal and
+    off-diagonal outputs (``est``: the filter's instance of a log)."""
+    diag, off = est["P_sigma_diag"][k], est["P_sigma_offdiag"][k]
+    P = np.diag(np.asarray(diag, dtype=float))
+    P[0, 1] = P[1, 0] = off[0]
+    P[0, 2] = P[2, 0] = off[1]
+    P[1, 2] = P[2, 1] = off[2]
+    return P
+
+
+def consistency(log, estimate="filter", truth="truth", css="css", until=None):
+    """{"nees": (n,), "sun_line_deg": (n,), "sun_line_std_deg": (n,), "sun_line_inside_3sigma"}
+    of the filter against the truth: the NEES of its MRP with its logged covariance (the truth
+    taken in the MRP set nearer the estimate), the signed error about the sun line [deg] and the
+    filter's own 1-sigma about it, sqrt(s^T G P G^T s) with G the MRP's rotation gain, and the
+    fraction of sunlit samples whose error about the sun line is within 3 sigma."""
+    est, tru = log.instance(estimate), log.instance(truth)
+    sun = log.instance(css)["sHat_B"]
+    n = len(est["time"]) if until is None else int(np.sum(est["time"] <= until + 1e-9))
+    nees, along, std = [], [], []
+    for k in range(n):
+        e, t = np.asarray(est["sigma_BN_est"][k]), np.asarray(tru["sigma_BN"][k])
+        shadow = -t / (t @ t)
+        if np.linalg.norm(e - shadow) < np.linalg.norm(e - t):
+            t = shadow
+        P = mrp_covariances(est, k)
+        d = e - t
+        nees.append(float(d @ np.linalg.solve(P, d)))
+        _, vec = attitude_error(e, tru["sigma_BN"][k])
+        s_B = np.asarray(sun[k], dtype=float)
+        along.append(math.degrees(float(vec @ s_B)))
+        # the rotation angle about s_B of a change d sigma is s^T G d sigma
+        G = _rotation_gain(e)
+        g = G.T @ s_B
+        std.append(math.degrees(math.sqrt(max(0.0, float(g @ P @ g)))))
+    along, std = np.array(along), np.array(std)
+    lit = np.linalg.norm(np.asarray(sun[:n], dtype=float), axis=1) > 0.5
+    inside = float(np.mean(np.abs(along[lit]) <= 3.0 * std[lit])) if lit.any() else float("nan")
+    return {"nees": np.array(nees), "sun_line_deg": along, "sun_line_std_deg": std,
+            "sun_line_inside_3sigma": inside}
+
+
+def _rotation_gain(sigma):
+    """(3, 3) G = 4 B(sigma)^T / (1 + |sigma|^2)^2: the body rotation angle of a change d sigma."""
+    from fmus.estimators.attitude_filter import _rotation_gain as gain
+    return np.array(gain(*map(float, sigma)))
+
+
 def summary_lines(log, until=None):
     """Short result lines for a finished run: every attitude filter against the truth, every
     albedo estimator against the CSS instance's albedo (when those instances are in the log)."""

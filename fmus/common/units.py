@@ -19,6 +19,7 @@ UNITS = {
     "rad/s": ({"rad": 1, "s": -1}, 1.0),
     "rad2/s2": ({"rad": 2, "s": -2}, 1.0),
     "rad/s/s0.5": (None, 1.0),                 # rad s^-1.5: no integer-exponent form
+    "1/s0.5": (None, 1.0),                     # s^-0.5 (a random walk density of a ratio)
     "T": ({"kg": 1, "s": -2, "A": -1}, 1.0),
     "A": ({"A": 1}, 1.0),
     "A2": ({"A": 2}, 1.0),

@@ -39,8 +39,11 @@ from ..common.attitude import (dcm_to_quat, mrp_compose_tuple, mrp_kinematics,
                                quat_to_mrp)
 from ..common.errors import ConfigError
 from ..common.state import Stateful
+from ..css_albedo.constellation import in_field_of_view
+from .ar import clipped_gaussian
 from .css_model import (SunFromCss, SunFromCurrents, flux_factor, photodiode_rows,
                         vector_and_jacobian)
+from .onboard_albedo import albedo_rows
 
 METHODS = ("ekf", "svd", "svd_ekf")
 SENSORS = ("tam_css", "css", "tam")
@@ -129,8 +132,9 @@ def propagate(sigma, bias, P, omega_start, omega_end, dt, gyro_noise_std, bias_r
     term of phi_dot = omega + phi x omega / 2, exact for a constant rate). The covariance uses
     Phi = exp(A dt) to second order and Q from the gyro noise (an angle error of
     gyro_noise_std dt per step; 1/16 B B^T = (1 + s^2)^2 / 16 I) and the bias random walk
-    (bias_rw_std^2 dt). Returns (sigma (3,), P (6, 6)), sigma switched to the shadow set (and P
-    mapped) when |sigma| > 1.
+    (bias_rw_std^2 dt). ``P`` is (6, 6), or (n, n) with states after the bias that the kinematics
+    leave alone (their own process noise is the caller's). Returns (sigma (3,), P), sigma switched
+    to the shadow set (and P mapped) when |sigma| > 1.
     """
     b1, b2, b3 = map(float, bias)
     o0 = tuple(map(float, omega_start))
@@ -163,10 +167,17 @@ def propagate(sigma, bias, P, omega_start, omega_end, dt, gyro_noise_std, bias_r
         row[i] += 1.0
         flat += row
     Phi = _fromiter(flat + _PHI_BOTTOM, float, 36).reshape(6, 6)
-    P_new = Phi @ P @ Phi.T
     q_att = (gyro_noise_std * dt * (1.0 + ss) / 4.0) ** 2
     q_bias = bias_rw_std ** 2 * dt
-    P_new.flat[_DIAG] += (q_att, q_att, q_att, q_bias, q_bias, q_bias)
+    if P.shape[0] == 6:
+        P_new = Phi @ P @ Phi.T
+        P_new.flat[_DIAG] += (q_att, q_att, q_att, q_bias, q_bias, q_bias)
+    else:                              # further states (an albedo scale) are constant here
+        P_new = P.copy()
+        P_new[:6, :6] = Phi @ P[:6, :6] @ Phi.T
+        P_new[:6, 6:] = Phi @ P[:6, 6:]
+        P_new[6:, :6] = P_new[:6, 6:].T
+        P_new[range(6), range(6)] += (q_att, q_att, q_att, q_bias, q_bias, q_bias)
     # the composition returns |sigma| <= 1; P follows sigma's continuous path, so a set switched
     # there (the far set is the nearer one to where sigma started) is undone and switched here
     # with the covariance mapping
@@ -311,6 +322,42 @@ def photodiode_update_rows(constellation, sigma, G, s_N, factor, currents, albed
     return innov, rows, var, used, nan
 
 
+def photodiode_albedo_rows(constellation, sigma, G, s_N, factor, currents, I_alb, W, scale,
+                           noise_std, model_var, margin):
+    """The per-photodiode CSS measurement with the albedo in the model (``albedo_in_model``):
+    (innovations (m,) [A], rows (m, 4): d h / d sigma (3) and d h / d scale [A], variances (m,)
+    [A^2], photodiode indices (m,), the number skipped for a NaN current).
+
+    Photodiode i reads I_i = max(0, mu_i + e_i), mu_i = k g_i (n_i . s_B) [in its FOV] + bias_i
+    + scale I_alb,i(sigma), with I_alb and its Jacobian rows n_i^T [w_i x] G from the onboard
+    model (``I_alb`` (k,), ``W`` (k, 3), :class:`fmus.estimators.onboard_albedo.OnboardAlbedo`)
+    and e_i ~ N(0, noise_std^2): h_i is the clipped reading's mean, its rows are the slope
+    Phi(mu_i / noise_std) times those of mu_i, and R_i its variance plus ``model_var`` (k,)
+    [A^2], the onboard model's error. Used: every photodiode with a finite current that the sun
+    lights or the onboard albedo reaches, except those whose field-of-view edge is within
+    ``margin`` [rad] of the predicted sun (the current jumps there).
+    """
+    c_ = constellation
+    I = np.asarray(currents, dtype=float)
+    finite = np.isfinite(I)
+    s_B = np.array(mrp_rotate(sigma, s_N))
+    c = c_.normals_B @ s_B
+    lit = in_field_of_view(c, c_.cos_fov)
+    away = np.abs(np.arccos(np.clip(c, -1.0, 1.0)) - c_.fov) >= margin
+    use = finite & away & (lit | (I_alb > 0.0))
+    idx = np.flatnonzero(use)
+    kg = factor * c_.i_max * c_.scale
+    Gm = np.asarray(G)
+    direct_rows = (kg * lit)[:, None] * (np.cross(c_.normals_B, s_B) @ Gm)
+    mu = kg * c * lit + c_.bias + scale * I_alb
+    mean, var, slope = clipped_gaussian(mu[idx], noise_std)
+    rows = np.empty((idx.size, 4))
+    rows[:, :3] = slope[:, None] * (direct_rows[idx] + scale * albedo_rows(
+        c_.normals_B[idx], W[idx], Gm))
+    rows[:, 3] = slope * I_alb[idx]
+    return I[idx] - mean, rows, var + model_var[idx], idx, int((~finite).sum())
+
+
 def sun_information(s_B, tangents, P_t):
     """(3, 3) nested list: the information on the body-frame rotation error from a sun direction
     ``s_B`` whose error has the covariance ``P_t`` (2x2) [rad^2] along ``tangents`` (t1, t2):
@@ -343,19 +390,45 @@ class AttitudeFilterCore(Stateful):
     ``seed``: the initial estimate is the reference attitude turned by this angle about a seeded
     random axis; ``bias_std0`` [rad/s] (1e-3) initial bias uncertainty; ``shadow_min`` (0.05) no
     sun update below this visible sun fraction.
+
+    The albedo in the measurement model (``onboard``: an
+    :class:`~fmus.estimators.onboard_albedo.OnboardAlbedo`; ekf on the photodiode path): a 7th
+    state, the onboard albedo's scale (starts at 1 with ``albedo_scale_std0`` (0.3), a random walk
+    of ``albedo_scale_rw_std`` [1/sqrt(s)] (0.012)); each photodiode's reading predicted with the
+    onboard albedo at the estimated attitude (:func:`photodiode_albedo_rows`), its error
+    ``albedo_model_rel_std`` (1.05) times the scaled onboard current. The three numbers were
+    measured by examples/identify_onboard_albedo.py (the Table 1 lookup on 3 deg against CERES 2018
+    clear sky along the paper trajectory, seed 1, 6000 s): the scale fitted per 100 s spreads by
+    0.28 and changes by 0.012 / sqrt(s); after it the relative error is 0.13 RMS with a step-to-step
+    correlation of 0.970, a white-noise equivalent of 0.13 sqrt(1.97 / 0.03) = 1.05, and errors of
+    different photodiodes are uncorrelated (-0.015).
     """
 
-    STATE = ("sigma", "bias", "P", "omega_prev", "skipped", "rejected", "repairs", "css_skipped",
-             "css_rejected", "css_used", "rng", "values")
+    STATE = ("sigma", "bias", "scale", "P", "omega_prev", "skipped", "rejected", "repairs",
+             "css_skipped", "css_rejected", "css_used", "rng", "values")
 
     def __init__(self, constellation, method="ekf", sensors="tam_css", gyro_noise_std=1e-4,
                  bias_rw_std=1e-7, tam_noise_std=300e-9, css_noise_std=0.02, css_model_std=0.03,
                  gate=25.0, init_error_deg=5.0, bias_std0=1e-3, shadow_min=0.05, seed=0,
-                 css_measurement="photodiodes", albedo_rel_std=1.0):
+                 css_measurement="photodiodes", albedo_rel_std=1.0, onboard=None,
+                 albedo_scale_std0=0.3, albedo_scale_rw_std=0.012, albedo_model_rel_std=1.05):
         self._check(method, sensors, css_measurement, seed, gyro_noise_std=gyro_noise_std,
                     tam_noise_std=tam_noise_std, css_noise_std=css_noise_std,
                     css_model_std=css_model_std, bias_rw_std=bias_rw_std, bias_std0=bias_std0,
-                    albedo_rel_std=albedo_rel_std)
+                    albedo_rel_std=albedo_rel_std, albedo_scale_std0=albedo_scale_std0,
+                    albedo_scale_rw_std=albedo_scale_rw_std,
+                    albedo_model_rel_std=albedo_model_rel_std)
+        if onboard is not None and (css_measurement != "photodiodes" or method != "ekf"):
+            raise ConfigError("albedo_in_model needs method='ekf' and css_measurement="
+                              f"'photodiodes' (got method={method!r}, css_measurement="
+                              f"{css_measurement!r})")
+        # the albedo in the measurement model: the onboard model and its scale, a 7th state
+        self.onboard = onboard
+        self.scale_std0 = float(albedo_scale_std0)
+        self.scale_rw_std = float(albedo_scale_rw_std)
+        self.model_rel_std = float(albedo_model_rel_std)
+        self.scale = 1.0
+        self.geometry = None
         self.constellation = constellation
         self.method, self.sensors, self.css_measurement = method, sensors, css_measurement
         self.use_css = sensors in ("tam_css", "css")
@@ -378,7 +451,7 @@ class AttitudeFilterCore(Stateful):
                 else SunFromCss(constellation)
         self.sigma = np.zeros(3)
         self.bias = np.zeros(3)
-        self.P = np.eye(6)
+        self.P = np.eye(6 if onboard is None else 7)
         self.omega_prev = None
         self.skipped = self.rejected = self.repairs = 0
         self.css_skipped = self.css_rejected = self.css_used = 0
@@ -391,7 +464,8 @@ class AttitudeFilterCore(Stateful):
                        "P_bias_diag": [0.0] * 3, "P_sigma_offdiag": [0.0] * 3,
                        "innov_css_B": [0.0] * 3, "innov_tam_B": [0.0] * 3, "innov_sigma": [0.0] * 3,
                        "skipped": [0.0], "rejected": [0.0], "repairs": [0.0],
-                       "css_used": [0.0], "css_skipped": [0.0], "css_rejected": [0.0]}
+                       "css_used": [0.0], "css_skipped": [0.0], "css_rejected": [0.0],
+                       "albedo_scale_est": [1.0], "P_albedo_scale": [0.0]}
 
     @staticmethod
     def _check(method, sensors, css_measurement, seed, **positive):
@@ -420,25 +494,32 @@ class AttitudeFilterCore(Stateful):
         self.sigma = np.array(mrp_compose_tuple(tuple(map(float, sigma_ref)), turn))
         self.bias = np.zeros(3)
         s_std = max(self.init_error, math.radians(0.5)) / 4.0
-        self.P = np.diag([s_std ** 2] * 3 + [self.bias_std0 ** 2] * 3)
+        self.scale = 1.0
+        self.P = np.diag([s_std ** 2] * 3 + [self.bias_std0 ** 2] * 3
+                         + ([self.scale_std0 ** 2] if self.onboard is not None else []))
         self.omega_prev = tuple(map(float, omega_meas))
         self._publish(np.zeros(3), np.zeros(3))
         return self.values
 
     # --- one step -------------------------------------------------------------------------------
     def step(self, dt, omega_meas, y_corr_B, B_meas_B, sHat_N, B_N, shadow, sun_distance,
-             albedo_B=(0.0, 0.0, 0.0), currents=None, albedo_currents=None):
+             albedo_B=(0.0, 0.0, 0.0), currents=None, albedo_currents=None, r_BN_N=None,
+             gmst=0.0):
         """Propagate over ``dt`` [s] to the new samples, then update. Returns ``self.values``.
 
         ``y_corr_B``, ``albedo_B`` [A]: the CSS vector and the albedo vector to subtract from it
         (vector path); ``currents``, ``albedo_currents`` [A] (k,): the photodiode currents and the
-        albedo current to remove from each (photodiode path; None: no CSS measurement)."""
+        albedo current to remove from each (photodiode path; None: no CSS measurement); with the
+        albedo in the model, ``albedo_currents`` is not used and the onboard model needs the
+        position ``r_BN_N`` [m] in N and the sidereal angle ``gmst`` [rad]."""
         w = tuple(map(float, omega_meas))
         if not math.isfinite(w[0] + w[1] + w[2]):
             self.skipped += 1              # no rate: hold the estimate, no update
             return self._publish(_ZERO3, _ZERO3)
         self.sigma, self.P = propagate(self.sigma, self.bias, self.P, self.omega_prev, w, dt,
                                        self.gyro_noise_std, self.bias_rw_std)
+        if self.onboard is not None:
+            self.P[6, 6] += self.scale_rw_std ** 2 * dt
         self.omega_prev = w
         # plain floats: numpy scalars would make every operation below several times slower
         s_N = tuple(map(float, sHat_N))
@@ -455,6 +536,12 @@ class AttitudeFilterCore(Stateful):
                 removed = albedo_currents if albedo_currents is not None else [0.0] * len(currents)
                 css = (list(map(float, currents)), list(map(float, removed)))
             css_ok = css is not None
+            if self.onboard is not None:
+                r = tuple(map(float, r_BN_N)) if r_BN_N is not None else (math.nan,) * 3
+                gmst = float(gmst)
+                css_ok = css_ok and math.isfinite(sum(r) + gmst) and sum(v * v for v in r) > 0.0
+                d = float(sun_distance)
+                self.geometry = (r, tuple(r[i] + d * float(sHat_N[i]) for i in range(3)), gmst)
         sun_ok = self.use_css and css_ok and math.isfinite(sum(s_N) + shadow + sun_distance) \
             and sun_distance > 0
         tam_ok = self.use_tam and math.isfinite(sum(B_meas) + sum(B_ref))
@@ -462,17 +549,21 @@ class AttitudeFilterCore(Stateful):
             self.skipped += 1
         sun_ok = sun_ok and shadow >= self.shadow_min
         factor = flux_factor(shadow, sun_distance) if sun_ok else 0.0
-        x = np.concatenate([self.sigma, self.bias])
+        x = np.concatenate([self.sigma, self.bias] + ([[self.scale]] if self.onboard else []))
         innov_sigma = _ZERO3
         if self.method == "ekf":
             update = self._ekf_vector if self.css_measurement == "vector" else self._ekf_photodiodes
+            if self.onboard is not None:
+                update = self._ekf_albedo
             x, innov_css, innov_tam = update(x, css if sun_ok else None, factor, s_N,
                                              B_meas if tam_ok else None, B_ref)
         else:
             x, innov_sigma = self._svd_step(x, css if (sun_ok and tam_ok) else None, factor, s_N,
                                           B_meas, B_ref)
             innov_css = innov_tam = _ZERO3
-        self.sigma, self.bias = x[:3], x[3:]
+        self.sigma, self.bias = x[:3], x[3:6]
+        if self.onboard is not None:
+            self.scale = float(x[6])
         self.sigma, self.P = shadow_switch(self.sigma, self.P)
         self.P, repaired = repair_covariance(self.P)
         self.repairs += int(repaired)
@@ -576,6 +667,56 @@ class AttitudeFilterCore(Stateful):
         self.rejected += 0 if ok else 1
         return x, innov_css, innov_tam
 
+    def _ekf_albedo(self, x, css, factor, s_N, B_meas, B_ref):
+        """Per-photodiode update with the albedo in the measurement model (7 states: sigma, bias,
+        the onboard albedo's scale): every photodiode the sun or the onboard albedo reaches,
+        gated one by one, and the magnetometer, then one Kalman update."""
+        innov_css, innov_tam = _ZERO3, _ZERO3
+        sigma = tuple(map(float, self.sigma))
+        G = _rotation_gain(*sigma)
+        blocks, innov, var = [], [], []
+        self.css_used = 0
+        if css is not None:
+            r_N, r_S, gmst = self.geometry
+            I_alb, W = self.onboard.currents(self.sigma, r_N, r_S, gmst)
+            model_var = (self.model_rel_std * self.scale * I_alb) ** 2
+            e, rows, R, used, nan = photodiode_albedo_rows(
+                self.constellation, sigma, G, s_N, factor, css[0], I_alb, W, self.scale,
+                math.sqrt(self.css_var), model_var, 3.0 * self._sun_direction_std(G, s_N))
+            self.css_skipped += nan
+            if e.size:
+                H = np.zeros((e.size, 7))
+                H[:, :3], H[:, 6] = rows[:, :3], rows[:, 3]
+                S = np.einsum("ij,jk,ik->i", H, self.P, H) + R
+                ok = (e * e <= self.gate * S) if self.gate > 0.0 else np.ones(e.size, bool)
+                self.css_rejected += int(e.size - ok.sum())
+                blocks.append(H[ok])
+                innov += e[ok].tolist()
+                var += R[ok].tolist()
+                innov_css = tuple((e[ok] @ self.constellation.normals_B[used[ok]]).tolist())
+                self.css_used = int(ok.sum())
+        n_css = len(innov)
+        if B_meas is not None:
+            e_tam, H_tam = self._tam_rows(sigma, G, B_meas, B_ref)
+            if self._gated(np.array(H_tam), np.array(e_tam), self.R_tam):
+                innov_tam = e_tam
+                H = np.zeros((3, 7))
+                H[:, :3] = H_tam
+                blocks.append(H)
+                innov += e_tam
+            else:
+                self.rejected += 1
+        if not innov:
+            return x, innov_css, innov_tam
+        m = len(innov)
+        R = np.zeros((m, m))
+        R[range(n_css), range(n_css)] = var
+        if m > n_css:
+            R[n_css:, n_css:] = self.R_tam
+        x, self.P, ok, _ = kalman_update(x, self.P, np.array(innov), np.vstack(blocks), R, 0.0)
+        self.rejected += 0 if ok else 1
+        return x, innov_css, innov_tam
+
     # --- single frame ---------------------------------------------------------------------------
     def _sun_direction(self, css, factor):
         """(s_B (3,), information (3, 3) on the rotation error) from the CSS, or None."""
@@ -651,7 +792,7 @@ class AttitudeFilterCore(Stateful):
         out["omega_est_B"] = [float(w[0]) - b[0], float(w[1]) - b[1], float(w[2]) - b[2]]
         out["gyro_bias_est_B"] = b
         diag = self.P.diagonal().tolist()
-        out["P_sigma_diag"], out["P_bias_diag"] = diag[:3], diag[3:]
+        out["P_sigma_diag"], out["P_bias_diag"] = diag[:3], diag[3:6]
         P = self.P
         out["P_sigma_offdiag"] = [float(P[0, 1]), float(P[0, 2]), float(P[1, 2])]
         out["innov_css_B"] = list(map(float, innov_css))
@@ -663,6 +804,9 @@ class AttitudeFilterCore(Stateful):
         out["css_used"] = [float(self.css_used)]
         out["css_skipped"] = [float(self.css_skipped)]
         out["css_rejected"] = [float(self.css_rejected)]
+        if self.onboard is not None:
+            out["albedo_scale_est"] = [self.scale]
+            out["P_albedo_scale"] = [float(self.P[6, 6])]
         return out
 
 

@@ -7,6 +7,7 @@ maps variables; the filters are in :mod:`fmus.estimators.attitude_filter`.
 from fmus.common.constants import AU
 from fmus.css_albedo.fmu_css_albedo import bundled_constellation
 from fmus.estimators.attitude_filter import AttitudeFilterCore
+from fmus.estimators.onboard_albedo import OnboardAlbedo, onboard_map
 from fmus.slavekit import CoreSlave
 
 OUTPUTS = {
@@ -27,6 +28,9 @@ OUTPUTS = {
     "css_used": (1, "1", "photodiodes used in this step's update (photodiode path)"),
     "css_skipped": (1, "1", "photodiode samples skipped for a NaN current or albedo"),
     "css_rejected": (1, "1", "photodiode samples refused by the innovation gate"),
+    "albedo_scale_est": (1, "1", "estimated scale of the onboard albedo model (albedo_in_model; "
+                         "1 otherwise)"),
+    "P_albedo_scale": (1, "1", "variance of albedo_scale_est (albedo_in_model; 0 otherwise)"),
 }
 
 _PARAMS = {
@@ -48,6 +52,27 @@ _PARAMS = {
     "bias_std0": (1e-3, "rad/s", "initial gyro bias uncertainty, 1 sigma"),
     "shadow_min": (0.05, "1", "no sun update below this visible fraction of the sun"),
     "seed": (0, "", "seed of the initial error axis"),
+    "albedo_in_model": (False, "", "the albedo in the measurement model (ekf, photodiode path): "
+                        "each photodiode's current predicted with the onboard albedo model at the "
+                        "estimated attitude, its scale a state; I_albedo is then not used"),
+    "albedo_scale_std0": (0.3, "1", "initial uncertainty of the onboard albedo's scale, 1 sigma"),
+    "albedo_scale_rw_std": (0.012, "1/s0.5", "random walk density of the onboard albedo's scale"),
+    "albedo_model_rel_std": (1.05, "1", "error of the onboard albedo current, relative to it, 1 "
+                             "sigma white-noise equivalent (see docs/albedo-signal.md)"),
+}
+
+#: the onboard albedo model's parameters (albedo_in_model): name -> (default, unit, description)
+_ONBOARD = {
+    "onboard_albedo": ("lookup", "", "onboard albedo model: lookup (the paper's Table 1, Model 3), "
+                       "constant (onboard_albedo_constant, Model 4) or map (onboard_map_file)"),
+    "onboard_grid_deg": (3.0, "deg", "cell size of the onboard albedo grid"),
+    "onboard_edge_deg": (12.0, "deg", "width of the smooth field-of-view edge of the onboard "
+                         "model"),
+    "onboard_albedo_constant": (0.29, "1", "albedo of onboard_albedo = constant"),
+    "onboard_season": (3, "", "season 1..4 (DJF, MAM, JJA, SON) of the lookup"),
+    "onboard_sky": ("clear", "", "lookup table: clear (Table 1) or all (Table 2)"),
+    "onboard_map_file": ("", "", "albedo map file or catalogue name of onboard_albedo = map (not "
+                         "the map the CSS are simulated with)"),
 }
 
 
@@ -60,7 +85,7 @@ class AttitudeFilter(CoreSlave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.constellation = bundled_constellation(self.resources)
-        for name, (default, unit, text) in _PARAMS.items():
+        for name, (default, unit, text) in {**_PARAMS, **_ONBOARD}.items():
             self.add_param(name, default, unit, text)
         k = len(self.constellation)
         self.add_input("I", k, "A", "measured photodiode current (photodiode path)", axes=False)
@@ -74,6 +99,9 @@ class AttitudeFilter(CoreSlave):
         self.add_input("B_N", 3, "T", "magnetic field model in N", start=[2e-5, 0.0, 0.0])
         self.add_input("shadow", 1, "1", "visible fraction of the solar disc", start=1.0)
         self.add_input("sun_distance", 1, "m", "distance to the sun", start=AU)
+        self.add_input("r_BN_N", 3, "m", "spacecraft position in N (albedo_in_model)",
+                       start=[7.1e6, 0.0, 0.0])
+        self.add_input("gmst", 1, "rad", "Greenwich mean sidereal time (albedo_in_model)")
         self.add_input("sigma_BN_ref", 3, "1", "reference attitude for the start (the truth in "
                        "the paper's scenarios), read at initialisation only")
         for name, (size, unit, text) in OUTPUTS.items():
@@ -81,7 +109,15 @@ class AttitudeFilter(CoreSlave):
 
     def make_core(self):
         p = dict(self.params)
-        return AttitudeFilterCore(self.constellation, **p)
+        onboard = {name: p.pop(name) for name in _ONBOARD}
+        onboard_model = None
+        if p.pop("albedo_in_model"):
+            onboard_model = OnboardAlbedo(self.constellation, onboard_map(
+                onboard["onboard_albedo"], onboard["onboard_grid_deg"],
+                onboard["onboard_albedo_constant"], onboard["onboard_sky"],
+                onboard["onboard_season"], onboard["onboard_map_file"]),
+                edge_deg=onboard["onboard_edge_deg"])
+        return AttitudeFilterCore(self.constellation, onboard=onboard_model, **p)
 
     def initial_outputs(self):
         self.publish(self.core.start(self.inputs["sigma_BN_ref"], self.inputs["omega_meas_B"]))
@@ -90,4 +126,5 @@ class AttitudeFilter(CoreSlave):
         i = self.inputs
         self.publish(self.core.step(step_size, i["omega_meas_B"], i["y_corr_B"], i["B_meas_B"],
                                     i["sHat_N"], i["B_N"], i["shadow"][0], i["sun_distance"][0],
-                                    i["albedo_B"], i["I"], i["I_albedo"]))
+                                    i["albedo_B"], i["I"], i["I_albedo"], i["r_BN_N"],
+                                    i["gmst"][0]))
