@@ -1,5 +1,6 @@
 """Per-step cost of the estimator cores. Targets: the photodiode path's EKF and SVD <= 150 us,
-the AR estimator per photodiode <= 60 us; the summed-vector path's filter <= 100 us, AR <= 30 us.
+the AR estimator per photodiode <= 60 us; the summed-vector path's filter <= 100 us, AR <= 30 us;
+the EKF with the albedo in its measurement model <= 1 ms.
 
     python benchmarks/bench_estimators.py
 
@@ -66,6 +67,21 @@ def main():
                                        "refused: the benchmark would not time the update")
                 if path == "photodiodes" and method == "ekf" and flt.css_used < 3:
                     raise RuntimeError(f"{sensors}: only {flt.css_used} photodiodes used")
+    # the CSS-only EKF with the albedo in its model (onboard Table 1 lookup, 3 deg cells): the
+    # spacecraft over the sunlit ground, 730 km up
+    from fmus.estimators.onboard_albedo import OnboardAlbedo, onboard_map
+    onboard = OnboardAlbedo(c, onboard_map("lookup", 3.0))
+    r_low = [7.101e6 * v for v in s_N]
+    I_alb, _ = onboard.currents(sigma, r_low, [1.496e11 * v for v in s_N], 0.0, jacobian=False)
+    I_meas = [v + a for v, a in zip(direct_currents(c, s_B, 1.0), I_alb.tolist())]
+    for sensors in ("css", "tam_css"):
+        flt = AttitudeFilterCore(c, sensors=sensors, seed=1, init_error_deg=0.5, onboard=onboard)
+        flt.start(sigma, w)
+        rows.append((f"attitude filter ekf {sensors} albedo in model", per_step(
+            lambda k: flt.step(1.0, w, y_meas, B_meas, s_N, B_N, 1.0, 1.496e11, currents=I_meas,
+                               r_BN_N=r_low, gmst=0.0), 2000), 1000))
+        if flt.css_used < 10:
+            raise RuntimeError(f"albedo in model: only {flt.css_used} photodiodes used")
     width = max(len(r[0]) for r in rows)
     print(f"{'what':<{width}}  best us  median  target")
     for name, (best, median), target in rows:

@@ -137,7 +137,8 @@ def test_reproduce_writes_the_report_figures_and_tables(tmp_path):
     for needle in ("Table 6", "NRMS", "Assumptions", "Where and why", "Ref 2"):
         assert needle in report, needle
     pngs = sorted(p.name for p in out.glob("fig*.png"))
-    for prefix in ("fig14", "fig15", "fig17", "fig18", "fig20a", "fig20b", "fig21a", "fig21b"):
+    for prefix in ("fig14", "fig15", "fig17", "fig18", "fig20a", "fig20b", "fig21a", "fig21b",
+                   "fig21c"):
         assert any(name.startswith(prefix) for name in pngs), (prefix, pngs)
     for png in out.glob("fig*.png"):
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", png

@@ -3,7 +3,8 @@
 Writes into DIR: ``report.md``; ``fig14_altitude.png``, ``fig15_longitude.png`` (Scenario 1),
 ``fig17_reference_albedo.png``, ``fig18_models_ref1.png``, ``fig18_models_ref2.png``,
 ``fig20a_tam_css_model4.png``, ``fig20b_tam_css_ar.png``, ``fig21a_css_model4.png``,
-``fig21b_css_ar.png``; ``table4``, ``table5``, ``table6`` as ``.json`` and ``.csv``; the CSVs of
+``fig21b_css_ar.png``, ``fig21c_css_albedo_in_model.png`` (the CSS-only EKF with the albedo in its
+measurement model); ``table4``, ``table5``, ``table6`` as ``.json`` and ``.csv``; the CSVs of
 the sweeps; and the Monte Carlo campaigns under ``montecarlo/``.
 """
 
@@ -195,6 +196,38 @@ def _attitude_figures(out, logs, seed):
         plt.close(fig)
 
 
+def _albedo_signal_figure(out, logs, seed):
+    """Fig. 21 with the albedo as a signal: the CSS-only EKF's error and its part about the sun
+    line, with the albedo removed (Model 4) and with it in the filter's model (the Table 1 lookup
+    onboard), one seed."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(9, 4))
+    for case, label, colour in (
+            (("css", "model4", "ekf", "photodiodes"), "albedo removed (Model 4)", "tab:orange"),
+            (("css", "model4", "ekf", "photodiodes+albedo"), "albedo in the model (lookup)",
+             "tab:blue")):
+        if case not in logs:
+            continue
+        log = logs[case]
+        e = evaluate.attitude_errors(log)
+        c = evaluate.consistency(log, until=1000.0)
+        t = np.arange(len(e["series_deg"]))
+        ax.plot(t, e["series_deg"], color=colour, label=f"{label}: error (mean "
+                f"{e['mean_deg']:.2f} deg)")
+        ax.plot(t, np.abs(c["sun_line_deg"][:t.size]), color=colour, ls="--",
+                label=f"{label}: about the sun line ({e['sun_line_mean_deg']:.2f} deg)")
+        ax.fill_between(t, 0.0, 3.0 * c["sun_line_std_deg"][:t.size], color=colour, alpha=0.12)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("attitude error [deg]")
+    ax.set_title(f"CSS-only EKF: the albedo as a signal (shaded: 3 sigma about the sun line; "
+                 f"seed {seed})")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "fig21c_css_albedo_in_model.png", dpi=110)
+    plt.close(fig)
+
+
 #: Table 6's campaigns: the paper's rows on both CSS paths, and gyro + magnetometer alone
 TABLE6_CASES = [("tam", "none", "ekf", "photodiodes")] + [
     (sensors, correction, method, path) for path in ("photodiodes", "vector")
@@ -280,6 +313,7 @@ def reproduce(out_dir, runs=100, seeds=(1, 2, 3), workers=2, orbits=3.0, say=pri
     figure_seed = 1 if 1 in seeds else seeds[0]
     t5 = table5(seeds, keep_dir=str(out / "logs"), logs=figure_logs, log_seed=figure_seed)
     _attitude_figures(out, figure_logs, figure_seed)
+    _albedo_signal_figure(out, figure_logs, figure_seed)
     timings["attitude scenarios"] = time.perf_counter() - t0
     say("Table 5, Fig. 20, 21: done")
 
@@ -363,6 +397,10 @@ def _differences(t5):
         value = t5.get(case)
         return "-" if value is None else f"{value['mean_deg']:.2f}"
 
+    def line(*case):
+        value = t5.get(case)
+        return "-" if value is None else f"{value['sun_line_mean_deg']:.2f}"
+
     over = [f"{' '.join(k)} ({v['mean_deg']:.2f} > {PAPER_TABLE5[k[:3]]})" for k, v in t5.items()
             if k[:3] in PAPER_TABLE5 and v["mean_deg"] > PAPER_TABLE5[k[:3]]]
     return [
@@ -384,14 +422,23 @@ def _differences(t5):
         "which are ours, not the paper's (it does not state them). Rows where ours exceed the "
         "paper's: " + (", ".join(over) or "none") + ".",
         "- CSS alone: the rotation about the sun line is not observable from sun directions; its "
-        "part of the error is the 'about the sun line' column.",
+        "part of the error is the 'about the sun line' column. With the albedo in the filter's "
+        "model (photodiodes+albedo: the Table 1 lookup onboard) the albedo each photodiode "
+        "receives, which depends on the full attitude, makes it observable over the sunlit "
+        f"ground: {row('css', 'model4', 'ekf', 'photodiodes+albedo')} deg (about the sun line "
+        f"{line('css', 'model4', 'ekf', 'photodiodes+albedo')}), against "
+        f"{row('css', 'model4', 'ekf', 'photodiodes')} ({line('css', 'model4', 'ekf', 'photodiodes')}) "
+        "with the albedo removed by Model 4; with a constant 0.29 onboard "
+        f"{row('css', 'model4', 'ekf', 'photodiodes+albedo:constant')} deg "
+        "(fig21c_css_albedo_in_model.png).",
     ]
 
 
 def _report(out, t4, cost, t5, t6, stds, runs, seeds, timings, maps):
     lines = (_intro_lines(runs, seeds, maps) + _scenario1_lines(stds) + _table4_lines(t4, cost)
              + ["## Attitude estimation (Fig. 20, 21, Table 5)", ""])
-    for fig in ("fig20a_tam_css_model4", "fig20b_tam_css_ar", "fig21a_css_model4", "fig21b_css_ar"):
+    for fig in ("fig20a_tam_css_model4", "fig20b_tam_css_ar", "fig21a_css_model4", "fig21b_css_ar",
+                "fig21c_css_albedo_in_model"):
         lines += [f"![{fig}]({fig}.png)", ""]
     lines += _table5_lines(t5) + _table6_lines(t6, runs)
     lines += ["", "## Where and why our numbers differ", ""] + _differences(t5) + [

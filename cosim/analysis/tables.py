@@ -113,14 +113,26 @@ TABLE5_CASES = (
        for path in ("photodiodes", "vector")
        for sensors, method in (("tam_css", "ekf"), ("tam_css", "svd_ekf"), ("tam_css", "svd"),
                                ("css", "ekf"))
-       for correction in ("none", "exact", "model4", "ar")])
+       for correction in ("none", "exact", "model4", "ar")]
+    # the CSS-only EKF with the albedo in its measurement model: the onboard Table 1 lookup (the
+    # default), and the constant 0.29 that shows what a poor onboard model costs
+    + [("css", "model4", "ekf", "photodiodes+albedo"),
+       ("css", "model4", "ekf", "photodiodes+albedo:constant")])
+
+#: the css_measurement of a Table 5 case with the albedo in the filter's model -> onboard model
+ALBEDO_IN_MODEL = {"photodiodes+albedo": "lookup", "photodiodes+albedo:constant": "constant"}
 
 
 def table5_case_overrides(case):
     """The --set texts of a Table 5 case."""
     sensors, correction, method, path = case
+    onboard = ALBEDO_IN_MODEL.get(path)
+    if onboard is not None:
+        path = "photodiodes"
     out = [f'filter.method="{method}"', f'filter.sensors="{sensors}"',
            f'filter.css_measurement="{path}"']
+    if onboard is not None:
+        out += ["filter.albedo_in_model=true", f'filter.onboard_albedo="{onboard}"']
     if correction == "ar":
         out.append(f'ar.measurement="{path}"')
     return out

@@ -169,15 +169,7 @@ def propagate(sigma, bias, P, omega_start, omega_end, dt, gyro_noise_std, bias_r
     Phi = _fromiter(flat + _PHI_BOTTOM, float, 36).reshape(6, 6)
     q_att = (gyro_noise_std * dt * (1.0 + ss) / 4.0) ** 2
     q_bias = bias_rw_std ** 2 * dt
-    if P.shape[0] == 6:
-        P_new = Phi @ P @ Phi.T
-        P_new.flat[_DIAG] += (q_att, q_att, q_att, q_bias, q_bias, q_bias)
-    else:                              # further states (an albedo scale) are constant here
-        P_new = P.copy()
-        P_new[:6, :6] = Phi @ P[:6, :6] @ Phi.T
-        P_new[:6, 6:] = Phi @ P[:6, 6:]
-        P_new[6:, :6] = P_new[:6, 6:].T
-        P_new[range(6), range(6)] += (q_att, q_att, q_att, q_bias, q_bias, q_bias)
+    P_new = _propagate_covariance(Phi, P, (q_att, q_att, q_att, q_bias, q_bias, q_bias))
     # the composition returns |sigma| <= 1; P follows sigma's continuous path, so a set switched
     # there (the far set is the nearer one to where sigma started) is undone and switched here
     # with the covariance mapping
@@ -188,6 +180,21 @@ def propagate(sigma, bias, P, omega_start, omega_end, dt, gyro_noise_std, bias_r
     if far < near:
         s_new = (-n1 / nn, -n2 / nn, -n3 / nn)
     return shadow_switch(s_new, P_new)
+
+
+def _propagate_covariance(Phi, P, q):
+    """Phi P Phi^T + diag(q) on the first 6 states; further states (an albedo scale) are
+    constant over the step and only their cross-covariances are carried."""
+    if P.shape[0] == 6:
+        P_new = Phi @ P @ Phi.T
+        P_new.flat[_DIAG] += q
+        return P_new
+    P_new = P.copy()
+    P_new[:6, :6] = Phi @ P[:6, :6] @ Phi.T
+    P_new[:6, 6:] = Phi @ P[:6, 6:]
+    P_new[6:, :6] = P_new[:6, 6:].T
+    P_new[range(6), range(6)] += q
+    return P_new
 
 
 _PHI_BOTTOM = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0,
@@ -526,22 +533,8 @@ class AttitudeFilterCore(Stateful):
         B_meas = tuple(map(float, B_meas_B))
         B_ref = tuple(map(float, B_N))
         shadow, sun_distance = float(shadow), float(sun_distance)
-        if self.css_measurement == "vector":
-            yc, ya = tuple(map(float, y_corr_B)), tuple(map(float, albedo_B))
-            css = (yc[0] - ya[0], yc[1] - ya[1], yc[2] - ya[2])
-            css_ok = math.isfinite(sum(css))
-        else:
-            css = None
-            if currents is not None:
-                removed = albedo_currents if albedo_currents is not None else [0.0] * len(currents)
-                css = (list(map(float, currents)), list(map(float, removed)))
-            css_ok = css is not None
-            if self.onboard is not None:
-                r = tuple(map(float, r_BN_N)) if r_BN_N is not None else (math.nan,) * 3
-                gmst = float(gmst)
-                css_ok = css_ok and math.isfinite(sum(r) + gmst) and sum(v * v for v in r) > 0.0
-                d = float(sun_distance)
-                self.geometry = (r, tuple(r[i] + d * float(sHat_N[i]) for i in range(3)), gmst)
+        css, css_ok = self._css_input(y_corr_B, albedo_B, currents, albedo_currents, r_BN_N,
+                                      gmst, s_N, sun_distance)
         sun_ok = self.use_css and css_ok and math.isfinite(sum(s_N) + shadow + sun_distance) \
             and sun_distance > 0
         tam_ok = self.use_tam and math.isfinite(sum(B_meas) + sum(B_ref))
@@ -568,6 +561,27 @@ class AttitudeFilterCore(Stateful):
         self.P, repaired = repair_covariance(self.P)
         self.repairs += int(repaired)
         return self._publish(innov_css, innov_tam, innov_sigma)
+
+    def _css_input(self, y_corr_B, albedo_B, currents, albedo_currents, r_BN_N, gmst, s_N,
+                   sun_distance):
+        """(css, usable): the vector less the albedo vector, or (currents, albedo to remove);
+        with the albedo in the model, also the geometry the onboard model needs."""
+        if self.css_measurement == "vector":
+            yc, ya = tuple(map(float, y_corr_B)), tuple(map(float, albedo_B))
+            css = (yc[0] - ya[0], yc[1] - ya[1], yc[2] - ya[2])
+            return css, math.isfinite(sum(css))
+        css = None
+        if currents is not None:
+            removed = albedo_currents if albedo_currents is not None else [0.0] * len(currents)
+            css = (list(map(float, currents)), list(map(float, removed)))
+        ok = css is not None
+        if self.onboard is not None:
+            r = tuple(map(float, r_BN_N)) if r_BN_N is not None else (math.nan,) * 3
+            gmst = float(gmst)
+            ok = ok and math.isfinite(sum(r) + gmst) and sum(v * v for v in r) > 0.0
+            d = sun_distance
+            self.geometry = (r, tuple(r[i] + d * s_N[i] for i in range(3)), gmst)
+        return css, ok
 
     # --- EKF updates ----------------------------------------------------------------------------
     def _ekf_vector(self, x, y, factor, s_N, B_meas, B_ref):
