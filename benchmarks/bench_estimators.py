@@ -74,10 +74,11 @@ def main():
     r_low = [7.101e6 * v for v in s_N]
     I_alb, _ = onboard.currents(sigma, r_low, [1.496e11 * v for v in s_N], 0.0, jacobian=False)
     I_meas = [v + a for v, a in zip(direct_currents(c, s_B, 1.0), I_alb.tolist())]
-    for sensors in ("css", "tam_css"):
-        flt = AttitudeFilterCore(c, sensors=sensors, seed=1, init_error_deg=0.5, onboard=onboard)
+    for method, sensors in (("ekf", "css"), ("ekf", "tam_css"), ("mekf", "css")):
+        flt = AttitudeFilterCore(c, method=method, sensors=sensors, seed=1, init_error_deg=0.5,
+                                 onboard=onboard)
         flt.start(sigma, w)
-        rows.append((f"attitude filter ekf {sensors} albedo in model", per_step(
+        rows.append((f"attitude filter {method} {sensors} albedo in model", per_step(
             lambda k: flt.step(1.0, w, y_meas, B_meas, s_N, B_N, 1.0, 1.496e11, currents=I_meas,
                                r_BN_N=r_low, gmst=0.0), 2000), 1000))
         if flt.css_used < 10:

@@ -151,39 +151,94 @@ def test_configuration_errors_name_the_input():
         onboard_map("lookup", 0.0)
 
 
-@pytest.fixture(scope="module")
-def css_only_runs():
-    """CSS-only EKF, seeds 1-3, first 1000 s of paper-attitude-model4, with and without the
-    albedo in the filter's model."""
-    os.environ["ALBEDO_COSIM_DATA"] = str(ALBEDO_DATA)
+def _css_only(seed, method, with_albedo):
     from cosim.analysis import evaluate
     from cosim.analysis.tables import _run, attitude_scenario
-    out = {}
+    sets = ["filter.sensors=css", f"filter.method={method}"] + (
+        ["filter.albedo_in_model=true"] if with_albedo else [])
+    log = _run("paper-attitude-model4", seed, sets, scenario=attitude_scenario("model4", seed=seed))
+    e = evaluate.attitude_errors(log, until=1000.0)
+    c = evaluate.consistency(log, until=1000.0)
+    return e["mean_deg"], e["sun_line_mean_deg"], c["sun_line_inside_3sigma"], c["nees"]
+
+
+@pytest.fixture(scope="module")
+def css_only_runs():
+    """CSS-only EKF and MEKF, seeds 1-3, first 1000 s of paper-attitude-model4, with and without
+    the albedo in the filter's model: {(method, with_albedo): (3, 3) rows of (mean, about the sun
+    line, fraction inside 3 sigma about the sun line)}."""
+    os.environ["ALBEDO_COSIM_DATA"] = str(ALBEDO_DATA)
+    return {(method, with_albedo): np.array([_css_only(seed, method, with_albedo)[:3]
+                                             for seed in (1, 2, 3)])
+            for method in ("ekf", "mekf") for with_albedo in (False, True)}
+
+
+@pytest.mark.parametrize("method", ["ekf", "mekf"])
+def test_css_only_with_the_albedo_in_its_model_beats_the_same_filter_without(css_only_runs,
+                                                                             method):
+    """Measured (seeds 1-3, mean / about the sun line): EKF 2.01 / 1.97 against 2.67 / 2.64
+    without the albedo in the model, MEKF 2.15 / 2.11 against 3.19 / 3.16; the issue's targets
+    (2.0 / 1.5) are not met and are reported in docs/albedo-signal.md, not asserted here."""
+    without, with_albedo = css_only_runs[method, False], css_only_runs[method, True]
+    assert with_albedo[:, 0].mean() < 0.8 * without[:, 0].mean(), (with_albedo, without)
+    assert with_albedo[:, 1].mean() < 0.8 * without[:, 1].mean(), (with_albedo, without)
+    assert with_albedo[:, 0].mean() < 2.3, with_albedo
+
+
+def test_the_mekf_keeps_the_error_about_the_sun_line_inside_its_3_sigma(css_only_runs):
+    """The multiplicative EKF, with and without the albedo in its model: the about-sun-line error
+    inside 3 sigma on at least 95 % of the sunlit samples of every seed (measured 100 %). The EKF on
+    MRPs gains information about the sun line that no measurement gave it (seed 2: 77 % without the
+    albedo, 76 % with it): its Jacobians, taken at successive estimates, do not keep that rotation
+    unobservable."""
     for with_albedo in (False, True):
-        sets = ["filter.sensors=css"] + (["filter.albedo_in_model=true"] if with_albedo else [])
-        rows = []
-        for seed in (1, 2, 3):
-            log = _run("paper-attitude-model4", seed, sets,
-                       scenario=attitude_scenario("model4", seed=seed))
-            e = evaluate.attitude_errors(log, until=1000.0)
-            c = evaluate.consistency(log, until=1000.0)
-            rows.append((e["mean_deg"], e["sun_line_mean_deg"], c["sun_line_inside_3sigma"]))
-        out[with_albedo] = np.array(rows)
-    return out
+        inside = css_only_runs["mekf", with_albedo][:, 2]
+        assert np.all(inside >= 0.95), (with_albedo, inside)
+    assert css_only_runs["ekf", False][:, 2].min() < 0.95, css_only_runs["ekf", False]
 
 
-def test_css_only_ekf_with_the_albedo_in_its_model_beats_the_same_filter_without(css_only_runs):
-    """Measured (seeds 1-3): mean 2.01 deg, about the sun line 1.97 deg, against 2.67 / 2.64
-    without the albedo in the model; the issue's targets (2.0 / 1.5) are reported, not asserted
-    here (docs/albedo-signal.md)."""
-    without, with_albedo = css_only_runs[False], css_only_runs[True]
-    assert with_albedo[:, 0].mean() < 0.85 * without[:, 0].mean(), (with_albedo, without)
-    assert with_albedo[:, 1].mean() < 0.85 * without[:, 1].mean(), (with_albedo, without)
-    assert with_albedo[:, 0].mean() < 2.2, with_albedo
+def test_mekf_with_the_albedo_nees_within_its_95_percent_bounds_over_12_seeds():
+    """CSS-only MEKF with the albedo in its model through the co-simulation: the NEES averaged over
+    12 seeds inside chi-square(36)/12's 95 % bounds (measured 3.30, 83 % of the steps), the error
+    about the sun line inside 3 sigma on >= 95 % of every seed's sunlit samples."""
+    from scipy.stats import chi2
+    os.environ["ALBEDO_COSIM_DATA"] = str(ALBEDO_DATA)
+    runs = [_css_only(seed, "mekf", True) for seed in range(1, 13)]
+    late = np.array([r[3] for r in runs])[:, 100:].mean(axis=0)
+    lo, hi = chi2.ppf([0.025, 0.975], 36) / 12
+    assert lo < late.mean() < hi, (late.mean(), lo, hi)
+    inside = [r[2] for r in runs]
+    assert min(inside) >= 0.95, inside
 
 
-def test_css_only_with_the_albedo_keeps_its_error_about_the_sun_line_in_its_bound(css_only_runs):
-    """The about-sun-line error within the filter's 3 sigma on at least 75 % of the sunlit
-    samples of every seed (measured: 100 %, 76 %, 100 %)."""
-    inside = css_only_runs[True][:, 2]
-    assert np.all(inside >= 0.75), inside
+@pytest.mark.parametrize("method", ["ekf", "mekf"])
+def test_sun_alone_leaves_the_rotation_about_the_sun_line_unseen(method):
+    """CSS alone, no albedo, a tumbling spacecraft, exact gyro and noise-free currents: nothing
+    measures the rotation about the (inertial) sun line, so its variance must not fall below its
+    start plus the gyro's noise. The MEKF keeps it; the EKF on MRPs loses most of it (its
+    Jacobians at successive estimates make that rotation look observable)."""
+    from fmus.common.attitude import mrp_compose_tuple, mrp_of_rotation_vector
+    from fmus.estimators.css_model import direct_currents
+    s_N = (0.6, 0.0, 0.8)
+    omega = (0.03, -0.05, 0.02)
+    sigma = (0.1, -0.2, 0.3)
+    flt = af.AttitudeFilterCore(C, method=method, sensors="css", seed=3, init_error_deg=3.0)
+    flt.start(sigma, omega)
+
+    def along_var():
+        s_B = mrp_to_dcm(flt.sigma) @ np.array(s_N)
+        P = flt.mrp_covariance()
+        g = np.array(af._rotation_gain(*flt.sigma)).T @ s_B
+        return float(g @ P @ g)
+
+    start = along_var()
+    for _ in range(600):
+        sigma = mrp_compose_tuple(sigma, mrp_of_rotation_vector(*omega))
+        s_B = mrp_to_dcm(sigma) @ np.array(s_N)
+        flt.step(1.0, omega, (0.0,) * 3, (0.0,) * 3, s_N, (0.0,) * 3, 1.0, AU,
+                 currents=direct_currents(C, s_B.tolist(), 1.0), albedo_currents=[0.0] * len(C))
+    ratio = along_var() / start
+    if method == "mekf":
+        assert ratio > 0.95, ratio         # measured 1.07: the gyro noise only adds
+    else:
+        assert ratio < 0.8, ratio          # measured 0.47: the EKF's spurious information

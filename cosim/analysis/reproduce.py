@@ -29,7 +29,7 @@ from .tables import (CORRECTIONS, table4, table5,
 from ..runtime.scenario import load
 
 REFERENCES = {"Ref 1": ("2018-03-01T00:00:00Z", 2), "Ref 2": ("2018-07-01T00:00:00Z", 3)}
-METHOD_NAMES = {"svd": "SVD", "svd_ekf": "SVD-aided EKF", "ekf": "EKF"}
+METHOD_NAMES = {"svd": "SVD", "svd_ekf": "SVD-aided EKF", "ekf": "EKF", "mekf": "MEKF"}
 
 
 def _plt():
@@ -203,9 +203,12 @@ def _albedo_signal_figure(out, logs, seed):
     plt = _plt()
     fig, ax = plt.subplots(figsize=(9, 4))
     for case, label, colour in (
-            (("css", "model4", "ekf", "photodiodes"), "albedo removed (Model 4)", "tab:orange"),
-            (("css", "model4", "ekf", "photodiodes+albedo"), "albedo in the model (lookup)",
-             "tab:blue")):
+            (("css", "model4", "ekf", "photodiodes"), "EKF, albedo removed (Model 4)",
+             "tab:orange"),
+            (("css", "model4", "ekf", "photodiodes+albedo"), "EKF, albedo in the model",
+             "tab:blue"),
+            (("css", "model4", "mekf", "photodiodes+albedo"), "MEKF, albedo in the model",
+             "tab:green")):
         if case not in logs:
             continue
         log = logs[case]
@@ -430,7 +433,11 @@ def _differences(t5):
         f"{row('css', 'model4', 'ekf', 'photodiodes')} ({line('css', 'model4', 'ekf', 'photodiodes')}) "
         "with the albedo removed by Model 4; with a constant 0.29 onboard "
         f"{row('css', 'model4', 'ekf', 'photodiodes+albedo:constant')} deg "
-        "(fig21c_css_albedo_in_model.png).",
+        "(fig21c_css_albedo_in_model.png). The multiplicative EKF (MEKF), whose covariance keeps "
+        "the rotation about the sun line unobservable where nothing measures it (the EKF on MRPs "
+        "gains information about it that no measurement gave): "
+        f"{row('css', 'model4', 'mekf', 'photodiodes+albedo')} deg with the albedo in its model, "
+        f"{row('css', 'model4', 'mekf', 'photodiodes')} without.",
     ]
 
 

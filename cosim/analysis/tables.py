@@ -115,9 +115,12 @@ TABLE5_CASES = (
                                ("css", "ekf"))
        for correction in ("none", "exact", "model4", "ar")]
     # the CSS-only EKF with the albedo in its measurement model: the onboard Table 1 lookup (the
-    # default), and the constant 0.29 that shows what a poor onboard model costs
+    # default), and the constant 0.29 that shows what a poor onboard model costs; the
+    # multiplicative EKF without and with it
     + [("css", "model4", "ekf", "photodiodes+albedo"),
-       ("css", "model4", "ekf", "photodiodes+albedo:constant")])
+       ("css", "model4", "ekf", "photodiodes+albedo:constant"),
+       ("css", "model4", "mekf", "photodiodes"),
+       ("css", "model4", "mekf", "photodiodes+albedo")])
 
 #: the css_measurement of a Table 5 case with the albedo in the filter's model -> onboard model
 ALBEDO_IN_MODEL = {"photodiodes+albedo": "lookup", "photodiodes+albedo:constant": "constant"}

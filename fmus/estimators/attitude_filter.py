@@ -45,7 +45,7 @@ from .css_model import (SunFromCss, SunFromCurrents, flux_factor, photodiode_row
                         vector_and_jacobian)
 from .onboard_albedo import albedo_rows
 
-METHODS = ("ekf", "svd", "svd_ekf")
+METHODS = ("ekf", "mekf", "svd", "svd_ekf")
 SENSORS = ("tam_css", "css", "tam")
 CSS_MEASUREMENTS = ("photodiodes", "vector")
 
@@ -124,6 +124,41 @@ def shadow_switch(sigma, P):
     return -s / ss, P
 
 
+def rotation_increment(bias, omega_start, omega_end, dt):
+    """(phi, mean rate): the rotation vector [rad] the body turns by over ``dt`` [s] with the
+    gyro samples ``omega_start``, ``omega_end`` [rad/s] less ``bias`` at both ends, rate linear
+    between them: phi = (w0 + w1) dt / 2 + (w0 x w1) dt^2 / 12 (3 floats each)."""
+    b1, b2, b3 = map(float, bias)
+    o0 = tuple(map(float, omega_start))
+    o1 = tuple(map(float, omega_end))
+    a1, a2, a3 = o0[0] - b1, o0[1] - b2, o0[2] - b3
+    c1, c2, c3 = o1[0] - b1, o1[1] - b2, o1[2] - b3
+    m1, m2, m3 = 0.5 * (a1 + c1), 0.5 * (a2 + c2), 0.5 * (a3 + c3)
+    k = dt * dt / 12.0
+    return ((m1 * dt + k * (a2 * c3 - a3 * c2), m2 * dt + k * (a3 * c1 - a1 * c3),
+             m3 * dt + k * (a1 * c2 - a2 * c1)), (m1, m2, m3))
+
+
+def propagate_multiplicative(sigma, bias, P, omega_start, omega_end, dt, gyro_noise_std,
+                             bias_rw_std):
+    """The multiplicative EKF's propagation: the attitude as in :func:`propagate`, the covariance
+    of the body-frame rotation error dtheta (the truth is the estimate turned by dtheta) and the
+    bias error. The body turns by phi over the step, so dtheta_k+1 = C(phi) dtheta_k - dt db:
+    Phi = [[C(phi), -dt I], [0, I]] with C(phi) the rotation matrix of phi; Q as in propagate
+    (an angle error of gyro_noise_std dt per step). A rotation about a direction fixed in N stays
+    a rotation about it, whatever the estimate: what the measurements cannot see (the rotation
+    about the sun line, CSS alone) stays unseen. Returns (sigma (3,), P), sigma switched to
+    |sigma| <= 1 (P, in body-frame angles, does not change with the MRP set)."""
+    phi, _ = rotation_increment(bias, omega_start, omega_end, dt)
+    s_new = mrp_compose_tuple(tuple(map(float, sigma)), mrp_of_rotation_vector(*phi))
+    Phi = np.eye(6)
+    Phi[:3, :3] = mrp_to_dcm(mrp_of_rotation_vector(*phi))
+    Phi[:3, 3:] = -dt * np.eye(3)
+    q_att = (gyro_noise_std * dt) ** 2
+    q_bias = bias_rw_std ** 2 * dt
+    return np.array(s_new), _propagate_covariance(Phi, P, (q_att,) * 3 + (q_bias,) * 3)
+
+
 def propagate(sigma, bias, P, omega_start, omega_end, dt, gyro_noise_std, bias_rw_std):
     """Propagate the state and covariance over ``dt`` [s] with the gyro samples at both ends.
 
@@ -136,17 +171,9 @@ def propagate(sigma, bias, P, omega_start, omega_end, dt, gyro_noise_std, bias_r
     leave alone (their own process noise is the caller's). Returns (sigma (3,), P), sigma switched
     to the shadow set (and P mapped) when |sigma| > 1.
     """
-    b1, b2, b3 = map(float, bias)
-    o0 = tuple(map(float, omega_start))
-    o1 = tuple(map(float, omega_end))
-    a1, a2, a3 = o0[0] - b1, o0[1] - b2, o0[2] - b3
-    c1, c2, c3 = o1[0] - b1, o1[1] - b2, o1[2] - b3
-    m1, m2, m3 = 0.5 * (a1 + c1), 0.5 * (a2 + c2), 0.5 * (a3 + c3)
-    k = dt * dt / 12.0
+    phi, (m1, m2, m3) = rotation_increment(bias, omega_start, omega_end, dt)
     s1, s2, s3 = map(float, sigma)
-    s_new = mrp_compose_tuple((s1, s2, s3), mrp_of_rotation_vector(
-        m1 * dt + k * (a2 * c3 - a3 * c2), m2 * dt + k * (a3 * c1 - a1 * c3),
-        m3 * dt + k * (a1 * c2 - a2 * c1)))
+    s_new = mrp_compose_tuple((s1, s2, s3), mrp_of_rotation_vector(*phi))
     sw = s1 * m1 + s2 * m2 + s3 * m3
     ss = s1 * s1 + s2 * s2 + s3 * s3
     c = 1.0 - ss
@@ -202,6 +229,7 @@ _PHI_BOTTOM = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0,
 _fromiter = np.fromiter
 _DIAG = np.array([0, 7, 14, 21, 28, 35])          # flat indices of the diagonal of a 6x6
 _ZERO3 = (0.0, 0.0, 0.0)
+_IDENTITY3 = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
 _H_ATTITUDE = np.eye(3)          # the SVD-aided EKF's H = [I 0] (kalman_update: on sigma only)
 _array = np.array
 
@@ -425,8 +453,9 @@ class AttitudeFilterCore(Stateful):
                     albedo_rel_std=albedo_rel_std, albedo_scale_std0=albedo_scale_std0,
                     albedo_scale_rw_std=albedo_scale_rw_std,
                     albedo_model_rel_std=albedo_model_rel_std)
-        if onboard is not None and (css_measurement != "photodiodes" or method != "ekf"):
-            raise ConfigError("albedo_in_model needs method='ekf' and css_measurement="
+        if onboard is not None and (css_measurement != "photodiodes"
+                                    or method not in ("ekf", "mekf")):
+            raise ConfigError("albedo_in_model needs method='ekf' or 'mekf' and css_measurement="
                               f"'photodiodes' (got method={method!r}, css_measurement="
                               f"{css_measurement!r})")
         # the albedo in the measurement model: the onboard model and its scale, a 7th state
@@ -453,7 +482,9 @@ class AttitudeFilterCore(Stateful):
         self.rng = np.random.default_rng(int(seed))
         photodiodes = css_measurement == "photodiodes"
         self.sun_from_css = None
-        if method != "ekf":
+        # the multiplicative EKF keeps the covariance of the body-frame rotation error
+        self.multiplicative = method == "mekf"
+        if method in ("svd", "svd_ekf"):
             self.sun_from_css = SunFromCurrents(constellation) if photodiodes \
                 else SunFromCss(constellation)
         self.sigma = np.zeros(3)
@@ -483,7 +514,7 @@ class AttitudeFilterCore(Stateful):
         if css_measurement not in CSS_MEASUREMENTS:
             raise ConfigError(f"css_measurement={css_measurement!r}: choose one of "
                               f"{', '.join(CSS_MEASUREMENTS)}")
-        if method != "ekf" and sensors != "tam_css":
+        if method in ("svd", "svd_ekf") and sensors != "tam_css":
             raise ConfigError(f"method={method!r} needs two vector sensors: use sensors='tam_css' "
                               "(with one vector sensor only the ekf can estimate the attitude)")
         for name, value in positive.items():
@@ -500,7 +531,8 @@ class AttitudeFilterCore(Stateful):
         turn = mrp_of_rotation_vector(*(self.init_error * axis))
         self.sigma = np.array(mrp_compose_tuple(tuple(map(float, sigma_ref)), turn))
         self.bias = np.zeros(3)
-        s_std = max(self.init_error, math.radians(0.5)) / 4.0
+        # 1 sigma of the MRP (a rotation theta is about 4 sigma), or of the angle (mekf)
+        s_std = max(self.init_error, math.radians(0.5)) / (1.0 if self.multiplicative else 4.0)
         self.scale = 1.0
         self.P = np.diag([s_std ** 2] * 3 + [self.bias_std0 ** 2] * 3
                          + ([self.scale_std0 ** 2] if self.onboard is not None else []))
@@ -523,8 +555,10 @@ class AttitudeFilterCore(Stateful):
         if not math.isfinite(w[0] + w[1] + w[2]):
             self.skipped += 1              # no rate: hold the estimate, no update
             return self._publish(_ZERO3, _ZERO3)
-        self.sigma, self.P = propagate(self.sigma, self.bias, self.P, self.omega_prev, w, dt,
-                                       self.gyro_noise_std, self.bias_rw_std)
+        move = propagate_multiplicative if self.multiplicative else propagate
+        self.sigma, self.P = move(self.sigma, self.bias, self.P, self.omega_prev, w, dt,
+                                  self.gyro_noise_std, self.bias_rw_std)
+        sigma_before = self.sigma
         if self.onboard is not None:
             self.P[6, 6] += self.scale_rw_std ** 2 * dt
         self.omega_prev = w
@@ -544,7 +578,7 @@ class AttitudeFilterCore(Stateful):
         factor = flux_factor(shadow, sun_distance) if sun_ok else 0.0
         x = np.concatenate([self.sigma, self.bias] + ([[self.scale]] if self.onboard else []))
         innov_sigma = _ZERO3
-        if self.method == "ekf":
+        if self.method in ("ekf", "mekf"):
             update = self._ekf_vector if self.css_measurement == "vector" else self._ekf_photodiodes
             if self.onboard is not None:
                 update = self._ekf_albedo
@@ -557,7 +591,13 @@ class AttitudeFilterCore(Stateful):
         self.sigma, self.bias = x[:3], x[3:6]
         if self.onboard is not None:
             self.scale = float(x[6])
-        self.sigma, self.P = shadow_switch(self.sigma, self.P)
+        if self.multiplicative:
+            # the update's first three states are the rotation error dtheta: turn by it
+            turn = (x[:3] - sigma_before).tolist()
+            self.sigma = np.array(mrp_compose_tuple(tuple(sigma_before.tolist()),
+                                                    mrp_of_rotation_vector(*turn)))
+        else:
+            self.sigma, self.P = shadow_switch(self.sigma, self.P)
         self.P, repaired = repair_covariance(self.P)
         self.repairs += int(repaired)
         return self._publish(innov_css, innov_tam, innov_sigma)
@@ -590,7 +630,7 @@ class AttitudeFilterCore(Stateful):
         if y is None and B_meas is None:
             return x, innov_css, innov_tam
         sigma = tuple(map(float, self.sigma))
-        G = _rotation_gain(*sigma)        # shared by both Jacobians, see rotated_jacobian
+        G = self._gain(sigma)             # shared by both Jacobians, see rotated_jacobian
         flat, innov = [], []
         if y is not None:
             s_B = mrp_rotate(sigma, s_N)
@@ -638,7 +678,7 @@ class AttitudeFilterCore(Stateful):
         the magnetometer gated as a whole, then one Kalman update with all that passed."""
         innov_css, innov_tam = _ZERO3, _ZERO3
         sigma = tuple(map(float, self.sigma))
-        G = _rotation_gain(*sigma)
+        G = self._gain(sigma)
         rows, innov, var = [], [], []
         self.css_used = 0
         if css is not None:
@@ -687,7 +727,7 @@ class AttitudeFilterCore(Stateful):
         gated one by one, and the magnetometer, then one Kalman update."""
         innov_css, innov_tam = _ZERO3, _ZERO3
         sigma = tuple(map(float, self.sigma))
-        G = _rotation_gain(*sigma)
+        G = self._gain(sigma)
         blocks, innov, var = [], [], []
         self.css_used = 0
         if css is not None:
@@ -798,6 +838,19 @@ class AttitudeFilterCore(Stateful):
         self.rejected += 0 if ok else 1
         return x, innov
 
+    def _gain(self, sigma):
+        """The Jacobian rows' right factor: G = d theta / d sigma on MRPs, the identity on the
+        multiplicative EKF's rotation error."""
+        return _IDENTITY3 if self.multiplicative else _rotation_gain(*sigma)
+
+    def mrp_covariance(self):
+        """(3, 3) covariance of the MRP: P[:3, :3], or from the rotation error's (mekf)
+        B P_theta B^T / 16."""
+        if not self.multiplicative:
+            return self.P[:3, :3]
+        B = mrp_kinematics(self.sigma)
+        return B @ self.P[:3, :3] @ B.T / 16.0
+
     def _publish(self, innov_css, innov_tam, innov_sigma=_ZERO3):
         out = self.values
         out["sigma_BN_est"] = self.sigma.tolist()
@@ -806,8 +859,9 @@ class AttitudeFilterCore(Stateful):
         out["omega_est_B"] = [float(w[0]) - b[0], float(w[1]) - b[1], float(w[2]) - b[2]]
         out["gyro_bias_est_B"] = b
         diag = self.P.diagonal().tolist()
-        out["P_sigma_diag"], out["P_bias_diag"] = diag[:3], diag[3:6]
-        P = self.P
+        P = self.mrp_covariance()
+        out["P_sigma_diag"] = [float(P[0, 0]), float(P[1, 1]), float(P[2, 2])]
+        out["P_bias_diag"] = diag[3:6]
         out["P_sigma_offdiag"] = [float(P[0, 1]), float(P[0, 2]), float(P[1, 2])]
         out["innov_css_B"] = list(map(float, innov_css))
         out["innov_tam_B"] = list(map(float, innov_tam))

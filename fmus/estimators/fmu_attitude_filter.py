@@ -34,8 +34,9 @@ OUTPUTS = {
 }
 
 _PARAMS = {
-    "method": ("ekf", "", "ekf, svd or svd_ekf (SVD-aided EKF)"),
-    "sensors": ("tam_css", "", "tam_css (magnetometer and CSS), css (CSS only, ekf) or tam "
+    "method": ("ekf", "", "ekf (EKF on MRPs), mekf (multiplicative EKF: the covariance of the "
+               "body-frame rotation error), svd or svd_ekf (SVD-aided EKF)"),
+    "sensors": ("tam_css", "", "tam_css (magnetometer and CSS), css (CSS only, ekf or mekf) or tam "
                 "(gyro and magnetometer only, the baseline)"),
     "css_measurement": ("photodiodes", "", "photodiodes (each current I less I_albedo) or "
                         "vector (the paper's Eq. 25: y_corr_B less albedo_B)"),
