@@ -453,18 +453,8 @@ class AttitudeFilterCore(Stateful):
                     albedo_rel_std=albedo_rel_std, albedo_scale_std0=albedo_scale_std0,
                     albedo_scale_rw_std=albedo_scale_rw_std,
                     albedo_model_rel_std=albedo_model_rel_std)
-        if onboard is not None and (css_measurement != "photodiodes"
-                                    or method not in ("ekf", "mekf")):
-            raise ConfigError("albedo_in_model needs method='ekf' or 'mekf' and css_measurement="
-                              f"'photodiodes' (got method={method!r}, css_measurement="
-                              f"{css_measurement!r})")
-        # the albedo in the measurement model: the onboard model and its scale, a 7th state
-        self.onboard = onboard
-        self.scale_std0 = float(albedo_scale_std0)
-        self.scale_rw_std = float(albedo_scale_rw_std)
-        self.model_rel_std = float(albedo_model_rel_std)
-        self.scale = 1.0
-        self.geometry = None
+        self._albedo_in_model(onboard, method, css_measurement, albedo_scale_std0,
+                              albedo_scale_rw_std, albedo_model_rel_std)
         self.constellation = constellation
         self.method, self.sensors, self.css_measurement = method, sensors, css_measurement
         self.use_css = sensors in ("tam_css", "css")
@@ -504,6 +494,21 @@ class AttitudeFilterCore(Stateful):
                        "skipped": [0.0], "rejected": [0.0], "repairs": [0.0],
                        "css_used": [0.0], "css_skipped": [0.0], "css_rejected": [0.0],
                        "albedo_scale_est": [1.0], "P_albedo_scale": [0.0]}
+
+    def _albedo_in_model(self, onboard, method, css_measurement, scale_std0, scale_rw_std,
+                         model_rel_std):
+        """The albedo in the measurement model: the onboard model and its scale, a 7th state."""
+        if onboard is not None and (css_measurement != "photodiodes"
+                                    or method not in ("ekf", "mekf")):
+            raise ConfigError("albedo_in_model needs method='ekf' or 'mekf' and css_measurement="
+                              f"'photodiodes' (got method={method!r}, css_measurement="
+                              f"{css_measurement!r})")
+        self.onboard = onboard
+        self.scale_std0 = float(scale_std0)
+        self.scale_rw_std = float(scale_rw_std)
+        self.model_rel_std = float(model_rel_std)
+        self.scale = 1.0
+        self.geometry = None
 
     @staticmethod
     def _check(method, sensors, css_measurement, seed, **positive):
