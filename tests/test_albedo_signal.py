@@ -143,6 +143,8 @@ def test_configuration_errors_name_the_input():
     with pytest.raises(ConfigError, match="albedo_in_model needs method='ekf'"):
         af.AttitudeFilterCore(C, css_measurement="vector",
                               onboard=OnboardAlbedo(C, onboard_map("constant", 10.0)))
+    with pytest.raises(ConfigError, match="albedo_iterations=0 must be an integer from 1 to 20"):
+        af.AttitudeFilterCore(C, albedo_iterations=0)
     with pytest.raises(OnboardAlbedoError, match="onboard_map_file"):
         onboard_map("map")
     with pytest.raises(OnboardAlbedoError, match="onboard_albedo='table'"):
@@ -242,3 +244,29 @@ def test_sun_alone_leaves_the_rotation_about_the_sun_line_unseen(method):
         assert ratio > 0.95, ratio         # measured 1.07: the gyro noise only adds
     else:
         assert ratio < 0.8, ratio          # measured 0.47: the EKF's spurious information
+
+
+def test_an_iterated_update_counts_each_sample_once():
+    """albedo_iterations = 4 against 1 on the same noise-free readings from a 4 deg error: the
+    same counters (the samples used, refused and skipped counted once, not per iteration), and
+    both within a degree of the truth after three steps (measured 0.23 and 0.30 deg: iterating
+    does not by itself land nearer)."""
+    from fmus.estimators.css_model import direct_currents
+    model = OnboardAlbedo(C, onboard_map("lookup", 3.0))
+    rng = np.random.default_rng(11)
+    r, sigma, s_N, gmst = _position(rng, 30.0), tuple(_attitude(rng)), (1.0, 0.0, 0.0), 0.3
+    s_B = (mrp_to_dcm(sigma) @ np.array(s_N)).tolist()
+    I_alb, _ = model.currents(np.array(sigma), r, SUN, gmst, jacobian=False)
+    currents = (np.array(direct_currents(C, s_B, 1.0)) + I_alb).tolist()
+    errors = {}
+    for n in (1, 4):
+        flt = af.AttitudeFilterCore(C, method="mekf", sensors="css", onboard=model, seed=2,
+                                    init_error_deg=4.0, albedo_iterations=n, gate=0.0)
+        flt.start(sigma, (0.0,) * 3)
+        for _ in range(3):
+            flt.step(1.0, (0.0,) * 3, (0.0,) * 3, (0.0,) * 3, s_N, (0.0,) * 3, 1.0, AU,
+                     currents=currents, r_BN_N=r.tolist(), gmst=gmst)
+        errors[n] = (math.degrees(af.attitude_error(flt.sigma, sigma)[0]), flt.css_used,
+                     flt.css_rejected, flt.css_skipped)
+    assert errors[1][1:] == errors[4][1:], errors
+    assert errors[1][0] < 1.0 and errors[4][0] < 1.0, errors

@@ -93,14 +93,17 @@ def test_run_scenario_api_returns_numpy_signals(tmp_path):
 
 
 def _user_fmu(tmp_path):
-    """A user's FMU built with pythonfmu directly, not by albedo-cosim's build."""
-    from pythonfmu.builder import FmuBuilder
-
-    saved = list(sys.path)
-    try:
-        return FmuBuilder.build_FMU(HERE / "slaves" / "spin_dynamics.py", dest=tmp_path)
-    finally:
-        sys.path[:] = saved
+    """A user's FMU built with pythonfmu directly, not by albedo-cosim's build, in a fresh
+    interpreter: a test process that already loaded a pythonfmu FMU may import the copy of
+    pythonfmu (without binaries) that FMU put on sys.path."""
+    code = ("import sys; from pythonfmu.builder import FmuBuilder; "
+            "print(FmuBuilder.build_FMU(sys.argv[1], dest=sys.argv[2]))")
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    done = subprocess.run([sys.executable, "-c", code, str(HERE / "slaves" / "spin_dynamics.py"),
+                           str(tmp_path)], capture_output=True, text=True, env=env,
+                          cwd=str(tmp_path))
+    assert done.returncode == 0, done.stderr
+    return Path(done.stdout.strip().splitlines()[-1])
 
 
 def _scenario_file(tmp_path, body):

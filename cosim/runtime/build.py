@@ -64,6 +64,18 @@ def _extras(model, folder, constellation, albedo_map):
     return files
 
 
+def _check_inputs(model, constellation, albedo_map):
+    """Read the constellation and the map ``model`` would bundle (ConstellationError,
+    AlbedoMapError, DataError on a bad one)."""
+    from fmus.css_albedo.constellation import Constellation
+    from fmus.css_albedo.maps import AlbedoMap
+
+    if model in USES_CONSTELLATION and constellation:
+        Constellation.from_toml(constellation)
+    if albedo_map and model == "CssAlbedo":
+        AlbedoMap.from_file(albedo_map)
+
+
 def source_digest():
     """12 hex digits over the ``fmus`` package's sources, this build module and the pythonfmu
     version: the private name of an FMU's code, and part of the FMU cache's key."""
@@ -151,6 +163,8 @@ def build_fmu(model, out_dir=DEFAULT_OUT, constellation=None, albedo_map=None):
     if model not in SLAVES:
         raise BuildError(f"unknown FMU {model!r}; the project builds {sorted(SLAVES)}")
     if _shadowed():
+        # refuse bad inputs here, with their own errors, before handing over to a fresh process
+        _check_inputs(model, constellation, albedo_map)
         return _build_in_subprocess(model, out_dir, constellation, albedo_map)
     from pythonfmu.builder import FmuBuilder
 

@@ -446,7 +446,8 @@ class AttitudeFilterCore(Stateful):
                  bias_rw_std=1e-7, tam_noise_std=300e-9, css_noise_std=0.02, css_model_std=0.03,
                  gate=25.0, init_error_deg=5.0, bias_std0=1e-3, shadow_min=0.05, seed=0,
                  css_measurement="photodiodes", albedo_rel_std=1.0, onboard=None,
-                 albedo_scale_std0=0.3, albedo_scale_rw_std=0.012, albedo_model_rel_std=1.05):
+                 albedo_scale_std0=0.3, albedo_scale_rw_std=0.012, albedo_model_rel_std=1.05,
+                 albedo_iterations=1):
         self._check(method, sensors, css_measurement, seed, gyro_noise_std=gyro_noise_std,
                     tam_noise_std=tam_noise_std, css_noise_std=css_noise_std,
                     css_model_std=css_model_std, bias_rw_std=bias_rw_std, bias_std0=bias_std0,
@@ -454,7 +455,7 @@ class AttitudeFilterCore(Stateful):
                     albedo_scale_rw_std=albedo_scale_rw_std,
                     albedo_model_rel_std=albedo_model_rel_std)
         self._albedo_in_model(onboard, method, css_measurement, albedo_scale_std0,
-                              albedo_scale_rw_std, albedo_model_rel_std)
+                              albedo_scale_rw_std, albedo_model_rel_std, albedo_iterations)
         self.constellation = constellation
         self.method, self.sensors, self.css_measurement = method, sensors, css_measurement
         self.use_css = sensors in ("tam_css", "css")
@@ -496,8 +497,11 @@ class AttitudeFilterCore(Stateful):
                        "albedo_scale_est": [1.0], "P_albedo_scale": [0.0]}
 
     def _albedo_in_model(self, onboard, method, css_measurement, scale_std0, scale_rw_std,
-                         model_rel_std):
+                         model_rel_std, iterations):
         """The albedo in the measurement model: the onboard model and its scale, a 7th state."""
+        if isinstance(iterations, bool) or int(iterations) != iterations or not 1 <= iterations <= 20:
+            raise ConfigError(f"albedo_iterations={iterations!r} must be an integer from 1 to 20")
+        self.iterations = int(iterations)
         if onboard is not None and (css_measurement != "photodiodes"
                                     or method not in ("ekf", "mekf")):
             raise ConfigError("albedo_in_model needs method='ekf' or 'mekf' and css_measurement="
@@ -729,26 +733,62 @@ class AttitudeFilterCore(Stateful):
     def _ekf_albedo(self, x, css, factor, s_N, B_meas, B_ref):
         """Per-photodiode update with the albedo in the measurement model (7 states: sigma, bias,
         the onboard albedo's scale): every photodiode the sun or the onboard albedo reaches,
-        gated one by one, and the magnetometer, then one Kalman update."""
-        innov_css, innov_tam = _ZERO3, _ZERO3
-        sigma = tuple(map(float, self.sigma))
+        gated one by one, and the magnetometer. Iterated (``iterations`` > 1, Gauss-Newton on the
+        prior): the rows are taken again at the updated estimate until its change is below
+        1e-6 rad, dx_i+1 = K_i (z - h(x_i) + H_i dx_i) with the prior's covariance."""
+        prior = self.P
+        dx = np.zeros(7)
+        innov_css = innov_tam = _ZERO3
+        for i in range(self.iterations):
+            sigma_i = self._iterate_attitude(dx[:3])
+            e, H, R, innov_css, innov_tam = self._albedo_measurements(
+                sigma_i, self.scale + dx[6], css, factor, s_N, B_meas, B_ref, count=i == 0)
+            if e.size == 0:
+                return x, innov_css, innov_tam
+            new, P, ok, _ = kalman_update(np.zeros(7), prior, e + H @ dx, H, R, 0.0)
+            if not ok:
+                self.rejected += 1
+                return x, innov_css, innov_tam
+            step = float(np.abs(new[:3] - dx[:3]).max())
+            dx = new
+            if step < 1e-6:
+                break
+        self.P = P
+        return x + dx, innov_css, innov_tam
+
+    def _iterate_attitude(self, d):
+        """The attitude (3 floats) of the update's iterate ``d``: the prior turned by the rotation
+        d (mekf) or moved by the MRP change d (ekf)."""
+        prior = tuple(map(float, self.sigma))
+        if not d.any():
+            return prior
+        if self.multiplicative:
+            return mrp_compose_tuple(prior, mrp_of_rotation_vector(*d.tolist()))
+        return tuple((self.sigma + d).tolist())
+
+    def _albedo_measurements(self, sigma, scale, css, factor, s_N, B_meas, B_ref, count=True):
+        """(innovations (m,), rows (m, 7), R (m, m), innov_css, innov_tam) at the attitude
+        ``sigma`` and onboard scale ``scale``: the photodiodes that pass their gate, then the
+        magnetometer if it passes its own (both gates with the prior's covariance); the counters
+        of skipped and refused samples are kept with ``count`` (the first iteration)."""
         G = self._gain(sigma)
         blocks, innov, var = [], [], []
+        innov_css, innov_tam = _ZERO3, _ZERO3
         self.css_used = 0
         if css is not None:
             r_N, r_S, gmst = self.geometry
-            I_alb, W = self.onboard.currents(self.sigma, r_N, r_S, gmst)
-            model_var = (self.model_rel_std * self.scale * I_alb) ** 2
+            I_alb, W = self.onboard.currents(np.array(sigma), r_N, r_S, gmst)
+            model_var = (self.model_rel_std * scale * I_alb) ** 2
             e, rows, R, used, nan = photodiode_albedo_rows(
-                self.constellation, sigma, G, s_N, factor, css[0], I_alb, W, self.scale,
+                self.constellation, sigma, G, s_N, factor, css[0], I_alb, W, scale,
                 math.sqrt(self.css_var), model_var, 3.0 * self._sun_direction_std(G, s_N))
-            self.css_skipped += nan
+            self.css_skipped += nan if count else 0
             if e.size:
                 H = np.zeros((e.size, 7))
                 H[:, :3], H[:, 6] = rows[:, :3], rows[:, 3]
                 S = np.einsum("ij,jk,ik->i", H, self.P, H) + R
                 ok = (e * e <= self.gate * S) if self.gate > 0.0 else np.ones(e.size, bool)
-                self.css_rejected += int(e.size - ok.sum())
+                self.css_rejected += int(e.size - ok.sum()) if count else 0
                 blocks.append(H[ok])
                 innov += e[ok].tolist()
                 var += R[ok].tolist()
@@ -763,18 +803,15 @@ class AttitudeFilterCore(Stateful):
                 H[:, :3] = H_tam
                 blocks.append(H)
                 innov += e_tam
-            else:
+            elif count:
                 self.rejected += 1
-        if not innov:
-            return x, innov_css, innov_tam
         m = len(innov)
         R = np.zeros((m, m))
         R[range(n_css), range(n_css)] = var
         if m > n_css:
             R[n_css:, n_css:] = self.R_tam
-        x, self.P, ok, _ = kalman_update(x, self.P, np.array(innov), np.vstack(blocks), R, 0.0)
-        self.rejected += 0 if ok else 1
-        return x, innov_css, innov_tam
+        H = np.vstack(blocks) if blocks else np.zeros((0, 7))
+        return np.array(innov), H, R, innov_css, innov_tam
 
     # --- single frame ---------------------------------------------------------------------------
     def _sun_direction(self, css, factor):
