@@ -197,11 +197,11 @@ def _attitude_figures(out, logs, seed):
 
 
 def _albedo_signal_figure(out, logs, seed):
-    """Fig. 21 with the albedo as a signal: the CSS-only EKF's error and its part about the sun
-    line, with the albedo removed (Model 4) and with it in the filter's model (the Table 1 lookup
-    onboard), one seed."""
+    """Fig. 21 with the albedo as a signal, one seed: the CSS-only filters' error (top) and its
+    part about the sun line with the filter's own 3 sigma about it (bottom), with the albedo
+    removed (Model 4) and with it in the filter's model (the Table 1 lookup onboard)."""
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(9, 4))
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True)
     for case, label, colour in (
             (("css", "model4", "ekf", "photodiodes"), "EKF, albedo removed (Model 4)",
              "tab:orange"),
@@ -211,21 +211,25 @@ def _albedo_signal_figure(out, logs, seed):
              "tab:green")):
         if case not in logs:
             continue
-        log = logs[case]
-        e = evaluate.attitude_errors(log)
-        c = evaluate.consistency(log, until=1000.0)
+        e = evaluate.attitude_errors(logs[case])
+        c = evaluate.consistency(logs[case], until=1000.0)
         t = np.arange(len(e["series_deg"]))
-        ax.plot(t, e["series_deg"], color=colour, label=f"{label}: error (mean "
-                f"{e['mean_deg']:.2f} deg)")
-        ax.plot(t, np.abs(c["sun_line_deg"][:t.size]), color=colour, ls="--",
-                label=f"{label}: about the sun line ({e['sun_line_mean_deg']:.2f} deg)")
-        ax.fill_between(t, 0.0, 3.0 * c["sun_line_std_deg"][:t.size], color=colour, alpha=0.12)
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("attitude error [deg]")
-    ax.set_title(f"CSS-only EKF: the albedo as a signal (shaded: 3 sigma about the sun line; "
-                 f"seed {seed})")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
+        top.plot(t, e["series_deg"], color=colour, label=f"{label} (mean {e['mean_deg']:.2f} deg)")
+        bottom.plot(t, c["sun_line_deg"][:t.size], color=colour,
+                    label=f"{label} (mean |.| {e['sun_line_mean_deg']:.2f} deg)")
+        bound = 3.0 * c["sun_line_std_deg"][:t.size]
+        bottom.plot(t, bound, color=colour, ls=":", lw=1)
+        bottom.plot(t, -bound, color=colour, ls=":", lw=1)
+    top.set_ylabel("attitude error [deg]")
+    top.set_title(f"CSS-only attitude: the albedo as a signal (seed {seed})")
+    bottom.set_ylabel("about the sun line [deg]")
+    bottom.set_xlabel("time [s]")
+    bottom.set_ylim(-8.0, 8.0)
+    bottom.text(0.01, 0.93, "dotted: each filter's own +/- 3 sigma", transform=bottom.transAxes,
+                fontsize=8)
+    for ax, where in ((top, "upper right"), (bottom, "lower right")):
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8, loc=where)
     fig.tight_layout()
     fig.savefig(out / "fig21c_css_albedo_in_model.png", dpi=110)
     plt.close(fig)
