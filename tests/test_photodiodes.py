@@ -174,5 +174,8 @@ def test_ar_per_photodiode_learns_a_dark_photodiodes_albedo_and_holds_on_nan():
             errors.append(out["I_albedo_est"][dark[1]] - a)
             raw.append(I[dark[1]] - a)
     assert out["skipped"] == [1.0]
+    assert out["albedo_visible"] == [1.0]          # the sunlit ground below, reported
+    night = core.step(values, [0.0] * 3, s_N, 1.0, 1.496e11, [-7.1e6, 0.0, 0.0])
+    assert night["albedo_visible"] == [0.0] and night["I_albedo_est"] == [0.0] * len(C)
     rms, rms_raw = np.sqrt(np.mean(np.square(errors))), np.sqrt(np.mean(np.square(raw)))
     assert rms < 0.5 * rms_raw, (rms, rms_raw)      # at least twice better than the readings

@@ -628,4 +628,5 @@ class PhotodiodeAlbedoCore(Stateful):
         sums = _add(self.phi, 0).tolist()
         out["ar_phi_sum"] = [sum(sums) / len(sums), min(sums), max(sums)]
         out["skipped"] = [float(self.skipped)]
+        out["albedo_visible"] = [1.0 if self.visible else 0.0]
         out["updated"] = [float(count)]
