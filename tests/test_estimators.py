@@ -297,8 +297,8 @@ def _simulate_filter(seed, steps=400, method="ekf", sensors="tam_css"):
 def test_ekf_is_consistent_nees_within_its_95_percent_bounds(method):
     """The EKF on MRPs and the multiplicative EKF (covariance of the body-frame rotation error,
     reported as the MRP's): the NEES averaged over 12 runs and the steps inside chi-square(36)/12's
-    95 % bounds. Per step, the EKF is inside on 85 % of the steps, the MEKF on 76 % (both a little
-    overconfident here, mean 3.9 and 4.0, above the bound on 15 % and 24 % of the steps)."""
+    95 % bounds. Per step, the EKF is inside on 85 % of the steps, the MEKF on 73 % (both a little
+    overconfident here, mean 3.9 and 4.0, above the bound on 15 % and 27 % of the steps)."""
     from scipy.stats import chi2
     runs = 12
     all_nees = np.array([_simulate_filter(seed, method=method)[0] for seed in range(runs)])

@@ -540,8 +540,10 @@ class AttitudeFilterCore(Stateful):
         turn = mrp_of_rotation_vector(*(self.init_error * axis))
         self.sigma = np.array(mrp_compose_tuple(tuple(map(float, sigma_ref)), turn))
         self.bias = np.zeros(3)
-        # 1 sigma of the MRP (a rotation theta is about 4 sigma), or of the angle (mekf)
-        s_std = max(self.init_error, math.radians(0.5)) / (1.0 if self.multiplicative else 4.0)
+        # 1 sigma of the MRP (a rotation theta is about 4 sigma); the MEKF's of the angle about
+        # each axis: an error of init_error about a random axis is init_error / sqrt(3) per axis
+        theta0 = max(self.init_error, math.radians(0.5))
+        s_std = theta0 / math.sqrt(3.0) if self.multiplicative else theta0 / 4.0
         self.scale = 1.0
         self.P = np.diag([s_std ** 2] * 3 + [self.bias_std0 ** 2] * 3
                          + ([self.scale_std0 ** 2] if self.onboard is not None else []))
