@@ -431,12 +431,12 @@ class AttitudeFilterCore(Stateful):
     state, the onboard albedo's scale (starts at 1 with ``albedo_scale_std0`` (0.3), a random walk
     of ``albedo_scale_rw_std`` [1/sqrt(s)] (0.012)); each photodiode's reading predicted with the
     onboard albedo at the estimated attitude (:func:`photodiode_albedo_rows`), its error
-    ``albedo_model_rel_std`` (1.05) times the scaled onboard current. The three numbers were
-    measured by examples/identify_onboard_albedo.py (the Table 1 lookup on 3 deg against CERES 2018
-    clear sky along the paper trajectory, seed 1, 6000 s): the scale fitted per 100 s spreads by
-    0.28 and changes by 0.012 / sqrt(s); after it the relative error is 0.13 RMS with a step-to-step
-    correlation of 0.970, a white-noise equivalent of 0.13 sqrt(1.97 / 0.03) = 1.05, and errors of
-    different photodiodes are uncorrelated (-0.015).
+    ``albedo_model_rel_std`` (1.68) times the scaled onboard current. The three numbers were
+    measured by examples/identify_onboard_albedo.py (the Table 1 lookup on 3 deg with the 12 deg
+    edge against CERES 2018 clear sky along the paper trajectory, seed 1, 6000 s): the scale fitted
+    per 100 s spreads by 0.28 and changes by 0.012 / sqrt(s); after it the relative error is 0.126
+    RMS with a step-to-step correlation of 0.989, a white-noise equivalent of
+    0.126 sqrt(1.989 / 0.011) = 1.68, and errors of different photodiodes are uncorrelated (-0.017).
     """
 
     STATE = ("sigma", "bias", "scale", "P", "omega_prev", "skipped", "rejected", "repairs",
@@ -446,7 +446,7 @@ class AttitudeFilterCore(Stateful):
                  bias_rw_std=1e-7, tam_noise_std=300e-9, css_noise_std=0.02, css_model_std=0.03,
                  gate=25.0, init_error_deg=5.0, bias_std0=1e-3, shadow_min=0.05, seed=0,
                  css_measurement="photodiodes", albedo_rel_std=1.0, onboard=None,
-                 albedo_scale_std0=0.3, albedo_scale_rw_std=0.012, albedo_model_rel_std=1.05,
+                 albedo_scale_std0=0.3, albedo_scale_rw_std=0.012, albedo_model_rel_std=1.68,
                  albedo_iterations=1):
         self._check(method, sensors, css_measurement, seed, gyro_noise_std=gyro_noise_std,
                     tam_noise_std=tam_noise_std, css_noise_std=css_noise_std,

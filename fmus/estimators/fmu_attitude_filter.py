@@ -60,7 +60,7 @@ _PARAMS = {
     "albedo_scale_rw_std": (0.012, "1/s0.5", "random walk density of the onboard albedo's scale"),
     "albedo_iterations": (1, "", "albedo_in_model: the update is iterated up to this many times "
                           "(Gauss-Newton: the rows taken again at the updated estimate); 1: an EKF"),
-    "albedo_model_rel_std": (1.05, "1", "error of the onboard albedo current, relative to it, 1 "
+    "albedo_model_rel_std": (1.68, "1", "error of the onboard albedo current, relative to it, 1 "
                              "sigma white-noise equivalent (see docs/albedo-signal.md)"),
 }
 

@@ -90,17 +90,19 @@ def onboard_map(model="lookup", grid_deg=2.0, albedo_constant=0.29, sky="clear",
 class OnboardAlbedo:
     """The onboard model of the albedo currents of a constellation (see the module docstring).
 
-    ``OnboardAlbedo(constellation, albedo_map, radius=R_EARTH_MEAN, edge_deg=4.0)``; call
-    :meth:`currents` per step.
+    ``OnboardAlbedo(constellation, albedo_map, radius=R_EARTH_MEAN, edge_deg=12.0)``; call
+    :meth:`currents` per step. ``edge_deg`` [deg]: the width of the smooth field-of-view edge
+    (against the hard-edged integral on 1 deg cells, the wider the closer over 2-12 deg:
+    docs/albedo-signal.md).
     """
 
-    def __init__(self, constellation, albedo_map, radius=R_EARTH_MEAN, edge_deg=4.0):
+    def __init__(self, constellation, albedo_map, radius=R_EARTH_MEAN, edge_deg=12.0):
         if not (0.0 < edge_deg < 30.0):
             raise OnboardAlbedoError(f"onboard_edge_deg={edge_deg} must be in (0, 30) deg")
         self.constellation = constellation
         self.map = albedo_map
         self.radius = float(radius)
-        self.normals_E, self.weight, self.cell_radius = _equal_area_cells(albedo_map, radius)
+        self.normals_E, self.weight = _equal_area_cells(albedo_map, radius)
         # the smooth step: f = x r(t), r rising from 0 to 1 over the angles fov +/- edge / 2
         fov = constellation.fov
         half = math.radians(edge_deg) / 2.0
@@ -110,10 +112,12 @@ class OnboardAlbedo:
         self.gain = constellation.i_max * constellation.scale            # [A] at 1 AU
 
     def cells(self, r_BN_N, r_SN_N, gmst):
-        """(a (m,) [1/sr-like, see the module], u_N (m, 3)) for the cells that are sunlit and
+        """(a (m,) [1], u_N (m, 3)) for the cells that are sunlit and
         seen from the spacecraft at ``r_BN_N`` [m] with the Sun at ``r_SN_N`` [m] (both from the
         Earth's centre, in N) and the sidereal angle ``gmst`` [rad]: their attitude-free weights
-        and unit directions from the spacecraft, in N."""
+        a_c = alpha_c dA_c / pi cos(sun at the cell) cos(spacecraft at the cell) / d_c^2 (a
+        fraction of the solar irradiance at the planet, per unit cosine at the photodiode) and
+        unit directions from the spacecraft, in N."""
         E = dcm_EN(float(gmst))
         r = E @ np.asarray(r_BN_N, dtype=float)
         s = E @ np.asarray(r_SN_N, dtype=float)
@@ -157,7 +161,7 @@ class OnboardAlbedo:
 
 
 def _equal_area_cells(albedo_map, radius):
-    """(normals_E (M, 3), weight (M,) = alpha dA / pi [m^2], cell_radius [rad]) of the map's grid
+    """(normals_E (M, 3), weight (M,) = alpha dA / pi [m^2]) of the map's grid
     with the longitudes of each latitude row merged in blocks of about 1 / cos(latitude) cells
     (a divisor of the row's cell count), so that the cells have about the same area everywhere:
     a lat-lon grid spends most of its cells near the poles, where they are small. A merged cell
@@ -181,7 +185,7 @@ def _equal_area_cells(albedo_map, radius):
         weight.append(albedo * area / math.pi)
     normals, weight = np.vstack(normals), np.concatenate(weight)
     keep = weight > 0.0                                 # cells with no albedo never contribute
-    return np.ascontiguousarray(normals[keep]), weight[keep], float(np.max(np.diff(lat_edges)))
+    return np.ascontiguousarray(normals[keep]), weight[keep]
 
 
 def albedo_rows(normals_B, W, G):
