@@ -112,7 +112,6 @@ def test_no_albedo_on_the_night_side_and_the_photodiodes_say_nothing_there():
 
 def test_albedo_rows_are_the_derivative_of_the_clipped_reading():
     """The filter's rows (sigma and scale) against central differences of the clipped mean."""
-    from fmus.estimators.ar import clipped_gaussian
     model = OnboardAlbedo(C, onboard_map("lookup", 3.0))
     rng = np.random.default_rng(5)
     r, sigma, s_N = _position(rng, 30.0), _attitude(rng), (1.0, 0.0, 0.0)
@@ -136,7 +135,6 @@ def test_albedo_rows_are_the_derivative_of_the_clipped_reading():
         assert np.allclose(rows[:, j], fd, rtol=1e-4, atol=1e-6), (j, rows[:, j], fd)
     fd_scale = (h(sigma, 1.2 + 1e-6)[0] - h(sigma, 1.2 - 1e-6)[0]) / 2e-6
     assert np.allclose(rows[:, 3], fd_scale, rtol=1e-4, atol=1e-8)
-    assert callable(clipped_gaussian)
 
 
 def test_configuration_errors_name_the_input():

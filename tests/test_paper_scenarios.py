@@ -151,21 +151,8 @@ def test_svd_bound_under_design_noise_is_above_the_papers_svd_and_falls_with_cle
 
 def _nees_series(log):
     """Per step NEES of the filter's MRP against the truth, with its logged covariance."""
-    est, tru = log.instance("filter"), log.instance("truth")
-    diag, off = est["P_sigma_diag"], est["P_sigma_offdiag"]
-    out = []
-    for k in range(len(est["time"])):
-        e, t = np.asarray(est["sigma_BN_est"][k]), np.asarray(tru["sigma_BN"][k])
-        shadow = -t / (t @ t)
-        if np.linalg.norm(e - shadow) < np.linalg.norm(e - t):
-            t = shadow
-        P = np.diag(diag[k])
-        P[0, 1] = P[1, 0] = off[k][0]
-        P[0, 2] = P[2, 0] = off[k][1]
-        P[1, 2] = P[2, 1] = off[k][2]
-        d = e - t
-        out.append(float(d @ np.linalg.solve(P, d)))
-    return np.array(out)
+    from cosim.analysis.evaluate import consistency
+    return consistency(log)["nees"]
 
 
 @pytest.mark.parametrize("correction", ["model4", "ar"])

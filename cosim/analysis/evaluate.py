@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from fmus.estimators.attitude_filter import attitude_error
+from fmus.estimators.attitude_filter import _rotation_gain, attitude_error
 
 
 def _window(data, until):
@@ -65,7 +65,7 @@ def attitude_errors(log, estimate="filter", truth="truth", css="css", until=1000
     return out
 
 
-def mrp_covariances(est, k):
+def mrp_covariance(est, k):
     """(3, 3) MRP covariance of the filter at log sample ``k`` from its logged diagonal and
     off-diagonal outputs (``est``: the filter's instance of a log)."""
     diag, off = est["P_sigma_diag"][k], est["P_sigma_offdiag"][k]
@@ -91,27 +91,20 @@ def consistency(log, estimate="filter", truth="truth", css="css", until=None):
         shadow = -t / (t @ t)
         if np.linalg.norm(e - shadow) < np.linalg.norm(e - t):
             t = shadow
-        P = mrp_covariances(est, k)
+        P = mrp_covariance(est, k)
         d = e - t
         nees.append(float(d @ np.linalg.solve(P, d)))
         _, vec = attitude_error(e, tru["sigma_BN"][k])
         s_B = np.asarray(sun[k], dtype=float)
         along.append(math.degrees(float(vec @ s_B)))
         # the rotation angle about s_B of a change d sigma is s^T G d sigma
-        G = _rotation_gain(e)
-        g = G.T @ s_B
+        g = np.array(_rotation_gain(*e.tolist())).T @ s_B
         std.append(math.degrees(math.sqrt(max(0.0, float(g @ P @ g)))))
     along, std = np.array(along), np.array(std)
     lit = np.linalg.norm(np.asarray(sun[:n], dtype=float), axis=1) > 0.5
     inside = float(np.mean(np.abs(along[lit]) <= 3.0 * std[lit])) if lit.any() else float("nan")
     return {"nees": np.array(nees), "sun_line_deg": along, "sun_line_std_deg": std,
             "sun_line_inside_3sigma": inside}
-
-
-def _rotation_gain(sigma):
-    """(3, 3) G = 4 B(sigma)^T / (1 + |sigma|^2)^2: the body rotation angle of a change d sigma."""
-    from fmus.estimators.attitude_filter import _rotation_gain as gain
-    return np.array(gain(*map(float, sigma)))
 
 
 def summary_lines(log, until=None):

@@ -668,6 +668,27 @@ class AttitudeFilterCore(Stateful):
         innov = (B_meas[0] - b_B[0], B_meas[1] - b_B[1], B_meas[2] - b_B[2])
         return innov, _cross_rows(b_B, G)
 
+    def _gated_tam(self, sigma, G, B_meas, B_ref, count=True):
+        """(innovation, rows) of the magnetometer if it is measured and passes its gate, else
+        None (a refusal counted in ``rejected`` when ``count``)."""
+        if B_meas is None:
+            return None
+        e_tam, H_tam = self._tam_rows(sigma, G, B_meas, B_ref)
+        if self._gated(np.array(H_tam), np.array(e_tam), self.R_tam):
+            return e_tam, H_tam
+        self.rejected += 1 if count else 0
+        return None
+
+    def _stacked_R(self, var, m):
+        """(m, m) R of the stacked update: the photodiodes' variances ``var`` on the diagonal,
+        then the magnetometer's R_tam for the rows after them."""
+        n_css = len(var)
+        R = np.zeros((m, m))
+        R[range(n_css), range(n_css)] = var
+        if m > n_css:
+            R[n_css:, n_css:] = self.R_tam
+        return R
+
     def _sun_direction_std(self, G, s_N):
         """[rad] 1-sigma uncertainty of the predicted sun direction in B: the attitude covariance
         G P_sigma G^T seen across the sun line, sqrt(trace([s x] P_theta [s x]^T)) (a rotation
@@ -712,22 +733,14 @@ class AttitudeFilterCore(Stateful):
                     folded = [folded[a] + e[j] * n[a] for a in range(3)]
                 innov_css = tuple(folded)
                 self.css_used = len(innov)
-        n_css = len(innov)
-        if B_meas is not None:
-            e_tam, H_tam = self._tam_rows(sigma, G, B_meas, B_ref)
-            if self._gated(np.array(H_tam), np.array(e_tam), self.R_tam):
-                innov_tam = e_tam
-                rows += H_tam
-                innov += e_tam
-            else:
-                self.rejected += 1
+        tam = self._gated_tam(sigma, G, B_meas, B_ref)
+        if tam is not None:
+            innov_tam = tam[0]
+            rows += tam[1]
+            innov += tam[0]
         if not innov:
             return x, innov_css, innov_tam
-        m = len(innov)
-        R = np.zeros((m, m))
-        R[range(n_css), range(n_css)] = var
-        if m > n_css:
-            R[n_css:, n_css:] = self.R_tam
+        R = self._stacked_R(var, len(innov))
         x, self.P, ok, _ = kalman_update(x, self.P, np.array(innov), np.array(rows), R, 0.0)
         self.rejected += 0 if ok else 1
         return x, innov_css, innov_tam
@@ -796,24 +809,15 @@ class AttitudeFilterCore(Stateful):
                 var += R[ok].tolist()
                 innov_css = tuple((e[ok] @ self.constellation.normals_B[used[ok]]).tolist())
                 self.css_used = int(ok.sum())
-        n_css = len(innov)
-        if B_meas is not None:
-            e_tam, H_tam = self._tam_rows(sigma, G, B_meas, B_ref)
-            if self._gated(np.array(H_tam), np.array(e_tam), self.R_tam):
-                innov_tam = e_tam
-                H = np.zeros((3, 7))
-                H[:, :3] = H_tam
-                blocks.append(H)
-                innov += e_tam
-            elif count:
-                self.rejected += 1
-        m = len(innov)
-        R = np.zeros((m, m))
-        R[range(n_css), range(n_css)] = var
-        if m > n_css:
-            R[n_css:, n_css:] = self.R_tam
+        tam = self._gated_tam(sigma, G, B_meas, B_ref, count)
+        if tam is not None:
+            innov_tam = tam[0]
+            H = np.zeros((3, 7))
+            H[:, :3] = tam[1]
+            blocks.append(H)
+            innov += tam[0]
         H = np.vstack(blocks) if blocks else np.zeros((0, 7))
-        return np.array(innov), H, R, innov_css, innov_tam
+        return np.array(innov), H, self._stacked_R(var, len(innov)), innov_css, innov_tam
 
     # --- single frame ---------------------------------------------------------------------------
     def _sun_direction(self, css, factor):

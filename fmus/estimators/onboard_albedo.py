@@ -176,8 +176,8 @@ def _equal_area_cells(albedo_map, radius):
         lat = 0.5 * (lat_edges[i] + lat_edges[i + 1])
         f = max(d for d in divisors if d <= max(1.0, 1.0 / max(math.cos(lat), 1e-9)))
         row = a[i].reshape(-1, f)
-        with np.errstate(invalid="ignore"):
-            albedo = np.where(np.isnan(row), 0.0, row).sum(axis=1) / f    # no data: 0
+        data = np.isfinite(row)
+        albedo = np.where(data, row, 0.0).sum(axis=1) / np.maximum(data.sum(axis=1), 1)
         lon = math.radians(albedo_map.lon0_deg) + (np.arange(n_lon // f) + 0.5) * f * dlon
         area = radius * radius * f * dlon * (math.sin(lat_edges[i + 1]) - math.sin(lat_edges[i]))
         normals.append(np.stack([math.cos(lat) * np.cos(lon), math.cos(lat) * np.sin(lon),
