@@ -151,12 +151,18 @@ def test_configuration_errors_name_the_input():
         onboard_map("lookup", 0.0)
 
 
+def _css_only_log(seed, method, with_albedo, scenario="model4"):
+    """The log of a CSS-only run of a paper attitude scenario; method None: the scenario's own."""
+    from cosim.analysis.tables import _run, attitude_scenario
+    sets = ["filter.sensors=css"] + ([f"filter.method={method}"] if method else []) + (
+        ["filter.albedo_in_model=true"] if with_albedo else [])
+    return _run(f"paper-attitude-{scenario}", seed, sets,
+                scenario=attitude_scenario(scenario, seed=seed))
+
+
 def _css_only(seed, method, with_albedo):
     from cosim.analysis import evaluate
-    from cosim.analysis.tables import _run, attitude_scenario
-    sets = ["filter.sensors=css", f"filter.method={method}"] + (
-        ["filter.albedo_in_model=true"] if with_albedo else [])
-    log = _run("paper-attitude-model4", seed, sets, scenario=attitude_scenario("model4", seed=seed))
+    log = _css_only_log(seed, method, with_albedo)
     e = evaluate.attitude_errors(log, until=1000.0)
     c = evaluate.consistency(log, until=1000.0)
     return e["mean_deg"], e["sun_line_mean_deg"], c["sun_line_inside_3sigma"], c["nees"]
@@ -197,6 +203,34 @@ def test_the_mekf_keeps_the_error_about_the_sun_line_inside_its_3_sigma(css_only
         inside = css_only_runs["mekf", with_albedo][:, 2]
         assert np.all(inside >= 0.95), (with_albedo, inside)
     assert css_only_runs["ekf", False][:, 2].min() < 0.95, css_only_runs["ekf", False]
+
+
+@pytest.mark.parametrize("scenario", ["model4", "ar"])
+def test_the_two_settings_a_user_types_give_the_multiplicative_ekf(scenario):
+    """`--set filter.sensors=css --set filter.albedo_in_model=true` and nothing else: the
+    scenario's method = "auto" runs the MEKF (the same estimates as method=mekf, bit for bit, not
+    the EKF's)."""
+    os.environ["ALBEDO_COSIM_DATA"] = str(ALBEDO_DATA)
+    typed = _css_only_log(1, None, True, scenario).instance("filter")["sigma_BN_est"]
+    mekf = _css_only_log(1, "mekf", True, scenario).instance("filter")["sigma_BN_est"]
+    ekf = _css_only_log(1, "ekf", True, scenario).instance("filter")["sigma_BN_est"]
+    assert np.array_equal(typed, mekf)
+    assert not np.array_equal(typed, ekf)
+
+
+def test_css_only_with_the_albedo_in_the_ar_scenario():
+    """paper-attitude-ar, seeds 1-3, first 1000 s, as a user types it (method auto): mean 1.96 deg
+    (target 2.0) against 2.35 for the same MEKF with the AR estimate removed instead and 3.49 for
+    the scenario's EKF with it removed. Seed by seed the comparison says little: without the
+    albedo the error about the sun line stays near the seeded start error (seed 1 starts small)."""
+    from cosim.analysis import evaluate
+    os.environ["ALBEDO_COSIM_DATA"] = str(ALBEDO_DATA)
+
+    def mean(method, with_albedo):
+        return np.mean([evaluate.attitude_errors(_css_only_log(seed, method, with_albedo, "ar"),
+                                                 until=1000.0)["mean_deg"] for seed in (1, 2, 3)])
+    typed, removed = mean(None, True), mean("mekf", False)
+    assert typed <= 2.0 and typed < 0.9 * removed, (typed, removed)
 
 
 def test_mekf_with_the_albedo_nees_within_its_95_percent_bounds_over_12_seeds():

@@ -237,7 +237,7 @@ def test_nan_inputs_skip_the_update_and_are_counted():
 
 
 @pytest.mark.parametrize("kwargs, words", [
-    (dict(method="ukf"), "method='ukf': choose one of ekf, mekf, svd, svd_ekf"),
+    (dict(method="ukf"), "method='ukf': choose one of auto, ekf, mekf, svd, svd_ekf"),
     (dict(sensors="star"), "sensors='star': choose one of tam_css, css"),
     (dict(method="svd", sensors="css"), "needs two vector sensors"),
     (dict(tam_noise_std=-1.0), "tam_noise_std"),

@@ -45,7 +45,17 @@ from .css_model import (SunFromCss, SunFromCurrents, flux_factor, photodiode_row
                         vector_and_jacobian)
 from .onboard_albedo import albedo_rows
 
-METHODS = ("ekf", "mekf", "svd", "svd_ekf")
+METHODS = ("auto", "ekf", "mekf", "svd", "svd_ekf")
+
+
+def resolve_method(method, albedo_in_model):
+    """The filter ``method="auto"`` stands for: the multiplicative EKF when the albedo is in the
+    measurement model (its covariance keeps the rotation about the sun line unobservable until the
+    albedo informs it; the EKF on MRPs does not, docs/albedo-signal.md), otherwise the paper's EKF
+    on MRPs. Any other method is returned as given."""
+    if method != "auto":
+        return method
+    return "mekf" if albedo_in_model else "ekf"
 SENSORS = ("tam_css", "css", "tam")
 CSS_MEASUREMENTS = ("photodiodes", "vector")
 
@@ -412,7 +422,7 @@ def sun_information(s_B, tangents, P_t):
 class AttitudeFilterCore(Stateful):
     """One attitude estimator. Keywords (defaults in parentheses):
 
-    ``method`` ekf | svd | svd_ekf; ``sensors`` tam_css | css | tam (gyro + magnetometer only, the
+    ``method`` auto | ekf | mekf | svd | svd_ekf (auto: :func:`resolve_method`); ``sensors`` tam_css | css | tam (gyro + magnetometer only, the
     baseline); ``css_measurement`` photodiodes | vector: the currents of the photodiodes, each less
     the albedo removed from it, or the paper's summed vector y_corr (Eq. 25) less the albedo
     vector; ``constellation``; ``gyro_noise_std`` [rad/s] (1e-4); ``bias_rw_std``
@@ -442,7 +452,7 @@ class AttitudeFilterCore(Stateful):
     STATE = ("sigma", "bias", "scale", "P", "omega_prev", "skipped", "rejected", "repairs",
              "css_skipped", "css_rejected", "css_used", "rng", "values")
 
-    def __init__(self, constellation, method="ekf", sensors="tam_css", gyro_noise_std=1e-4,
+    def __init__(self, constellation, method="auto", sensors="tam_css", gyro_noise_std=1e-4,
                  bias_rw_std=1e-7, tam_noise_std=300e-9, css_noise_std=0.02, css_model_std=0.03,
                  gate=25.0, init_error_deg=5.0, bias_std0=1e-3, shadow_min=0.05, seed=0,
                  css_measurement="photodiodes", albedo_rel_std=1.0, onboard=None,
@@ -454,6 +464,7 @@ class AttitudeFilterCore(Stateful):
                     albedo_rel_std=albedo_rel_std, albedo_scale_std0=albedo_scale_std0,
                     albedo_scale_rw_std=albedo_scale_rw_std,
                     albedo_model_rel_std=albedo_model_rel_std)
+        method = resolve_method(method, onboard is not None)
         self._albedo_in_model(onboard, method, css_measurement, albedo_scale_std0,
                               albedo_scale_rw_std, albedo_model_rel_std, albedo_iterations)
         self.constellation = constellation
@@ -926,7 +937,7 @@ class AttitudeFilterCore(Stateful):
         return out
 
 
-__all__ = ["AttitudeFilterCore", "CSS_MEASUREMENTS", "METHODS", "SENSORS",
+__all__ = ["AttitudeFilterCore", "CSS_MEASUREMENTS", "METHODS", "SENSORS", "resolve_method",
            "photodiode_update_rows", "sun_information", "attitude_error", "css_measurement",
            "kalman_update", "kinematics_jacobian", "propagate", "repair_covariance",
            "rotated_jacobian", "shadow_switch", "wahba_svd"]

@@ -34,7 +34,7 @@ OUTPUTS = {
 }
 
 _PARAMS = {
-    "method": ("ekf", "", "ekf (EKF on MRPs), mekf (multiplicative EKF: the covariance of the "
+    "method": ("auto", "", "auto (mekf with albedo_in_model, else ekf), ekf (EKF on MRPs), mekf (multiplicative EKF: the covariance of the "
                "body-frame rotation error), svd or svd_ekf (SVD-aided EKF)"),
     "sensors": ("tam_css", "", "tam_css (magnetometer and CSS), css (CSS only, ekf or mekf) or tam "
                 "(gyro and magnetometer only, the baseline)"),
