@@ -10,10 +10,10 @@ def _cmd_build(args):
     from .runtime.build import build_all
 
     t0 = time.perf_counter()
-    paths = build_all(args.out, args.constellation, args.albedo_map)
+    paths = build_all(args.out, args.constellation, args.albedo_map, args.fmi_version)
     for model, path in paths.items():
         print(f"built {path}  ({path.stat().st_size / 1024:.0f} KiB)")
-    print(f"{len(paths)} FMUs in {time.perf_counter() - t0:.1f} s")
+    print(f"{len(paths)} FMI {args.fmi_version}.0 FMUs in {time.perf_counter() - t0:.1f} s")
     return 0
 
 
@@ -99,7 +99,7 @@ def _cmd_run(args):
     target = out.with_name(f".{out.name}.partial-{os.getpid()}") if out.exists() else out
     progress = _Progress()
     try:
-        summary = master.run(sc, target, progress=progress)
+        summary = master.run(sc, target, progress=progress, fmi_version=args.fmi_version)
     except master.Interrupted as exc:
         progress.done()
         _settle(target, out, keep=True)
@@ -307,7 +307,14 @@ def _add_build(sub):
                    "(paper-6x4, one-per-face; default paper-6x4)")
     p.add_argument("--albedo-map", help="albedo map file or catalogue name to bundle into "
                    "CssAlbedo.fmu (default: none; chosen at run time)")
+    _add_fmi_version(p, "build")
     p.set_defaults(func=_cmd_build)
+
+
+def _add_fmi_version(p, verb):
+    p.add_argument("--fmi-version", type=int, choices=(2, 3), default=2,
+                   help=f"{verb} the project's FMUs as FMI 2.0 (pythonfmu, the default) or FMI 3.0 "
+                   "(pythonfmu3) co-simulation FMUs")
 
 
 def _add_run(sub):
@@ -319,6 +326,7 @@ def _add_run(sub):
     p.add_argument("--set", action="append", default=[], metavar="INSTANCE.PARAM=VALUE",
                    help="override a parameter (repeatable); VALUE is read as TOML")
     p.add_argument("--force", action="store_true", help="overwrite --out if it exists")
+    _add_fmi_version(p, "run")
     p.set_defaults(func=_cmd_run)
 
 

@@ -8,7 +8,9 @@ Sub-packages (who may import whom, see docs/design.md):
 - ``fmus.estimators``: the AR albedo estimator and the attitude filters.
 
 ``fmus.slavekit`` is the FMI plumbing shared by the slave modules; it is the only module under
-``fmus`` that imports pythonfmu besides the slave modules themselves.
+``fmus`` that imports pythonfmu besides the slave modules themselves, and ``fmus.slavekit3`` (its
+FMI 3.0 declarations, for the copy of the package inside an FMI 3.0 FMU) the only one that
+imports pythonfmu3. ``fmus._fmi`` says which of the two a copy of the package is for.
 """
 
 __version__ = "0.1.0"

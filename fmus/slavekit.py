@@ -7,7 +7,8 @@ builds the core when initialisation ends (after the importer has set the paramet
 core exceptions into FMI errors whose message reaches the importer's logger.
 
 Every variable's description starts with its unit in brackets, e.g. ``[m] spacecraft position in
-N, x``; the unit is also kept in ``UNITS`` so that the build can write ``unit`` attributes.
+N, x``; the build writes the ``unit`` attributes and UnitDefinitions from it
+(:data:`fmus.common.units.UNITS`).
 """
 
 import copy
@@ -15,12 +16,17 @@ import importlib
 import pkgutil
 import traceback
 
-from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
-from pythonfmu.enums import Fmi2Status
-
 import fmus as _package           # the private name inside an FMU (cosim/runtime/build.py)
 from fmus import __version__
+from fmus._fmi import FMI_VERSION
 from fmus.common.state import dumps, loads
+
+if FMI_VERSION == 3:
+    from fmus.slavekit3 import Declarations, SlaveBase, Status
+else:
+    from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave as SlaveBase, Fmi2Variability, \
+        Integer, Real, String
+    from pythonfmu.enums import Fmi2Status as Status
 
 
 _everything_imported = False
@@ -31,81 +37,64 @@ def _import_everything():
     extracted resources of the first instance of this build (any of its five FMUs); a host that
     frees that instance removes the folder, while later instances reuse the imported modules.
     Everything imported here is in memory then; an import first made later would look for files
-    that are gone."""
+    that are gone. (The FMI 3 plumbing is imported only by an FMI 3 build, which has pythonfmu3.)"""
     global _everything_imported
     if _everything_imported:
         return
+    skip = {f"{_package.__name__}.slavekit3"} if FMI_VERSION != 3 else set()
     for info in pkgutil.walk_packages(_package.__path__, _package.__name__ + "."):
-        importlib.import_module(info.name)
+        if info.name not in skip:
+            importlib.import_module(info.name)
     _everything_imported = True
 
 
 _AXES = ("x", "y", "z", "w")
 
 
-class CoreSlave(Fmi2Slave):
-    """Base of the albedo-cosim slaves: variable declaration helpers, core life cycle, errors."""
+def element_label(description, size, i, axes=True):
+    """The description of element ``i`` (0-based) of a vector of ``size``: ', x' .. ', w' for the
+    axes of a vector of up to 4, ', element i' otherwise (FMI 2 names every element)."""
+    if size == 1:
+        return description
+    if axes and size <= 4:
+        return f"{description}, {_AXES[i]}"
+    return f"{description}, element {i + 1}"
 
-    author = "albedo-cosim"
-    license = "MIT"
 
-    def __init__(self, **kwargs):
-        super().__init__(**kwargs)
-        _import_everything()      # at the first instance: every import complete, its folder there
-        self.params = {}
-        self.inputs = {}
-        self.outputs = {}
-        self.units = {}
-        self.core = None
-        self.start_time = 0.0
-        self.stop_time = None
+if FMI_VERSION != 3:
+    class Declarations:
+        """FMI 2.0 variables: a vector ``name`` of n is n Reals ``name[1]`` .. ``name[n]``."""
 
-    # --- declaration helpers -------------------------------------------------------------------
-    def _names(self, name, size, axes):
-        if size == 1:
-            return [name]
-        return [f"{name}[{i + 1}]" for i in range(size)]
+        @staticmethod
+        def _names(name, size):
+            if size == 1:
+                return [name]
+            return [f"{name}[{i + 1}]" for i in range(size)]
 
-    def _label(self, description, size, i, axes):
-        if size == 1:
-            return description
-        if axes and size <= 4:
-            return f"{description}, {_AXES[i]}"
-        return f"{description}, element {i + 1}"
+        def add_output(self, name, size, unit, description, axes=True):
+            """Outputs ``name`` (size 1) or ``name[1..size]`` [unit], read from
+            ``self.outputs[name]``."""
+            self.outputs[name] = [0.0] * size
+            store = self.outputs
+            for i, full in enumerate(self._names(name, size)):
+                self.register_variable(Real(
+                    full, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
+                    description=f"[{unit}] {element_label(description, size, i, axes)}",
+                    getter=(lambda i=i: store[name][i])))
 
-    def add_output(self, name, size, unit, description, axes=True):
-        """Outputs ``name`` (size 1) or ``name[1..size]`` [unit], read from ``self.outputs[name]``."""
-        self.outputs[name] = [0.0] * size
-        store = self.outputs
-        for i, full in enumerate(self._names(name, size, axes)):
-            self.units[full] = unit
-            self.register_variable(Real(
-                full, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
-                description=f"[{unit}] {self._label(description, size, i, axes)}",
-                getter=(lambda i=i: store[name][i])))
+        def add_input(self, name, size, unit, description, start=0.0, axes=True):
+            """Continuous Real inputs ``name[1..size]`` [unit] into ``self.inputs[name]``."""
+            starts = list(start) if isinstance(start, (list, tuple)) else [start] * size
+            self.inputs[name] = [float(v) for v in starts]
+            values = self.inputs[name]
+            for i, full in enumerate(self._names(name, size)):
+                self.register_variable(Real(
+                    full, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
+                    description=f"[{unit}] {element_label(description, size, i, axes)}",
+                    getter=(lambda i=i: values[i]),
+                    setter=(lambda v, i=i: values.__setitem__(i, float(v)))))
 
-    def add_input(self, name, size, unit, description, start=0.0, axes=True):
-        """Continuous Real inputs ``name[1..size]`` [unit] into ``self.inputs[name]``."""
-        starts = list(start) if isinstance(start, (list, tuple)) else [start] * size
-        self.inputs[name] = [float(v) for v in starts]
-        values = self.inputs[name]
-        for i, full in enumerate(self._names(name, size, axes)):
-            self.units[full] = unit
-            self.register_variable(Real(
-                full, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
-                description=f"[{unit}] {self._label(description, size, i, axes)}",
-                getter=(lambda i=i: values[i]),
-                setter=(lambda v, i=i: values.__setitem__(i, float(v)))))
-
-    def add_param(self, name, start, unit="", description="", shape=None):
-        """A fixed parameter: Real (float start), Integer (int), Boolean (bool) or String (str).
-
-        ``shape`` (n,) or (n, m) declares a Real vector ``name[i]`` or matrix ``name[i,j]`` whose
-        start is a nested sequence; ``self.params[name]`` then holds a list (of lists).
-        """
-        if shape is not None:
-            self.params[name] = [list(map(float, row)) for row in start] if len(shape) == 2 \
-                else [float(v) for v in start]
+        def _add_array_param(self, name, shape, unit, description):
             data = self.params[name]
             if len(shape) == 1:
                 cells = [((i,), f"{name}[{i + 1}]") for i in range(shape[0])]
@@ -113,7 +102,6 @@ class CoreSlave(Fmi2Slave):
                 cells = [((i, j), f"{name}[{i + 1},{j + 1}]")
                          for i in range(shape[0]) for j in range(shape[1])]
             for index, full in cells:
-                self.units[full] = unit
                 if len(index) == 1:
                     getter = (lambda i=index[0]: data[i])
                     setter = (lambda v, i=index[0]: data.__setitem__(i, float(v)))
@@ -124,24 +112,53 @@ class CoreSlave(Fmi2Slave):
                     full, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
                     description=f"[{unit}] {description}, element {full[len(name):]}",
                     getter=getter, setter=setter))
+
+        def _add_scalar_param(self, name, kind, text):
+            params = self.params
+            variable = {bool: Boolean, int: Integer, str: String, float: Real}[kind]
+            self.register_variable(variable(
+                name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
+                description=text, getter=(lambda: params[name]),
+                setter=(lambda v: params.__setitem__(name, kind(v)))))
+
+
+class CoreSlave(Declarations, SlaveBase):
+    """Base of the albedo-cosim slaves: variable declaration helpers, core life cycle, errors.
+
+    The same class body serves FMI 2.0 (pythonfmu) and FMI 3.0 (pythonfmu3): a build for FMI 3
+    writes ``FMI_VERSION = 3`` into its private copy of the package, and only the declarations
+    (scalars or arrays) and the base class differ."""
+
+    author = "albedo-cosim"
+    license = "MIT"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        _import_everything()      # at the first instance: every import complete, its folder there
+        self.params = {}
+        self.inputs = {}
+        self.outputs = {}
+        self.core = None
+        self.start_time = self.time = 0.0         # time: the communication point reached [s]
+        self.stop_time = None
+
+    def add_param(self, name, start, unit="", description="", shape=None):
+        """A fixed parameter: Real (float start), Integer (int), Boolean (bool) or String (str).
+
+        ``shape`` (n,) or (n, m) declares a Real vector or matrix (FMI 2: ``name[i]`` or
+        ``name[i,j]``; FMI 3: one array) whose start is a nested sequence; ``self.params[name]``
+        then holds a list (of lists).
+        """
+        if shape is not None:
+            self.params[name] = [list(map(float, row)) for row in start] if len(shape) == 2 \
+                else [float(v) for v in start]
+            self._add_array_param(name, shape, unit, description)
             return
-        if isinstance(start, bool):
-            kind, cast = Boolean, bool
-        elif isinstance(start, int):
-            kind, cast = Integer, int
-        elif isinstance(start, str):
-            kind, cast = String, str
-        else:
-            kind, cast = Real, float
-        self.params[name] = cast(start)
-        params = self.params
-        text = f"[{unit}] {description}" if kind is Real else description
-        if kind is Real:
-            self.units[name] = unit
-        self.register_variable(kind(
-            name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
-            description=text, getter=(lambda: params[name]),
-            setter=(lambda v: params.__setitem__(name, cast(v)))))
+        # bool before int: a bool is an int to isinstance
+        kind = next((t for t in (bool, int, str) if isinstance(start, t)), float)
+        self.params[name] = kind(start)
+        text = f"[{unit}] {description}" if kind is float else description
+        self._add_scalar_param(name, kind, text)
 
     # --- life cycle ----------------------------------------------------------------------------
     def make_core(self):
@@ -156,15 +173,15 @@ class CoreSlave(Fmi2Slave):
         """Advance the core to ``t_end`` [s after start] and update ``self.outputs``."""
         raise NotImplementedError
 
-    def setup_experiment(self, start_time, stop_time, tolerance):
-        self.start_time = float(start_time or 0.0)
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        self.start_time = self.time = float(start_time or 0.0)
         self.stop_time = None if stop_time is None else float(stop_time)
 
     def _fail(self, where, exc):
         message = f"{self.modelName} '{self.instance_name}' {where}: {exc}"
         if not isinstance(exc, (ValueError, RuntimeError)):
             message += "\n" + traceback.format_exc()
-        self.log(message, Fmi2Status.error)
+        self.log(message, Status.error)
         return message
 
     def exit_initialization_mode(self):
@@ -176,7 +193,7 @@ class CoreSlave(Fmi2Slave):
 
     def do_step(self, current_time, step_size):
         if self.core is None:
-            self.log("do_step called before initialisation ended", Fmi2Status.error)
+            self.log("do_step called before initialisation ended", Status.error)
             return False
         t_end = (current_time - self.start_time) + step_size
         try:
@@ -185,6 +202,7 @@ class CoreSlave(Fmi2Slave):
             self._fail(f"in the step from t={current_time} s to t={current_time + step_size} s",
                        exc)
             return False
+        self.time = current_time + step_size
         return True
 
     # --- state save / restore (fmi2GetFMUstate, fmi2SerializeFMUstate, ...) -----------------------
@@ -193,7 +211,7 @@ class CoreSlave(Fmi2Slave):
         the core's mutable state (its random generator included), as plain data."""
         return {"albedo_cosim_state": 1, "model": self.modelName, "version": __version__,
                 "params": copy.deepcopy(self.params), "inputs": copy.deepcopy(self.inputs),
-                "outputs": copy.deepcopy(self.outputs), "start_time": self.start_time,
+                "outputs": copy.deepcopy(self.outputs), "start_time": self.start_time, "time": self.time,
                 "stop_time": self.stop_time,
                 "core": None if self.core is None else self.core.snapshot()}
 
@@ -223,6 +241,7 @@ class CoreSlave(Fmi2Slave):
         for name, value in state["outputs"].items():
             self.outputs[name] = list(value)
         self.start_time, self.stop_time = state["start_time"], state["stop_time"]
+        self.time = state["time"]
         if state["core"] is None:
             self.core = None
         else:

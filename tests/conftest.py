@@ -25,6 +25,16 @@ def fmu_dir(tmp_path_factory):
     return out
 
 
+@pytest.fixture(scope="session")
+def fmu3_dir(tmp_path_factory):
+    """Folder holding every FMU of the project as FMI 3.0 FMUs (``build_all(fmi_version=3)``)."""
+    from cosim.runtime.build import build_all
+
+    out = tmp_path_factory.mktemp("fmus3")
+    build_all(out, fmi_version=3)
+    return out
+
+
 _exit_status = {}
 
 

@@ -5,7 +5,7 @@ import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
-from cosim.runtime.fmi import FmuError, FmuInstance
+from cosim.runtime.fmi import FmuError, FmuInstance, open_instance
 
 MODELS = ["OrbitEnvironment", "AttitudeTruth", "CssAlbedo", "ArAlbedoEstimator", "AttitudeFilter"]
 
@@ -47,10 +47,14 @@ def _steps(fmu, k0, n):
     return _outputs(fmu)
 
 
+@pytest.mark.parametrize("fmi_version", [2, 3])
 @pytest.mark.parametrize("model", MODELS)
-def test_save_step_restore_step_replays_bit_for_bit(fmu_dir, model):
-    path = fmu_dir / f"{model}.fmu"
-    with FmuInstance(path, model) as fmu, FmuInstance(path, model) as other:
+def test_save_step_restore_step_replays_bit_for_bit(request, model, fmi_version):
+    """FMI 2.0 and FMI 3.0 (whose arrays the instance sets and reads element by element)."""
+    folder = request.getfixturevalue("fmu_dir" if fmi_version == 2 else "fmu3_dir")
+    path = folder / f"{model}.fmu"
+    with open_instance(path, model) as fmu, open_instance(path, model) as other:
+        assert fmu.FMI_VERSION == fmi_version
         for f in (fmu, other):
             f.set({**PARAMS.get(model, {}), **INPUTS.get(model, {})})
             f.initialize(0.0, 100.0)

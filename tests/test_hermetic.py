@@ -100,3 +100,42 @@ def test_two_builds_of_one_fmu_each_run_their_own_code_in_one_process(fmu_dir, t
                           str(other)], cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stderr
     assert "first False second True" in run.stdout, run.stdout
+
+
+BOTH = textwrap.dedent("""
+    import json, os, sys
+    from cosim.runtime.fmi import open_instance
+    inputs = {"r_BN_N[1]": 7.1e6, "r_BN_N[2]": 1.0e5, "r_SN_N[1]": 1.496e11, "shadow": 1.0,
+              "sigma_BN[1]": 0.2, "seed": 3}
+    out = {}
+    fmus = [open_instance(path, f"css{i}") for i, path in enumerate(sys.argv[1:3])]
+    for fmu in fmus:
+        fmu.set(inputs)
+        fmu.initialize(0.0, 3.0)
+    for k in range(3):
+        for fmu in fmus:
+            fmu.step(float(k), 1.0)
+    out = [fmu.get(["I[1]", "I[7]", "y_css_B[1]", "I_albedo[13]"]) for fmu in fmus]
+    versions = [fmu.model_description.fmiVersion for fmu in fmus]
+    for fmu in fmus:
+        fmu.close()
+    packages = sorted({name.split(".")[0] for name in sys.modules
+                       if name.startswith("albedo_cosim_fmus")})
+    print(json.dumps({"out": out, "versions": versions, "packages": packages}))
+    sys.stdout.flush()
+    os._exit(0)
+""")
+
+
+def test_an_fmi2_and_an_fmi3_fmu_of_one_model_run_side_by_side_in_one_host(fmu_dir, fmu3_dir):
+    """One process hosts CssAlbedo as FMI 2.0 and as FMI 3.0, stepped in turn: each runs its own
+    private copy of the code (two packages in sys.modules) and they give the same numbers."""
+    done = subprocess.run([sys.executable, "-c", BOTH, str(fmu_dir / "CssAlbedo.fmu"),
+                           str(fmu3_dir / "CssAlbedo.fmu")], cwd=ROOT, capture_output=True,
+                          text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    result = json.loads(done.stdout.strip().splitlines()[-1])
+    assert result["versions"] == ["2.0", "3.0"]
+    assert result["out"][0] == result["out"][1], result["out"]
+    assert len(result["packages"]) == 2 and any(p.startswith("albedo_cosim_fmus3_")
+                                                for p in result["packages"]), result["packages"]

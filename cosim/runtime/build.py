@@ -9,6 +9,11 @@ builds of one FMU in one process each run their own code. An FMU needs only a Py
 project's dependencies.
 The FMUs that model the CSS are built from one constellation file, copied into their resources as
 ``css_constellation.toml``; an albedo map given at build time is bundled as ``albedo_map.<ext>``.
+
+``fmi_version=3`` builds FMI 3.0 co-simulation FMUs with pythonfmu3 from the same slave classes:
+the private copy is ``albedo_cosim_fmus3_<digest>`` with ``FMI_VERSION = 3`` written into its
+``_fmi.py`` (vectors become arrays, :mod:`fmus.slavekit3`), and the slave script is a two-line
+subclass that adds pythonfmu3's ``Fmi3Slave`` (which pythonfmu3 looks for by name).
 """
 
 import hashlib
@@ -36,6 +41,9 @@ SLAVES = {
 USES_CONSTELLATION = {"CssAlbedo", "ArAlbedoEstimator", "AttitudeFilter"}
 
 DEFAULT_OUT = Path("build") / "fmus"
+
+#: FMI version -> (the builder package, its distribution name on the package index)
+BUILDERS = {2: ("pythonfmu", "pythonfmu==0.7.0"), 3: ("pythonfmu3", "pythonfmu3==0.3.4")}
 
 
 class BuildError(RuntimeError):
@@ -76,9 +84,17 @@ def _check_inputs(model, constellation, albedo_map):
         AlbedoMap.from_file(albedo_map)
 
 
-def source_digest():
-    """12 hex digits over the ``fmus`` package's sources, this build module and the pythonfmu
-    version: the private name of an FMU's code, and part of the FMU cache's key."""
+def _check_version(fmi_version):
+    if fmi_version not in BUILDERS:
+        raise BuildError(f"fmi_version={fmi_version!r}: the project builds FMI 2 (pythonfmu) or "
+                         "FMI 3 (pythonfmu3)")
+    return BUILDERS[fmi_version]
+
+
+def source_digest(fmi_version=2):
+    """12 hex digits over the ``fmus`` package's sources, this build module and the version of
+    the builder (pythonfmu, or pythonfmu3 for ``fmi_version`` 3): the private name of an FMU's
+    code, and part of the FMU cache's key."""
     from importlib import metadata
 
     digest = hashlib.sha256()
@@ -88,8 +104,11 @@ def source_digest():
             digest.update(str(path.relative_to(FMUS_DIR)).encode())
             digest.update(path.read_bytes())
     digest.update(Path(__file__).read_bytes())
+    builder = _check_version(fmi_version)[0]
+    if fmi_version != 2:
+        digest.update(f"FMI {fmi_version}".encode())
     try:
-        digest.update(metadata.version("pythonfmu").encode())
+        digest.update(metadata.version(builder).encode())
     except metadata.PackageNotFoundError:
         pass
     return digest.hexdigest()[:12]
@@ -98,11 +117,21 @@ def source_digest():
 _IMPORT = re.compile(r"^(\s*)(from|import) fmus(?=[\s.])", re.M)
 
 
-def _private_copy(staging, model):
+_FMI3_SCRIPT = '''"""{model} as an FMI 3.0 slave (written by albedo-cosim's build)."""
+from pythonfmu3 import Fmi3Slave
+from {package}.{module} import {model} as _{model}
+
+
+class {model}(_{model}, Fmi3Slave):
+    """{model} (FMI 3.0)."""
+'''
+
+
+def _private_copy(staging, model, fmi_version=2):
     """Copy the package into ``staging`` under its private name, imports rewritten; returns
     (the package folder, the slave script with its private module name)."""
-    digest = source_digest()
-    name = f"albedo_cosim_fmus_{digest}"
+    digest = source_digest(fmi_version)
+    name = f"albedo_cosim_fmus_{digest}" if fmi_version == 2 else f"albedo_cosim_fmus3_{digest}"
     package = Path(staging) / name
     shutil.copytree(FMUS_DIR, package, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
     for path in package.rglob("*.py"):
@@ -111,8 +140,15 @@ def _private_copy(staging, model):
         if new != text:
             path.write_text(new)
     original = package / SLAVES[model]
-    script = Path(staging) / f"{original.stem}_{digest}.py"
-    shutil.copyfile(original, script)
+    if fmi_version == 2:
+        script = Path(staging) / f"{original.stem}_{digest}.py"
+        shutil.copyfile(original, script)
+        return package, script
+    (package / "_fmi.py").write_text((package / "_fmi.py").read_text().replace(
+        "FMI_VERSION = 2", "FMI_VERSION = 3"))
+    script = Path(staging) / f"{original.stem}_fmi3_{digest}.py"
+    module = SLAVES[model][:-3].replace("/", ".")
+    script.write_text(_FMI3_SCRIPT.format(model=model, package=name, module=module))
     return package, script
 
 
@@ -123,8 +159,9 @@ def _forget(package, module):
         del sys.modules[name]
 
 
-def _shadowed():
-    """True when the ``pythonfmu`` this process would build with is not the installed package.
+def _shadowed(fmi_version=2):
+    """True when the ``pythonfmu`` (``pythonfmu3``) this process would build with is not the
+    installed package.
 
     Every pythonfmu FMU carries a copy of pythonfmu (without its binaries) in its resources and
     puts that folder first on sys.path when it is loaded; a process that loaded an FMU (or was
@@ -133,19 +170,21 @@ def _shadowed():
     import importlib.util
     from importlib import metadata
 
-    spec = importlib.util.find_spec("pythonfmu")
+    builder, requirement = _check_version(fmi_version)
+    spec = importlib.util.find_spec(builder)
     try:
-        installed = Path(str(metadata.distribution("pythonfmu").locate_file("pythonfmu"))).resolve()
+        installed = Path(str(metadata.distribution(builder).locate_file(builder))).resolve()
     except metadata.PackageNotFoundError:
-        raise BuildError("pythonfmu is not installed: pip install pythonfmu==0.7.0") from None
+        raise BuildError(f"{builder} is not installed (FMI {fmi_version} FMUs): pip install "
+                         f"{requirement}") from None
     return spec is None or Path(spec.origin).resolve().parent != installed
 
 
-def _build_in_subprocess(model, out_dir, constellation, albedo_map):
+def _build_in_subprocess(model, out_dir, constellation, albedo_map, fmi_version=2):
     import subprocess
 
     command = [sys.executable, "-m", "cosim.runtime.build", model, str(out_dir),
-               constellation or "", str(albedo_map or "")]
+               constellation or "", str(albedo_map or ""), str(fmi_version)]
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     done = subprocess.run(command, capture_output=True, text=True, env=env,
                           cwd=tempfile.gettempdir())
@@ -154,19 +193,27 @@ def _build_in_subprocess(model, out_dir, constellation, albedo_map):
     return Path(out_dir) / f"{model}.fmu"
 
 
-def build_fmu(model, out_dir=DEFAULT_OUT, constellation=None, albedo_map=None):
+def build_fmu(model, out_dir=DEFAULT_OUT, constellation=None, albedo_map=None, fmi_version=2):
     """Build one FMU (a key of :data:`SLAVES`) into ``out_dir``; return the path of the .fmu file.
 
     ``constellation``: a constellation TOML file or bundled name (default: 'paper-6x4');
-    ``albedo_map``: a map file or catalogue name to bundle into CssAlbedo (default: none).
+    ``albedo_map``: a map file or catalogue name to bundle into CssAlbedo (default: none);
+    ``fmi_version``: 2 (pythonfmu, the default) or 3 (pythonfmu3).
     """
     if model not in SLAVES:
         raise BuildError(f"unknown FMU {model!r}; the project builds {sorted(SLAVES)}")
-    if _shadowed():
+    _check_version(fmi_version)
+    if _shadowed(fmi_version):
         # refuse bad inputs here, with their own errors, before handing over to a fresh process
         _check_inputs(model, constellation, albedo_map)
-        return _build_in_subprocess(model, out_dir, constellation, albedo_map)
-    from pythonfmu.builder import FmuBuilder
+        return _build_in_subprocess(model, out_dir, constellation, albedo_map, fmi_version)
+    if fmi_version == 3:
+        from pythonfmu3.builder import FmuBuilder
+        options = dict(canGetAndSetFMUState=True, canSerializeFMUState=True,
+                       canHandleVariableCommunicationStepSize=True, needsExecutionTool=True)
+    else:
+        from pythonfmu.builder import FmuBuilder
+        options = dict(canGetAndSetFMUstate=True, canSerializeFMUstate=True)
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -178,74 +225,33 @@ def build_fmu(model, out_dir=DEFAULT_OUT, constellation=None, albedo_map=None):
         files = _extras(model, extras, constellation, albedo_map)
         staging = Path(tmp) / "staging"
         staging.mkdir()
-        package, script = _private_copy(staging, model)
+        package, script = _private_copy(staging, model, fmi_version)
         _forget(package.name, script.stem)
         try:
             built = FmuBuilder.build_FMU(script, dest=Path(tmp) / "out",
-                                         project_files=[package, *files],
-                                         canGetAndSetFMUstate=True, canSerializeFMUstate=True)
+                                         project_files=[package, *files], **options)
         except Exception as exc:
             raise BuildError(f"building {model} from {script} failed: {exc}") from exc
         finally:
             sys.path[:] = saved_path
             _forget(package.name, script.stem)    # pythonfmu imported them from the staging copy
-        complete_model_description(built)
+        (complete_model_description if fmi_version == 2 else complete_model_description3)(built)
         target = out_dir / f"{model}.fmu"
         shutil.move(str(built), str(target))
     return target
 
 
-def complete_model_description(fmu_path):
-    """Rewrite the FMU's modelDescription.xml with what pythonfmu 0.7.0 leaves out:
-    UnitDefinitions and a ``unit`` on every Real (from the ``[unit]`` its description starts
-    with, checked against :data:`fmus.common.units.UNITS`), and ModelStructure/InitialUnknowns
-    (every output is calculated during initialisation)."""
+def _rewrite_model_description(fmu_path, edit):
+    """Parse the FMU's modelDescription.xml, let ``edit(root, members)`` change it, write it back
+    (through a temporary file, so a failure leaves the FMU as it was)."""
     import xml.etree.ElementTree as ET
     import zipfile
-
-    from fmus.common.units import UNITS, unit_of_description
 
     fmu_path = Path(fmu_path)
     with zipfile.ZipFile(fmu_path) as z:
         members = {info.filename: z.read(info.filename) for info in z.infolist()}
     root = ET.fromstring(members["modelDescription.xml"])
-    identifier = root.find("CoSimulation").get("modelIdentifier")
-    if f"binaries/linux64/{identifier}.so" not in members:
-        raise BuildError(f"{fmu_path.name}: pythonfmu wrote no binaries/linux64/{identifier}.so")
-    variables = root.find("ModelVariables")
-    used, outputs = [], []
-    for index, var in enumerate(variables.findall("ScalarVariable"), start=1):
-        real = var.find("Real")
-        if var.get("causality") == "output":
-            outputs.append(index)
-        if real is None:
-            continue
-        unit = unit_of_description(var.get("description"))
-        if unit not in UNITS:
-            raise BuildError(f"{fmu_path.name}: variable {var.get('name')} has unit {unit!r}, "
-                             f"which fmus/common/units.py does not define")
-        real.set("unit", unit)
-        if unit not in used:
-            used.append(unit)
-    definitions = ET.Element("UnitDefinitions")
-    for unit in used:
-        exponents, factor = UNITS[unit]
-        element = ET.SubElement(definitions, "Unit", name=unit)
-        if exponents is not None:
-            base = ET.SubElement(element, "BaseUnit", {k: str(v) for k, v in exponents.items()})
-            if factor != 1.0:
-                base.set("factor", repr(factor))
-    children = list(root)
-    # FMI 2.0 order: CoSimulation, UnitDefinitions, TypeDefinitions, LogCategories, ...
-    position = next(i for i, child in enumerate(children) if child.tag == "CoSimulation") + 1
-    root.insert(position, definitions)
-    structure = root.find("ModelStructure")
-    for old in structure.findall("InitialUnknowns"):
-        structure.remove(old)
-    if outputs:
-        initial = ET.SubElement(structure, "InitialUnknowns")
-        for index in outputs:
-            ET.SubElement(initial, "Unknown", index=str(index))
+    edit(root, members)
     ET.indent(root)
     members["modelDescription.xml"] = (b'<?xml version="1.0" encoding="UTF-8"?>\n'
                                        + ET.tostring(root, encoding="utf-8"))
@@ -256,11 +262,98 @@ def complete_model_description(fmu_path):
     tmp.replace(fmu_path)
 
 
-def build_all(out_dir=DEFAULT_OUT, constellation=None, albedo_map=None):
+def _set_units(fmu_name, variables):
+    """Give the type element of every (variable element, its Real/Float64 element or None) of
+    ``variables`` the unit the variable's description starts with; return the units used."""
+    from fmus.common.units import UNITS, unit_of_description
+
+    used = []
+    for var, real in variables:
+        if real is None:
+            continue
+        unit = unit_of_description(var.get("description"))
+        if unit not in UNITS:
+            raise BuildError(f"{fmu_name}: variable {var.get('name')} has unit {unit!r}, "
+                             f"which fmus/common/units.py does not define")
+        real.set("unit", unit)
+        if unit not in used:
+            used.append(unit)
+    return used
+
+
+def _insert_unit_definitions(root, used):
+    """UnitDefinitions of the units ``used``, right after the CoSimulation element (FMI 2 and 3:
+    CoSimulation, UnitDefinitions, TypeDefinitions, LogCategories, ...)."""
+    import xml.etree.ElementTree as ET
+
+    from fmus.common.units import UNITS
+
+    for old in root.findall("UnitDefinitions"):
+        root.remove(old)
+    definitions = ET.Element("UnitDefinitions")
+    for unit in used:
+        exponents, factor = UNITS[unit]
+        element = ET.SubElement(definitions, "Unit", name=unit)
+        if exponents is not None:
+            base = ET.SubElement(element, "BaseUnit", {k: str(v) for k, v in exponents.items()})
+            if factor != 1.0:
+                base.set("factor", repr(factor))
+    children = list(root)
+    position = next(i for i, child in enumerate(children) if child.tag == "CoSimulation") + 1
+    root.insert(position, definitions)
+
+
+def complete_model_description(fmu_path):
+    """Rewrite the FMU's modelDescription.xml with what pythonfmu 0.7.0 leaves out:
+    UnitDefinitions and a ``unit`` on every Real (from the ``[unit]`` its description starts
+    with, checked against :data:`fmus.common.units.UNITS`), and ModelStructure/InitialUnknowns
+    (every output is calculated during initialisation)."""
+    import xml.etree.ElementTree as ET
+
+    fmu_path = Path(fmu_path)
+
+    def edit(root, members):
+        identifier = root.find("CoSimulation").get("modelIdentifier")
+        if f"binaries/linux64/{identifier}.so" not in members:
+            raise BuildError(f"{fmu_path.name}: pythonfmu wrote no binaries/linux64/{identifier}.so")
+        scalars = root.find("ModelVariables").findall("ScalarVariable")
+        _insert_unit_definitions(root, _set_units(fmu_path.name,
+                                                  [(v, v.find("Real")) for v in scalars]))
+        outputs = [i for i, var in enumerate(scalars, start=1) if var.get("causality") == "output"]
+        structure = root.find("ModelStructure")
+        for old in structure.findall("InitialUnknowns"):
+            structure.remove(old)
+        if outputs:
+            initial = ET.SubElement(structure, "InitialUnknowns")
+            for index in outputs:
+                ET.SubElement(initial, "Unknown", index=str(index))
+
+    _rewrite_model_description(fmu_path, edit)
+
+
+def complete_model_description3(fmu_path):
+    """Rewrite an FMI 3.0 FMU's modelDescription.xml: the ``unit`` of every Float64 from its
+    description (checked against :data:`fmus.common.units.UNITS`) and the UnitDefinitions, which
+    pythonfmu3 writes only for units registered by hand."""
+    fmu_path = Path(fmu_path)
+
+    def edit(root, members):
+        identifier = root.find("CoSimulation").get("modelIdentifier")
+        if f"binaries/x86_64-linux/{identifier}.so" not in members:
+            raise BuildError(f"{fmu_path.name}: pythonfmu3 wrote no "
+                             f"binaries/x86_64-linux/{identifier}.so")
+        floats = root.find("ModelVariables").findall("Float64")
+        _insert_unit_definitions(root, _set_units(fmu_path.name, [(v, v) for v in floats]))
+
+    _rewrite_model_description(fmu_path, edit)
+
+
+def build_all(out_dir=DEFAULT_OUT, constellation=None, albedo_map=None, fmi_version=2):
     """Build every FMU of the project into ``out_dir``; return {model: path}."""
-    return {model: build_fmu(model, out_dir, constellation, albedo_map) for model in SLAVES}
+    return {model: build_fmu(model, out_dir, constellation, albedo_map, fmi_version)
+            for model in SLAVES}
 
 
-if __name__ == "__main__":          # python -m cosim.runtime.build MODEL OUT_DIR [CONSTELLATION] [MAP]
-    args = sys.argv[1:] + ["", ""]
-    print(build_fmu(args[0], args[1], args[2] or None, args[3] or None))
+if __name__ == "__main__":   # python -m cosim.runtime.build MODEL OUT_DIR [CONSTELLATION] [MAP] [FMI]
+    args = sys.argv[1:] + ["", "", ""]
+    print(build_fmu(args[0], args[1], args[2] or None, args[3] or None, int(args[4] or 2)))

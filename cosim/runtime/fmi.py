@@ -95,12 +95,14 @@ class FmuInstance:
         self.name = name
         self.log = []
         self.time = None
+        self._dir = None
         if not self.path.is_file():
             raise FileNotFoundError(f"instance '{name}': no FMU at {self.path}")
-        self.model_description = md = describe(self.path, name)
+        md = describe(self.path, name)
         if md.coSimulation is None:
             raise ValueError(f"instance '{name}': {self.path} is not a co-simulation FMU")
-        self.variables = {v.name: v for v in md.modelVariables}
+        self.model_description = self._view(md)
+        self.variables = {v.name: v for v in self.model_description.modelVariables}
         self._dir = tempfile.mkdtemp(prefix=f"albedo_cosim_{name}_")
         self._fmu = None
         # life-cycle state: instantiated, initializing, running, error, fatal. After fatal no FMI
@@ -108,19 +110,32 @@ class FmuInstance:
         self.state = "new"
         try:
             safe_extract(self.path, self._dir)
-            self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._dir,
-                                  modelIdentifier=md.coSimulation.modelIdentifier,
-                                  instanceName=name)
-            self._callbacks = fmi2CallbackFunctions()
-            self._callbacks.logger = fmi2CallbackLoggerTYPE(self._on_log)
-            self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-            self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-            self._call("instantiate", self._fmu.instantiate, callbacks=self._callbacks,
-                       loggingOn=logging_on)
+            self._instantiate(md, logging_on)
             self.state = "instantiated"
         except BaseException:
             self.close()
             raise
+
+    #: the FMI version this class hosts (the major number of modelDescription's fmiVersion)
+    FMI_VERSION = 2
+
+    def _view(self, md):
+        """The model description the master sees (FMI 2: FMPy's own)."""
+        if not md.fmiVersion.startswith(f"{self.FMI_VERSION}."):
+            raise ValueError(f"instance '{self.name}': {self.path} is an FMI {md.fmiVersion} FMU, "
+                             f"not FMI {self.FMI_VERSION} (use open_instance)")
+        return md
+
+    def _instantiate(self, md, logging_on):
+        self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._dir,
+                              modelIdentifier=md.coSimulation.modelIdentifier,
+                              instanceName=self.name)
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._on_log)
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        self._call("instantiate", self._fmu.instantiate, callbacks=self._callbacks,
+                   loggingOn=logging_on)
 
     # --- logging and errors --------------------------------------------------------------------
     def _on_log(self, env, instance, status, category, message):
@@ -206,41 +221,57 @@ class FmuInstance:
         return write
 
     # --- state ---------------------------------------------------------------------------------
+    #: role -> (the FMI function, for error messages; FMPy's method), for the calls whose
+    #: arguments are the same in FMI 2.0 and 3.0
+    CALLS = {"get_state": ("fmi2GetFMUstate", "getFMUstate"),
+             "set_state": ("fmi2SetFMUstate", "setFMUstate"),
+             "serialize_state": ("fmi2SerializeFMUstate", "serializeFMUstate"),
+             "deserialize_state": ("fmi2DeSerializeFMUstate", "deSerializeFMUstate"),
+             "free_state": ("fmi2FreeFMUstate", "freeFMUstate"),
+             "exit_initialization": ("fmi2ExitInitializationMode", "exitInitializationMode"),
+             "step": ("fmi2DoStep", "doStep")}
+
+    def _role(self, role, *args, **kwargs):
+        name, method = self.CALLS[role]
+        return self._call(name, getattr(self._fmu, method), *args, **kwargs)
+
     def get_state(self):
-        """An opaque FMU state (fmi2GetFMUstate)."""
-        return self._call("fmi2GetFMUstate", self._fmu.getFMUstate)
+        """An opaque FMU state (fmi2GetFMUstate / fmi3GetFMUState)."""
+        return self._role("get_state")
 
     def set_state(self, state):
-        self._call("fmi2SetFMUstate", self._fmu.setFMUstate, state)
+        self._role("set_state", state)
 
     def serialize_state(self, state):
-        """bytes of a state (fmi2SerializeFMUstate)."""
-        return bytes(self._call("fmi2SerializeFMUstate", self._fmu.serializeFMUstate, state))
+        """bytes of a state (fmi2SerializeFMUstate / fmi3SerializeFMUState)."""
+        return bytes(self._role("serialize_state", state))
 
     def deserialize_state(self, blob):
-        return self._call("fmi2DeSerializeFMUstate", self._fmu.deSerializeFMUstate, blob)
+        return self._role("deserialize_state", blob)
 
     def free_state(self, state):
-        self._call("fmi2FreeFMUstate", self._fmu.freeFMUstate, state)
+        self._role("free_state", state)
 
     # --- life cycle ----------------------------------------------------------------------------
-    def initialize(self, start_time=0.0, stop_time=None, enter_only=False):
-        self.time = start_time
+    def _enter_initialization(self, start_time, stop_time):
         self._call("fmi2SetupExperiment", self._fmu.setupExperiment, startTime=start_time,
                    stopTime=stop_time)
         self._call("fmi2EnterInitializationMode", self._fmu.enterInitializationMode)
+
+    def initialize(self, start_time=0.0, stop_time=None, enter_only=False):
+        self.time = start_time
+        self._enter_initialization(start_time, stop_time)
         self.state = "initializing"
         if not enter_only:
             self.exit_initialization()
 
     def exit_initialization(self):
-        self._call("fmi2ExitInitializationMode", self._fmu.exitInitializationMode)
+        self._role("exit_initialization")
         self.state = "running"
 
     def step(self, time, step_size):
         self.time = time
-        self._call("fmi2DoStep", self._fmu.doStep, currentCommunicationPoint=time,
-                   communicationStepSize=step_size)
+        self._role("step", currentCommunicationPoint=time, communicationStepSize=step_size)
         self.time = time + step_size
 
     def close(self):
@@ -277,4 +308,19 @@ class FmuInstance:
         return False
 
 
-__all__ = ["FmuInstance", "FmuError", "FmuDiscard", "UnsafeArchiveError", "safe_extract"]
+def fmi_version(path, name="fmu"):
+    """The major FMI version (2 or 3) of the FMU at ``path``."""
+    return int(describe(path, name).fmiVersion.split(".")[0])
+
+
+def open_instance(path, name, logging_on=True):
+    """An :class:`FmuInstance` (FMI 2.0) or :class:`~cosim.runtime.fmi3.Fmu3Instance` (FMI 3.0)
+    of the FMU at ``path``, whichever its modelDescription.xml declares."""
+    if Path(path).is_file() and fmi_version(path, name) == 3:
+        from .fmi3 import Fmu3Instance
+        return Fmu3Instance(path, name, logging_on=logging_on)
+    return FmuInstance(path, name, logging_on=logging_on)
+
+
+__all__ = ["FmuInstance", "FmuError", "FmuDiscard", "UnsafeArchiveError", "fmi_version",
+           "open_instance", "safe_extract"]

@@ -1,7 +1,8 @@
 """The project's FMUs, built once per source version and build options, then reused.
 
-The cache key is a SHA-256 over the ``fmus`` package's files, ``cosim/runtime/build.py``, the pythonfmu
-version (:func:`cosim.runtime.build.source_digest`), the constellation text and the albedo map's content. The cache lives in ``$ALBEDO_COSIM_FMU_CACHE``, else
+The cache key is a SHA-256 over the ``fmus`` package's files, ``cosim/runtime/build.py``, the FMI
+version and its builder's version (pythonfmu or pythonfmu3, :func:`cosim.runtime.build.source_digest`),
+the constellation text and the albedo map's content. The cache lives in ``$ALBEDO_COSIM_FMU_CACHE``, else
 ``$XDG_CACHE_HOME/albedo-cosim/fmus`` (default ``~/.cache/albedo-cosim/fmus``).
 """
 
@@ -22,11 +23,11 @@ def cache_root():
     return Path(base) / "albedo-cosim" / "fmus"
 
 
-def _key(constellation, albedo_map):
+def _key(constellation, albedo_map, fmi_version=2):
     from fmus.css_albedo.constellation import Constellation
     from fmus.css_albedo.data import resolve
 
-    digest = hashlib.sha256(source_digest().encode())     # sources, build.py, pythonfmu
+    digest = hashlib.sha256(source_digest(fmi_version).encode())  # sources, build.py, builder
     source = Constellation.from_toml(constellation) if constellation else Constellation.default()
     digest.update(source.to_toml().encode())
     if albedo_map:
@@ -34,15 +35,16 @@ def _key(constellation, albedo_map):
     return digest.hexdigest()[:20]
 
 
-def project_fmu(model, constellation=None, albedo_map=None):
-    """Path of the project FMU ``model`` for these build options, building it if needed."""
-    folder = cache_root() / _key(constellation, albedo_map)
+def project_fmu(model, constellation=None, albedo_map=None, fmi_version=2):
+    """Path of the project FMU ``model`` for these build options (FMI ``fmi_version``), building
+    it if needed."""
+    folder = cache_root() / _key(constellation, albedo_map, fmi_version)
     target = folder / f"{model}.fmu"
     if target.is_file():
         return target
     folder.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=folder, prefix=".build_") as tmp:
-        built = build_fmu(model, tmp, constellation, albedo_map)
+        built = build_fmu(model, tmp, constellation, albedo_map, fmi_version)
         shutil.move(str(built), str(target))          # atomic within the folder
     return target
 

@@ -22,7 +22,7 @@ from pathlib import Path
 
 from fmus.common.utc import UtcEpoch
 
-from .fmi import FmuError, FmuInstance
+from .fmi import FmuError, open_instance
 from .mcaplog import McapLog, quaternion_of
 from .scenario import ScenarioError, suggest
 
@@ -58,7 +58,8 @@ class RunSummary:
 
 def package_versions():
     out = {"python": platform.python_version()}
-    for name in ("albedo-cosim", "fmpy", "pythonfmu", "numpy", "scipy", "sgp4", "mcap"):
+    for name in ("albedo-cosim", "fmpy", "pythonfmu", "pythonfmu3", "numpy", "scipy", "sgp4",
+                 "mcap"):
         try:
             out[name] = importlib_metadata.version(name)
         except importlib_metadata.PackageNotFoundError:
@@ -66,8 +67,9 @@ def package_versions():
     return out
 
 
-def resolve_fmu(scenario, spec):
-    """Path of the FMU an instance names: a project model (built or reused) or a file."""
+def resolve_fmu(scenario, spec, fmi_version=2):
+    """Path of the FMU an instance names: a project model (built or reused, as an FMI
+    ``fmi_version`` FMU) or a file (whichever FMI version it is)."""
     from .fmucache import is_project_fmu, project_fmu
 
     if is_project_fmu(spec):
@@ -75,7 +77,7 @@ def resolve_fmu(scenario, spec):
         constellation = build.get("constellation") or None
         if constellation and constellation.endswith(".toml") and not Path(constellation).is_absolute():
             constellation = str((scenario.path.parent / constellation).resolve())
-        return project_fmu(spec, constellation, build.get("albedo_map") or None)
+        return project_fmu(spec, constellation, build.get("albedo_map") or None, fmi_version)
     path = Path(spec)
     if not path.is_absolute():
         here = scenario.path.parent / path
@@ -87,9 +89,31 @@ def resolve_fmu(scenario, spec):
     return path
 
 
+def _shape(var_name, variables):
+    """The shape of the vector (n,) or matrix (n, m) whose elements ``variables`` names
+    ``var_name[i]`` or ``var_name[i,j]``; None if there is none."""
+    indices = [v[len(var_name) + 1:-1].split(",") for v in variables
+               if v.startswith(var_name + "[") and v.endswith("]")]
+    if not indices:
+        return None
+    return tuple(max(int(i[d]) for i in indices) for d in range(len(indices[0])))
+
+
 def _expand(var_name, value, variables):
-    """{scalar name: value} for a parameter value that may be a vector or a matrix."""
+    """{scalar name: value} for a parameter value that may be a vector or a matrix; a list whose
+    length is not the vector's (or the matrix's rows and columns) raises ScenarioError with
+    both."""
     if isinstance(value, list):
+        shape = _shape(var_name, variables)
+        given = (len(value),) + ((len(value[0]),) if value and isinstance(value[0], list) else ())
+        ragged = len(given) == 2 and any(not isinstance(r, list) or len(r) != given[1]
+                                         for r in value)
+        if shape is not None and (given != shape or ragged):
+            def text(dims):
+                return " x ".join(map(str, dims))
+            raise ScenarioError(f"{var_name} has {text(shape)} elements; the value given has "
+                                f"{'rows of different lengths' if ragged else text(given)}: "
+                                f"{value!r}")
         out = {}
         for i, item in enumerate(value):
             if isinstance(item, list):
@@ -130,15 +154,20 @@ class Master:
     """
 
     def __init__(self, scenario, log_path=None, progress=None, say=None, instance_factory=None,
-                 stepping="gauss-seidel"):
+                 stepping="gauss-seidel", fmi_version=2):
         if stepping not in ("gauss-seidel", "jacobi"):
             raise ScenarioError(f"stepping={stepping!r}: choose 'gauss-seidel' or 'jacobi'")
         # jacobi: every instance steps on the outputs all instances had at the start of the step
         # (the semantics of libcosim's fixed-step algorithm and FMPy's simulate_ssp)
+        if fmi_version not in (2, 3):
+            raise ScenarioError(f"fmi_version={fmi_version!r}: choose 2 or 3")
         self.stepping = stepping
         self.scenario = scenario
-        # FmuInstance by default; the benchmark passes one that calls the slave classes directly
-        self.instance_factory = instance_factory or FmuInstance
+        # the FMI version of the project FMUs the scenario names (FMU files are what they are)
+        self.fmi_version = fmi_version
+        # FmuInstance (FMI 2) or Fmu3Instance (FMI 3), as each FMU declares; the benchmark passes
+        # a factory that calls the slave classes directly
+        self.instance_factory = instance_factory or open_instance
         self.log_path = log_path
         self.progress = progress
         self.say = say or (lambda line: print(line, file=sys.stderr))
@@ -349,7 +378,8 @@ class Master:
         """Instantiate every FMU, check the parameters and wire them: (paths, params, wiring) with
         wiring = order, delayed connections, readers, writers, feeds, output names and indices."""
         sc = self.scenario
-        paths = {name: resolve_fmu(sc, spec.fmu) for name, spec in sc.instances.items()}
+        paths = {name: resolve_fmu(sc, spec.fmu, self.fmi_version)
+                 for name, spec in sc.instances.items()}
         for name, path in paths.items():
             self.instances[name] = self.instance_factory(path, name, logging_on=True)
         params = {name: self._parameters(name, fmu) for name, fmu in self.instances.items()}
@@ -437,6 +467,7 @@ class Master:
                 "stop_time_s": repr(sc.stop_time), "master_seed": str(sc.seed),
                 "instance_seeds": seeds, "parameters": {n: params[n] for n in order},
                 "shared": self.shared, "fmus": {n: str(p) for n, p in paths.items()},
+                "fmi_versions": {n: self.instances[n].model_description.fmiVersion for n in order},
                 "versions": package_versions(), "order": order, "delayed": wiring["delayed"],
                 "notes": list(self.notes)}
 
@@ -501,9 +532,10 @@ class Master:
                                           "end_time_s": repr(done * h)})
 
 
-def run(scenario, out=None, progress=None, say=None, stepping="gauss-seidel"):
-    """Run a loaded scenario, logging to ``out`` (an .mcap path, or None); returns RunSummary."""
-    return Master(scenario, out, progress, say, stepping=stepping).run()
+def run(scenario, out=None, progress=None, say=None, stepping="gauss-seidel", fmi_version=2):
+    """Run a loaded scenario, logging to ``out`` (an .mcap path, or None); returns RunSummary.
+    ``fmi_version``: the project FMUs as FMI 2.0 (default) or FMI 3.0 FMUs."""
+    return Master(scenario, out, progress, say, stepping=stepping, fmi_version=fmi_version).run()
 
 
 __all__ = ["Master", "RunError", "RunSummary", "Interrupted", "run"]

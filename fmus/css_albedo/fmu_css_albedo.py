@@ -10,8 +10,7 @@ from pathlib import Path
 from fmus.common.constants import R_EARTH_MEAN
 from fmus.css_albedo.constellation import Constellation
 from fmus.css_albedo.core import OUTPUT_VECTORS, CssAlbedoCore, make_albedo_map
-from fmus.slavekit import CoreSlave
-from pythonfmu.enums import Fmi2Status
+from fmus.slavekit import CoreSlave, Status
 
 CONSTELLATION_FILE = "css_constellation.toml"
 MAP_STEM = "albedo_map"
@@ -85,7 +84,7 @@ class CssAlbedo(CoreSlave):
         amap = make_albedo_map(
             p["albedo_model"], p["albedo_map_file"] or bundled_map(self.resources),
             p["albedo_constant"], p["lookup_sky"], p["lookup_season"],
-            say=lambda line: self.log(line, Fmi2Status.warning))
+            say=lambda line: self.log(line, Status.warning))
         return CssAlbedoCore(self.constellation, amap, p["planet_radius"], p["noise_std"],
                              p["seed"], p["noise_model"], p["clip_at_zero"], p["i_sat_A"])
 
@@ -102,7 +101,7 @@ class CssAlbedo(CoreSlave):
         if sum(v * v for v in i["r_SN_N"]) == 0.0 or r2 <= self.params["planet_radius"] ** 2:
             self.log("initial inputs r_BN_N / r_SN_N are not a position outside the planet yet; "
                      "the outputs start at 0 and are computed from the first step on",
-                     Fmi2Status.warning)
+                     Status.warning)
             return
         self._evaluate()
 
