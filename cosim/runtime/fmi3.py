@@ -17,8 +17,9 @@ from fmpy.fmi3 import FMU3Slave
 
 from .fmi import FmuInstance
 
-#: FMI 3.0 variable types -> the FMI 2.0 type names the master checks values against
-_TYPES = {"Float64": "Real", "Float32": "Real", "Int32": "Integer", "Int64": "Integer",
+#: FMI 3.0 variable types -> the FMI 2.0 type names the master checks values against (Float64
+#: alone is "Real": the master connects and logs only those; a Float32 keeps its own name)
+_TYPES = {"Float64": "Real", "Float32": "Float32", "Int32": "Integer", "Int64": "Integer",
           "Int16": "Integer", "Int8": "Integer", "UInt32": "Integer", "UInt16": "Integer",
           "UInt8": "Integer", "UInt64": "Integer", "Boolean": "Boolean", "String": "String",
           "Enumeration": "Enumeration"}
@@ -42,6 +43,7 @@ class Element:
     valueReference: int         # the array variable's
     offset: int                 # index into the array's values (0 for a scalar)
     array: str                  # the array variable's name
+    fmi3_type: str = "Float64"  # the FMI 3.0 type (Float64, Int32, Boolean, ...)
     declaredType: object = None
 
 
@@ -61,7 +63,7 @@ def element_view(md):
         starts = str(v.start).split() if v.start is not None else []
         if not v.dimensions:
             elements.append(Element(v.name, kind, v.causality, v.variability, v.description or "",
-                                    v.unit or "", v.start, v.valueReference, 0, v.name))
+                                    v.unit or "", v.start, v.valueReference, 0, v.name, v.type))
             continue
         if any(d.start is None for d in v.dimensions):
             raise ArrayError(f"{md.modelName}.{v.name}: its size is set by a structural "
@@ -124,18 +126,18 @@ class Fmu3Instance(FmuInstance):
                 if var.valueReference not in floats:
                     floats.append(var.valueReference)
             else:
-                others.setdefault(var.type, ([], []))
-                others[var.type][0].append(var.valueReference)
-                others[var.type][1].append(value)
+                # scalars of the other types, each through FMPy's setter of its own type
+                kind = "Int64" if var.fmi3_type == "Enumeration" else var.fmi3_type
+                others.setdefault(kind, ([], []))
+                others[kind][0].append(var.valueReference)
+                others[kind][1].append(value)
         if floats:
             self._set_float64(floats)
-        setters = {"Integer": ("fmi3SetInt32", self._fmu.setInt32, int),
-                   "Enumeration": ("fmi3SetInt64", self._fmu.setInt64, int),
-                   "Boolean": ("fmi3SetBoolean", self._fmu.setBoolean, bool),
-                   "String": ("fmi3SetString", self._fmu.setString, str)}
+        casts = {"Boolean": bool, "String": str, "Float32": float}
         for kind, (vrs, vals) in others.items():
-            call, setter, cast = setters[kind]
-            self._call(call, setter, vrs, [cast(v) for v in vals])
+            cast = casts.get(kind, int)
+            self._call(f"fmi3Set{kind}", getattr(self._fmu, f"set{kind}"), vrs,
+                       [cast(v) for v in vals])
 
     def _set_float64(self, vrs):
         values = [v for vr in vrs for v in self._arrays[vr]]
