@@ -94,7 +94,8 @@ def _shape(var_name, variables):
     ``var_name[i]`` or ``var_name[i,j]``; None if there is none."""
     indices = [v[len(var_name) + 1:-1].split(",") for v in variables
                if v.startswith(var_name + "[") and v.endswith("]")]
-    if not indices:
+    indices = [i for i in indices if all(part.isdigit() for part in i)]
+    if not indices or len({len(i) for i in indices}) != 1:
         return None
     return tuple(max(int(i[d]) for i in indices) for d in range(len(indices[0])))
 
