@@ -26,6 +26,7 @@ class Declarations:
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.time = 0.0
+        self._float64_sizes = {}                 # value reference -> number of values
         self.register_variable(Float64(
             "time", causality=Fmi3Causality.independent, variability=Fmi3Variability.continuous,
             description="[s] simulation time", unit="s", getter=lambda: self.time))
@@ -43,7 +44,7 @@ class Declarations:
     def set_float64(self, vrs, values):
         """fmi3SetFloat64: the values must fill the variables exactly (pythonfmu3's own would
         slice whatever it was given); sizes are looked up once per variable."""
-        sizes = self.__dict__.setdefault("_float64_sizes", {})
+        sizes = self._float64_sizes
         for vr in vrs:
             if vr not in sizes:
                 var = self.vars[vr]

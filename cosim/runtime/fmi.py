@@ -90,7 +90,7 @@ class FmuInstance:
     ``fmu.get([names])``, ``fmu.initialize(start, stop)``, ``fmu.step(t, h)``.
     """
 
-    def __init__(self, path, name, logging_on=True):
+    def __init__(self, path, name, logging_on=True, model_description=None):
         self.path = Path(path)
         self.name = name
         self.log = []
@@ -98,7 +98,7 @@ class FmuInstance:
         self._dir = None
         if not self.path.is_file():
             raise FileNotFoundError(f"instance '{name}': no FMU at {self.path}")
-        md = describe(self.path, name)
+        md = model_description or describe(self.path, name)
         if md.coSimulation is None:
             raise ValueError(f"instance '{name}': {self.path} is not a co-simulation FMU")
         self.model_description = self._view(md)
@@ -308,19 +308,17 @@ class FmuInstance:
         return False
 
 
-def fmi_version(path, name="fmu"):
-    """The major FMI version (2 or 3) of the FMU at ``path``."""
-    return int(describe(path, name).fmiVersion.split(".")[0])
-
-
 def open_instance(path, name, logging_on=True):
     """An :class:`FmuInstance` (FMI 2.0) or :class:`~cosim.runtime.fmi3.Fmu3Instance` (FMI 3.0)
-    of the FMU at ``path``, whichever its modelDescription.xml declares."""
-    if Path(path).is_file() and fmi_version(path, name) == 3:
+    of the FMU at ``path``, whichever its modelDescription.xml declares (read once)."""
+    if not Path(path).is_file():
+        return FmuInstance(path, name, logging_on=logging_on)      # its error names the path
+    md = describe(path, name)
+    if md.fmiVersion.startswith("3."):
         from .fmi3 import Fmu3Instance
-        return Fmu3Instance(path, name, logging_on=logging_on)
-    return FmuInstance(path, name, logging_on=logging_on)
+        return Fmu3Instance(path, name, logging_on=logging_on, model_description=md)
+    return FmuInstance(path, name, logging_on=logging_on, model_description=md)
 
 
-__all__ = ["FmuInstance", "FmuError", "FmuDiscard", "UnsafeArchiveError", "fmi_version",
-           "open_instance", "safe_extract"]
+__all__ = ["FmuInstance", "FmuError", "FmuDiscard", "UnsafeArchiveError", "open_instance",
+           "safe_extract"]

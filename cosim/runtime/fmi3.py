@@ -42,7 +42,6 @@ class Element:
     start: str
     valueReference: int         # the array variable's
     offset: int                 # index into the array's values (0 for a scalar)
-    array: str                  # the array variable's name
     fmi3_type: str = "Float64"  # the FMI 3.0 type (Float64, Int32, Boolean, ...)
     declaredType: object = None
 
@@ -63,7 +62,7 @@ def element_view(md):
         starts = str(v.start).split() if v.start is not None else []
         if not v.dimensions:
             elements.append(Element(v.name, kind, v.causality, v.variability, v.description or "",
-                                    v.unit or "", v.start, v.valueReference, 0, v.name, v.type))
+                                    v.unit or "", v.start, v.valueReference, 0, v.type))
             continue
         if any(d.start is None for d in v.dimensions):
             raise ArrayError(f"{md.modelName}.{v.name}: its size is set by a structural "
@@ -75,10 +74,9 @@ def element_view(md):
             elements.append(Element(
                 name, kind, v.causality, v.variability,
                 f"{v.description or ''}, element {name[len(v.name):]}", v.unit or "",
-                starts[offset] if offset < len(starts) else None, v.valueReference, offset,
-                v.name))
+                starts[offset] if offset < len(starts) else None, v.valueReference, offset))
     return SimpleNamespace(modelName=md.modelName, guid=md.guid, fmiVersion=md.fmiVersion,
-                           coSimulation=md.coSimulation, modelVariables=elements, source=md)
+                           coSimulation=md.coSimulation, modelVariables=elements)
 
 
 class Fmu3Instance(FmuInstance):
@@ -91,10 +89,8 @@ class Fmu3Instance(FmuInstance):
         view = element_view(md)
         # the current values of every Float64 array, set as a whole (its start values at first)
         self._arrays = {}
-        self._sizes = {}
         for e in view.modelVariables:
             if e.type == "Real":
-                self._sizes[e.valueReference] = self._sizes.get(e.valueReference, 0) + 1
                 self._arrays.setdefault(e.valueReference, []).append(
                     float(e.start) if e.start not in (None, "") else 0.0)
         return view
@@ -153,7 +149,7 @@ class Fmu3Instance(FmuInstance):
             if var.valueReference not in starts:
                 vrs.append(var.valueReference)
                 starts[var.valueReference] = total
-                total += self._sizes[var.valueReference]
+                total += len(self._arrays[var.valueReference])
         picks = [starts[self.variables[n].valueReference] + self.variables[n].offset
                  for n in names]
         return vrs, total, picks
@@ -187,16 +183,19 @@ class Fmu3Instance(FmuInstance):
         c_vrs, values = (c_uint * len(vrs))(*vrs), (c_double * total)()
         fmu, call = self._fmu, self._call
         if picks == list(range(total)):
+            # each array's span in new_values: its last values are kept for set()
+            spans, start = [], 0
+            for vr in vrs:
+                array = self._arrays[vr]
+                spans.append((array, start, start + len(array)))
+                start += len(array)
+
             def write(new_values):
                 values[:] = new_values
                 call("fmi3SetFloat64", fmu.fmi3SetFloat64, fmu.component, c_vrs, len(vrs),
                      values, total)
-                # keep the arrays' last values for set() and for writers of parts of them
-                start = 0
-                for vr in vrs:
-                    n = self._sizes[vr]
-                    self._arrays[vr][:] = new_values[start:start + n]
-                    start += n
+                for array, first, end in spans:
+                    array[:] = new_values[first:end]
             return write
         targets = [(self._arrays[self.variables[n].valueReference], self.variables[n].offset)
                    for n in names]

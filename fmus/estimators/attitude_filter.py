@@ -437,8 +437,8 @@ class AttitudeFilterCore(Stateful):
     sun update below this visible sun fraction.
 
     The albedo in the measurement model (``onboard``: an
-    :class:`~fmus.estimators.onboard_albedo.OnboardAlbedo`; ekf on the photodiode path): a 7th
-    state, the onboard albedo's scale (starts at 1 with ``albedo_scale_std0`` (0.3), a random walk
+    :class:`~fmus.estimators.onboard_albedo.OnboardAlbedo`; ekf or mekf on the photodiode path):
+    a 7th state, the onboard albedo's scale (starts at 1 with ``albedo_scale_std0`` (0.3), a random walk
     of ``albedo_scale_rw_std`` [1/sqrt(s)] (0.012)); each photodiode's reading predicted with the
     onboard albedo at the estimated attitude (:func:`photodiode_albedo_rows`), its error
     ``albedo_model_rel_std`` (1.68) times the scaled onboard current. The three numbers were

@@ -53,7 +53,8 @@ _PARAMS = {
     "bias_std0": (1e-3, "rad/s", "initial gyro bias uncertainty, 1 sigma"),
     "shadow_min": (0.05, "1", "no sun update below this visible fraction of the sun"),
     "seed": (0, "", "seed of the initial error axis"),
-    "albedo_in_model": (False, "", "the albedo in the measurement model (ekf, photodiode path): "
+    "albedo_in_model": (False, "", "the albedo in the measurement model (ekf or mekf, photodiode "
+                        "path; method auto picks mekf): "
                         "each photodiode's current predicted with the onboard albedo model at the "
                         "estimated attitude, its scale a state; I_albedo is then not used"),
     "albedo_scale_std0": (0.3, "1", "initial uncertainty of the onboard albedo's scale, 1 sigma"),
