@@ -95,8 +95,6 @@ def main():
     core = CssAlbedoCore(c, maps[1], noise_std=0.02, seed=1)
     t = timed(lambda: core.evaluate(r, s, [0.1, 0.2, 0.3], 1.0, 0.5), 200)
     print(f"\nCssAlbedo core step (24 photodiodes, 1x1 map, noise, frames): {t * 1e3:.3f} ms")
-    sys.stdout.flush()
-    os._exit(0)
 
 
 if __name__ == "__main__":

@@ -13,7 +13,6 @@ noisy, so compare the ratios of one run):
 """
 
 import argparse
-import os
 import statistics
 import sys
 from pathlib import Path
@@ -83,8 +82,6 @@ def main():
               f"{(med[v] - med['direct']) / n_inst * 1e6:6.0f} us")
     print(f"  FMI 3.0 / FMI 2.0 of that overhead: "
           f"{(med[3] - med['direct']) / (med[2] - med['direct']):.2f}")
-    sys.stdout.flush()
-    os._exit(0)
 
 
 if __name__ == "__main__":

@@ -162,8 +162,6 @@ def main():
     print(f"master's own cost (FMI, connections, MCAP) per FMU per step: "
           f"{(med['logged'] - med['direct']) / n_inst * 1e6:.0f} us "
           f"(of which MCAP {(med['logged'] - med['master']) / n_inst * 1e6:.0f} us)")
-    sys.stdout.flush()
-    os._exit(0)
 
 
 if __name__ == "__main__":

@@ -4,9 +4,7 @@
 """
 
 import argparse
-import os
 import shutil
-import sys
 import tempfile
 import time
 
@@ -30,8 +28,6 @@ def main():
         print(f"{workers} worker(s): {args.runs} runs of {args.stop_time:g} s in "
               f"{seconds[workers]:.1f} s ({summary['ok']} ok)")
     print(f"speed-up with 2 workers: {seconds[1] / seconds[2]:.2f}x (target >= 1.5x)")
-    sys.stdout.flush()
-    os._exit(0)
 
 
 if __name__ == "__main__":

@@ -7,8 +7,6 @@ step). The machine is shared: compare the numbers of one run with each other.
 """
 
 import argparse
-import os
-import sys
 import tempfile
 
 from fmus.orbit_env.environment import OrbitEnvironmentCore
@@ -88,8 +86,6 @@ def main():
     for name, us, budget in rows:
         verdict = "" if budget is None else f"{budget:5.0f}  {'ok' if us <= budget else 'OVER'}"
         print(f"{name:<{width}}  {us:7.1f}  {verdict}")
-    sys.stdout.flush()
-    os._exit(0)   # the process hosted pythonfmu FMUs: skip their exit-time finalizer (FMI-NOTES)
 
 
 if __name__ == "__main__":

@@ -252,6 +252,27 @@ def _cmd_export_ssp(args):
     return 0
 
 
+def _cmd_export_fmu(args):
+    from pathlib import Path
+
+    from .runtime.scenario import apply_overrides, load
+    from .runtime.system_fmu import export_fmu
+
+    out = Path(args.out)
+    if out.exists() and not args.force:
+        print(f"albedo-cosim export-fmu: {out} exists; pass --force to overwrite it",
+              file=sys.stderr)
+        return 2
+    if out.suffix != ".fmu":
+        print(f"albedo-cosim export-fmu: --out {out} must end in .fmu", file=sys.stderr)
+        return 2
+    sc = apply_overrides(load(args.scenario, seed=args.seed, stop_time=args.stop_time), args.set)
+    export_fmu(sc, out, say=lambda line: print(line, file=sys.stderr))
+    print(f"wrote {out} ({len(sc.instances)} instances: {', '.join(sc.instances)}; "
+          f"{out.stat().st_size / 1024:.0f} KiB)")
+    return 0
+
+
 def _cmd_montecarlo(args):
     from .analysis.montecarlo import run_campaign
 
@@ -290,6 +311,7 @@ def make_parser():
     _add_build(sub)
     _add_run(sub)
     _add_export_ssp(sub)
+    _add_export_fmu(sub)
     _add_montecarlo(sub)
     _add_reproduce(sub)
     _add_scenarios(sub)
@@ -339,6 +361,20 @@ def _add_export_ssp(sub):
     p.add_argument("--set", action="append", default=[], metavar="INSTANCE.PARAM=VALUE")
     p.add_argument("--force", action="store_true")
     p.set_defaults(func=_cmd_export_ssp)
+
+
+def _add_export_fmu(sub):
+    p = sub.add_parser("export-fmu", help="a scenario as one FMI 2.0 co-simulation FMU (its "
+                       "FMUs, parameters and connections inside)")
+    p.add_argument("scenario", help="a scenario file or a built-in name (see 'scenarios')")
+    p.add_argument("--out", required=True, help="the .fmu file to write")
+    p.add_argument("--stop-time", type=float, help="the FMU's default stop time [s] (default: "
+                   "the scenario's)")
+    p.add_argument("--seed", type=int, help="master seed (default: the scenario's)")
+    p.add_argument("--set", action="append", default=[], metavar="INSTANCE.PARAM=VALUE",
+                   help="a parameter, as for run (repeatable)")
+    p.add_argument("--force", action="store_true", help="overwrite an existing --out")
+    p.set_defaults(func=_cmd_export_fmu)
 
 
 def _add_montecarlo(sub):
@@ -425,13 +461,8 @@ def main(argv=None):
             import traceback
             traceback.print_exc()
         status = 2
-    sys.stdout.flush()
-    sys.stderr.flush()
-    # A process that hosted pythonfmu FMUs can abort in the FMU binary's exit-time finalizer
-    # (PythonFMU issues #228, #229); everything is written and flushed here, so leave without
-    # running it.
-    os._exit(status)
+    return status
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -19,7 +19,6 @@ every instant.
 
 import argparse
 import math
-import os
 import sys
 from pathlib import Path
 
@@ -88,5 +87,3 @@ def main():
 
 if __name__ == "__main__":
     main()
-    sys.stdout.flush()
-    os._exit(0)            # no FMU finalizers at interpreter exit (see the README)

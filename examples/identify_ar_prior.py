@@ -11,7 +11,6 @@ albedo. The defaults of the estimator are this script's answer for seed 1.
 """
 
 import argparse
-import os
 import sys
 from pathlib import Path
 
@@ -54,5 +53,3 @@ def main():
 
 if __name__ == "__main__":
     main()
-    sys.stdout.flush()
-    os._exit(0)            # no FMU finalizers at interpreter exit (see the README)

@@ -19,7 +19,6 @@ photodiode at least 0.005 A of albedo:
 """
 
 import argparse
-import os
 import sys
 from pathlib import Path
 
@@ -118,5 +117,3 @@ def main():
 
 if __name__ == "__main__":
     main()
-    sys.stdout.flush()
-    os._exit(0)            # no FMU finalizers at interpreter exit (see the README)

@@ -9,8 +9,6 @@ gyro and magnetometer). Time is t = k h from the integer step k. Prints a summar
 
 import argparse
 import math
-import os
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -60,8 +58,6 @@ def main():
     print(f"magnetometer noise 1-sigma [nT]: {np.round(tam_err.std(axis=0) * 1e9, 0).tolist()}")
     print(f"final body rate [rad/s]: {np.round(rows[-1, 0:3], 4).tolist()}, "
           f"|omega| {math.sqrt(rows[-1, 0:3] @ rows[-1, 0:3]):.4f}")
-    sys.stdout.flush()
-    os._exit(0)   # this process hosted pythonfmu FMUs: skip their exit-time finalizer (#228, #229)
 
 
 if __name__ == "__main__":

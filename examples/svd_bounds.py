@@ -18,7 +18,6 @@ Prints the mean and median attitude error of each [deg] and the mean sun-directi
 import argparse
 import math
 import os
-import sys
 import tempfile
 
 import numpy as np
@@ -88,8 +87,6 @@ def main():
         e = np.array(errors[case])
         print(f"{case:<{width}}  {e.mean():8.2f}  {np.median(e):6.2f}  "
               f"{np.mean(sun_errors[case]):6.2f}")
-    sys.stdout.flush()
-    os._exit(0)                    # the interpreter's exit can abort after FMUs (PythonFMU #228, #229)
 
 
 if __name__ == "__main__":

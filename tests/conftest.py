@@ -1,12 +1,5 @@
-"""Shared fixtures: FMUs built once per test session with the project's own build command.
+"""Shared fixtures: FMUs built once per test session with the project's own build command."""
 
-A process that has hosted pythonfmu FMUs can abort at interpreter exit inside the FMU binary's
-finalizer (FMI-NOTES.md). So that pytest's exit status never depends on that, the session ends
-with ``os._exit(status)`` after every report has been written and flushed.
-"""
-
-import os
-import sys
 from pathlib import Path
 
 import pytest
@@ -34,17 +27,3 @@ def fmu3_dir(tmp_path_factory):
     build_all(out, fmi_version=3)
     return out
 
-
-_exit_status = {}
-
-
-def pytest_sessionfinish(session, exitstatus):
-    _exit_status["status"] = int(exitstatus)
-
-
-@pytest.hookimpl(trylast=True)
-def pytest_unconfigure(config):
-    if "status" in _exit_status and os.environ.get("ALBEDO_COSIM_NORMAL_EXIT") != "1":
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(_exit_status["status"])

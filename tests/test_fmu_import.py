@@ -96,8 +96,6 @@ for name in [m for m in sys.modules if m.startswith("pythonfmu")]:
     del sys.modules[name]
 out = build_fmu("AttitudeFilter", tempfile.mkdtemp())
 print(sorted(n for n in zipfile.ZipFile(out).namelist() if n.startswith("binaries/linux64/")))
-sys.stdout.flush()
-os._exit(0)
 """
 
 

@@ -33,8 +33,6 @@ HOST = textwrap.dedent("""
         modules = {name: getattr(m, "__file__", None) for name, m in sys.modules.items()
                    if name.split(".")[0] == "fmus" or name.startswith("albedo_cosim_fmus_")}
     print(json.dumps({"out": out, "modules": modules}))
-    sys.stdout.flush()
-    os._exit(0)
 """)
 
 
@@ -71,8 +69,6 @@ TWO_BUILDS = textwrap.dedent("""
     print("first", b"9.9.9-test" in blobs[0], "second", b"9.9.9-test" in blobs[1])
     for fmu in instances:
         fmu.close()
-    sys.stdout.flush()
-    os._exit(0)
 """)
 
 
@@ -122,8 +118,6 @@ BOTH = textwrap.dedent("""
     packages = sorted({name.split(".")[0] for name in sys.modules
                        if name.startswith("albedo_cosim_fmus")})
     print(json.dumps({"out": out, "versions": versions, "packages": packages}))
-    sys.stdout.flush()
-    os._exit(0)
 """)
 
 

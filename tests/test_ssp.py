@@ -123,8 +123,6 @@ else:
     rows = [list(row)[1:] for row in result]
     print(json.dumps({"ok": len(result) == 200, "n": len(rows[-1]),
                       "finite": all(math.isfinite(v) for row in rows for v in row)}))
-sys.stdout.flush()
-os._exit(0)
 """
 
 

@@ -114,7 +114,34 @@ def source_digest(fmi_version=2):
     return digest.hexdigest()[:12]
 
 
-_IMPORT = re.compile(r"^(\s*)(from|import) fmus(?=[\s.])", re.M)
+def private_package(source, target, renames, ignore=("__pycache__", "*.pyc")):
+    """Copy the package folder ``source`` to ``target`` and rewrite, in every module, the absolute
+    imports of each top-level package of ``renames`` ({"fmus": "albedo_cosim_fmus_<digest>"})
+    to its private name; returns ``target``."""
+    shutil.copytree(source, target, ignore=shutil.ignore_patterns(*ignore))
+    for path in Path(target).rglob("*.py"):
+        rewrite_imports(path, renames)
+    return Path(target)
+
+
+def rewrite_imports(path, renames):
+    """Rewrite the absolute imports of the packages ``renames`` names in the module ``path``."""
+    text = path.read_text()
+    new = text
+    for old, name in renames.items():
+        # 'import fmus' binds the name fmus: keep it bound
+        new = re.sub(rf"^(\s*)import {old}[ \t]*$", rf"\g<1>import {name} as {old}", new,
+                     flags=re.M)
+        new = re.sub(rf"^(\s*)(from|import) {old}(?=[\s.])", rf"\g<1>\g<2> {name}", new,
+                     flags=re.M)
+    if new != text:
+        path.write_text(new)
+
+
+def private_name(fmi_version=2):
+    """The private name of the ``fmus`` package inside an FMU of this build."""
+    digest = source_digest(fmi_version)
+    return f"albedo_cosim_fmus_{digest}" if fmi_version == 2 else f"albedo_cosim_fmus3_{digest}"
 
 
 _FMI3_SCRIPT = '''"""{model} as an FMI 3.0 slave (written by albedo-cosim's build)."""
@@ -131,14 +158,8 @@ def _private_copy(staging, model, fmi_version=2):
     """Copy the package into ``staging`` under its private name, imports rewritten; returns
     (the package folder, the slave script with its private module name)."""
     digest = source_digest(fmi_version)
-    name = f"albedo_cosim_fmus_{digest}" if fmi_version == 2 else f"albedo_cosim_fmus3_{digest}"
-    package = Path(staging) / name
-    shutil.copytree(FMUS_DIR, package, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
-    for path in package.rglob("*.py"):
-        text = path.read_text()
-        new = _IMPORT.sub(lambda m: f"{m.group(1)}{m.group(2)} {name}", text)
-        if new != text:
-            path.write_text(new)
+    name = private_name(fmi_version)
+    package = private_package(FMUS_DIR, Path(staging) / name, {"fmus": name})
     original = package / SLAVES[model]
     if fmi_version == 2:
         script = Path(staging) / f"{original.stem}_{digest}.py"
@@ -262,9 +283,11 @@ def _rewrite_model_description(fmu_path, edit):
     tmp.replace(fmu_path)
 
 
-def _set_units(fmu_name, variables):
+def _set_units(fmu_name, variables, strict=True):
     """Give the type element of every (variable element, its Real/Float64 element or None) of
-    ``variables`` the unit the variable's description starts with; return the units used."""
+    ``variables`` the unit the variable's description starts with; return the units used.
+    ``strict``: a unit :data:`fmus.common.units.UNITS` does not define is an error (else the
+    variable is left without a unit: a foreign FMU's variable in a system FMU)."""
     from fmus.common.units import UNITS, unit_of_description
 
     used = []
@@ -272,6 +295,8 @@ def _set_units(fmu_name, variables):
         if real is None:
             continue
         unit = unit_of_description(var.get("description"))
+        if unit not in UNITS and not strict:
+            continue
         if unit not in UNITS:
             raise BuildError(f"{fmu_name}: variable {var.get('name')} has unit {unit!r}, "
                              f"which fmus/common/units.py does not define")
@@ -303,11 +328,27 @@ def _insert_unit_definitions(root, used):
     root.insert(position, definitions)
 
 
-def complete_model_description(fmu_path):
+def _run_without_python_host(root, members, identifier, fmi_version):
+    """The loader in place of the builder's binary, the environment recorded in the resources,
+    and the description saying what a host needs (:mod:`cosim.runtime.hostless`)."""
+    from ..native import LoaderMissing
+    from .hostless import HostlessError, install_loader, needs, python_record
+
+    try:
+        record = python_record()
+        install_loader(members, identifier, fmi_version, record)
+    except (HostlessError, LoaderMissing, OSError) as exc:
+        raise BuildError(f"{identifier}: {exc}") from exc
+    description = root.get("description", "").rstrip(".")
+    root.set("description", f"{description}. {needs(record)}" if description else needs(record))
+
+
+def complete_model_description(fmu_path, strict_units=True):
     """Rewrite the FMU's modelDescription.xml with what pythonfmu 0.7.0 leaves out:
     UnitDefinitions and a ``unit`` on every Real (from the ``[unit]`` its description starts
-    with, checked against :data:`fmus.common.units.UNITS`), and ModelStructure/InitialUnknowns
-    (every output is calculated during initialisation)."""
+    with, checked against :data:`fmus.common.units.UNITS`; ``strict_units=False`` leaves a
+    variable with another unit without one), and ModelStructure/InitialUnknowns (every output is
+    calculated during initialisation); and the loader that runs the FMU in any host."""
     import xml.etree.ElementTree as ET
 
     fmu_path = Path(fmu_path)
@@ -316,9 +357,11 @@ def complete_model_description(fmu_path):
         identifier = root.find("CoSimulation").get("modelIdentifier")
         if f"binaries/linux64/{identifier}.so" not in members:
             raise BuildError(f"{fmu_path.name}: pythonfmu wrote no binaries/linux64/{identifier}.so")
+        _run_without_python_host(root, members, identifier, 2)
         scalars = root.find("ModelVariables").findall("ScalarVariable")
         _insert_unit_definitions(root, _set_units(fmu_path.name,
-                                                  [(v, v.find("Real")) for v in scalars]))
+                                                  [(v, v.find("Real")) for v in scalars],
+                                                  strict_units))
         outputs = [i for i, var in enumerate(scalars, start=1) if var.get("causality") == "output"]
         structure = root.find("ModelStructure")
         for old in structure.findall("InitialUnknowns"):
@@ -342,6 +385,7 @@ def complete_model_description3(fmu_path):
         if f"binaries/x86_64-linux/{identifier}.so" not in members:
             raise BuildError(f"{fmu_path.name}: pythonfmu3 wrote no "
                              f"binaries/x86_64-linux/{identifier}.so")
+        _run_without_python_host(root, members, identifier, 3)
         floats = root.find("ModelVariables").findall("Float64")
         _insert_unit_definitions(root, _set_units(fmu_path.name, [(v, v) for v in floats]))
 

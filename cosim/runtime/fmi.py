@@ -83,6 +83,22 @@ def describe(path, name="fmu"):
                             f"({exc})") from None
 
 
+def release_bridge(library):
+    """Empty a plain pythonfmu binary's handle on its interpreter state while it is loaded.
+
+    An FMU built by pythonfmu alone (a user's FMU, not one built here) keeps that handle in a
+    static that the C++ runtime destroys at exit and the binary's unload hook then releases again,
+    which corrupts the heap (exit status 134; PythonFMU issues #228, #229); such a binary is never
+    really unloaded before exit. Its own finaliser, called now, leaves nothing for either. The
+    FMUs built here do the same in their loader (``cosim/native/loader.c``), which does not export
+    the function, so for them this does nothing."""
+    try:
+        finalize = library.finalizePythonInterpreter
+    except AttributeError:
+        return
+    finalize()
+
+
 class FmuInstance:
     """One FMI 2.0 co-simulation instance of the FMU at ``path``, named ``name``.
 
@@ -288,9 +304,14 @@ class FmuInstance:
                 except Exception:
                     pass
             try:
-                fmu.freeInstance()
+                # FMPy's freeInstance, with the bridge released between its two parts
+                getattr(fmu, f"fmi{self.FMI_VERSION}FreeInstance")(fmu.component)
+                release_bridge(fmu.dll)
+                fmu.freeLibrary()
             except Exception:
                 pass
+        elif fmu is not None:
+            release_bridge(fmu.dll)
         self.state = "closed"
         if self._dir:
             # pythonfmu put this FMU's resources first on sys.path; a copy of pythonfmu lies there
@@ -321,4 +342,4 @@ def open_instance(path, name, logging_on=True):
 
 
 __all__ = ["FmuInstance", "FmuError", "FmuDiscard", "UnsafeArchiveError", "open_instance",
-           "safe_extract"]
+           "release_bridge", "safe_extract"]

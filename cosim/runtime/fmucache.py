@@ -2,7 +2,9 @@
 
 The cache key is a SHA-256 over the ``fmus`` package's files, ``cosim/runtime/build.py``, the FMI
 version and its builder's version (pythonfmu or pythonfmu3, :func:`cosim.runtime.build.source_digest`),
-the constellation text and the albedo map's content. The cache lives in ``$ALBEDO_COSIM_FMU_CACHE``, else
+the compiled loader and the Python environment an FMU records for hosts without Python
+(:func:`cosim.runtime.hostless.loader_digest`: an FMU built in one environment is not reused in
+another), the constellation text and the albedo map's content. The cache lives in ``$ALBEDO_COSIM_FMU_CACHE``, else
 ``$XDG_CACHE_HOME/albedo-cosim/fmus`` (default ``~/.cache/albedo-cosim/fmus``).
 """
 
@@ -27,7 +29,10 @@ def _key(constellation, albedo_map, fmi_version=2):
     from fmus.css_albedo.constellation import Constellation
     from fmus.css_albedo.data import resolve
 
+    from .hostless import loader_digest
+
     digest = hashlib.sha256(source_digest(fmi_version).encode())  # sources, build.py, builder
+    digest.update(loader_digest(fmi_version))
     source = Constellation.from_toml(constellation) if constellation else Constellation.default()
     digest.update(source.to_toml().encode())
     if albedo_map:

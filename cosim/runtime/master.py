@@ -67,9 +67,10 @@ def package_versions():
     return out
 
 
-def resolve_fmu(scenario, spec, fmi_version=2):
+def resolve_fmu(scenario, spec, fmi_version=2, albedo_map=None):
     """Path of the FMU an instance names: a project model (built or reused, as an FMI
-    ``fmi_version`` FMU) or a file (whichever FMI version it is)."""
+    ``fmi_version`` FMU, with the scenario's ``[build]`` options; ``albedo_map`` bundles that map
+    instead of the scenario's) or a file (whichever FMI version it is)."""
     from .fmucache import is_project_fmu, project_fmu
 
     if is_project_fmu(spec):
@@ -77,7 +78,8 @@ def resolve_fmu(scenario, spec, fmi_version=2):
         constellation = build.get("constellation") or None
         if constellation and constellation.endswith(".toml") and not Path(constellation).is_absolute():
             constellation = str((scenario.path.parent / constellation).resolve())
-        return project_fmu(spec, constellation, build.get("albedo_map") or None, fmi_version)
+        return project_fmu(spec, constellation, albedo_map or build.get("albedo_map") or None,
+                           fmi_version)
     path = Path(spec)
     if not path.is_absolute():
         here = scenario.path.parent / path
@@ -366,8 +368,7 @@ class Master:
             end = ("interrupted", "Ctrl-C (SIGINT)")
             raise Interrupted(summary) from None
         finally:
-            for n in reversed(list(self.instances)):
-                self.instances[n].close()
+            self.close()
             if log is not None:
                 self._log_end(log, summary, end, steps, h)
                 log.finish()
@@ -491,27 +492,12 @@ class Master:
 
     def _step_all(self, wiring, record, summary, stop):
         """The stepping loop: at step k every instance advances from k h to (k + 1) h."""
-        sc = self.scenario
-        h, steps = sc.step_size, sc.steps
-        order, values = wiring["order"], wiring["values"]
-        readers, writers, gather = wiring["readers"], wiring["writers"], self._gather
+        steps = self.scenario.steps
+        values, advance = wiring["values"], self.advance
         report_every = max(1, steps // 200)
-        jacobi = self.stepping == "jacobi"
         loop_start = time.perf_counter()
         for k in range(steps):
-            t = k * h
-            if jacobi:
-                for n in writers:
-                    writers[n](gather(wiring, n))
-            for n in order:
-                if n in writers and not jacobi:
-                    writers[n](gather(wiring, n))
-                self.instances[n].step(t, h)
-                if not jacobi:
-                    values[n] = readers[n]()[:]
-            if jacobi:
-                for n in order:
-                    values[n] = readers[n]()[:]
+            advance(wiring, k)
             if record:
                 record(k + 1, values)
             summary.steps = k + 1
@@ -520,6 +506,47 @@ class Master:
             if stop["asked"]:
                 raise KeyboardInterrupt
         summary.loop_seconds = time.perf_counter() - loop_start
+
+    def advance(self, wiring, k):
+        """Communication step ``k``: every instance advances from t = k h to (k + 1) h, each
+        with its inputs from its sources' outputs at that moment (Gauss-Seidel) or at the start of
+        the step (Jacobi); ``wiring["values"]`` then holds every instance's outputs at (k + 1) h."""
+        h = self.scenario.step_size
+        t = k * h
+        order, values = wiring["order"], wiring["values"]
+        readers, writers, gather = wiring["readers"], wiring["writers"], self._gather
+        instances = self.instances
+        if self.stepping == "jacobi":
+            for n in writers:
+                writers[n](gather(wiring, n))
+            for n in order:
+                instances[n].step(t, h)
+            for n in order:
+                values[n] = readers[n]()[:]
+            return
+        for n in order:
+            if n in writers:
+                writers[n](gather(wiring, n))
+            instances[n].step(t, h)
+            values[n] = readers[n]()[:]
+
+    # --- a host that steps the system itself (the system FMU) --------------------------------------
+    def start(self):
+        """Instantiate, wire and initialise every instance, without a log, for a host that steps
+        the system itself with :meth:`advance` (the system FMU, :mod:`cosim.runtime.system_slave`);
+        returns the wiring. :meth:`close` frees the instances."""
+        try:
+            _, params, wiring = self._set_up()
+            self._initialise(params, wiring)
+        except BaseException:
+            self.close()
+            raise
+        return wiring
+
+    def close(self):
+        """Free every instance (last first). Idempotent."""
+        for n in reversed(list(self.instances)):
+            self.instances[n].close()
 
     @staticmethod
     def _log_end(log, summary, end, steps, h):
