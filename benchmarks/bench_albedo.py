@@ -3,9 +3,13 @@
     ALBEDO_COSIM_DATA=../shared/data/albedo python benchmarks/bench_albedo.py
 
 Prints the time per call of ``albedo_ratio`` for the 24 photodiodes of the default constellation
-at 730 km on the CERES 1x1 map, Basilisk's time for the same instruments and map, their ratio
-(target: at least 30x), and tables over the number of instruments, the map resolution and the
-altitude. Geometry: the sun 40 deg from the zenith; a random attitude (seeded).
+at 730 km on the CERES 1x1 map (best and median of 11 repeats), of the integrator's own call (what
+the CSS core calls, without the input checks), of the same sum cell by cell
+(``tests/albedo_cell_sum.py``, the definition it equals to 1e-12), Basilisk's time for the same
+instruments and map, their ratio (target: at least 30x), and tables over the number of
+instruments, the map resolution and the altitude; then the CSS core's step, and along a low orbit
+(the blocks found again as the spacecraft moves). Geometry: the sun 40 deg from the zenith; a
+random attitude (seeded).
 """
 
 import math
@@ -24,6 +28,10 @@ from fmus.common.constants import AU, R_EARTH_MEAN  # noqa: E402
 from fmus.css_albedo import AlbedoMap, albedo_ratio  # noqa: E402
 from fmus.css_albedo.constellation import Constellation  # noqa: E402
 from fmus.css_albedo.core import CssAlbedoCore  # noqa: E402
+from timing import per_step_spread  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from albedo_cell_sum import cell_sum  # noqa: E402
 
 
 def timed(func, calls):
@@ -55,8 +63,16 @@ def main():
     fov = c.fov
     r, s, normals = geometry(730e3, c.normals_B)
     albedo_ratio(maps[1], r, s, normals, fov)            # precompute outside the timing
-    ours = timed(lambda: albedo_ratio(maps[1], r, s, normals, fov), 200)
-    print(f"albedo_ratio, 24 photodiodes, 730 km, CERES 1x1: {ours * 1e3:.3f} ms per call")
+    best, median = per_step_spread(lambda k: albedo_ratio(maps[1], r, s, normals, fov), 300)
+    ours = best * 1e-6
+    print(f"albedo_ratio, 24 photodiodes, 730 km, CERES 1x1: {best / 1e3:.3f} ms per call "
+          f"(median {median / 1e3:.3f})")
+    integrator, cos_fov = maps[1].integrator(R_EARTH_MEAN), np.cos(fov)
+    best_i, median_i = per_step_spread(lambda k: integrator.ratio(r, s, normals, cos_fov), 300)
+    print(f"  the integrator's call (no input checks): {best_i / 1e3:.3f} ms "
+          f"(median {median_i / 1e3:.3f})")
+    cells = timed(lambda: cell_sum(maps[1], r, s, normals, fov, R_EARTH_MEAN), 5)
+    print(f"  the same sum cell by cell: {cells * 1e3:.2f} ms, {cells / ours:.0f}x longer")
 
     import basilisk_reference
     if basilisk_reference.available():
@@ -93,8 +109,24 @@ def main():
         print(f"{alt_km:6d}  {t * 1e3:.3f}")
 
     core = CssAlbedoCore(c, maps[1], noise_std=0.02, seed=1)
-    t = timed(lambda: core.evaluate(r, s, [0.1, 0.2, 0.3], 1.0, 0.5), 200)
-    print(f"\nCssAlbedo core step (24 photodiodes, 1x1 map, noise, frames): {t * 1e3:.3f} ms")
+    r_list, s_list = r.tolist(), s.tolist()
+    best, median = per_step_spread(lambda k: core.evaluate(r_list, s_list, [0.1, 0.2, 0.3], 1.0,
+                                                           0.5), 300)
+    print(f"\nCssAlbedo core step (24 photodiodes, 1x1 map, noise, frames): {best / 1e3:.3f} ms "
+          f"(median {median / 1e3:.3f})")
+    # along a 730 km orbit in the sun, one step a second, a new attitude each step
+    rng = np.random.default_rng(3)
+    rate = 2.0 * math.pi / 5940.0
+    up = [np.array([math.cos(rate * k), 0.6 * math.sin(rate * k), 0.8 * math.sin(rate * k)])
+          for k in range(600)]
+    sun = AU * np.array([0.2, -0.9, 0.4])
+    attitudes = [normals @ mrp_to_dcm(random_mrp(rng)) for _ in range(600)]
+    best, median = per_step_spread(
+        lambda k: integrator.ratio((R_EARTH_MEAN + 730e3) * up[k], sun, attitudes[k], cos_fov),
+        600, repeats=5)
+    zenith = [math.degrees(math.acos(u @ sun / np.linalg.norm(sun))) for u in up]
+    print(f"along a 730 km orbit, the sun {min(zenith):.0f}-{max(zenith):.0f} deg from the zenith, "
+          f"600 steps: {best / 1e3:.3f} ms per call (median {median / 1e3:.3f})")
 
 
 if __name__ == "__main__":

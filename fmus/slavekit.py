@@ -71,28 +71,34 @@ if FMI_VERSION != 3:
                 return [name]
             return [f"{name}[{i + 1}]" for i in range(size)]
 
+        def _register_real(self, variable, values, i, settable):
+            """Register a Real held in ``values[i]`` and enter it in the tables of
+            :meth:`get_real` / :meth:`set_real`."""
+            self.register_variable(variable)
+            self._real_cells[variable.value_reference] = (values, i)
+            if settable:
+                self._real_inputs[variable.value_reference] = (values, i)
+
         def add_output(self, name, size, unit, description, axes=True):
             """Outputs ``name`` (size 1) or ``name[1..size]`` [unit], read from
-            ``self.outputs[name]``."""
-            self.outputs[name] = [0.0] * size
-            store = self.outputs
+            ``self.outputs[name]`` (a list that :meth:`publish` fills in place)."""
+            self.outputs[name] = values = [0.0] * size
             for i, full in enumerate(self._names(name, size)):
-                self.register_variable(Real(
+                self._register_real(Real(
                     full, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
                     description=f"[{unit}] {element_label(description, size, i, axes)}",
-                    getter=(lambda i=i: store[name][i])))
+                    getter=(lambda i=i: values[i])), values, i, False)
 
         def add_input(self, name, size, unit, description, start=0.0, axes=True):
             """Continuous Real inputs ``name[1..size]`` [unit] into ``self.inputs[name]``."""
             starts = list(start) if isinstance(start, (list, tuple)) else [start] * size
-            self.inputs[name] = [float(v) for v in starts]
-            values = self.inputs[name]
+            self.inputs[name] = values = [float(v) for v in starts]
             for i, full in enumerate(self._names(name, size)):
-                self.register_variable(Real(
+                self._register_real(Real(
                     full, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
                     description=f"[{unit}] {element_label(description, size, i, axes)}",
                     getter=(lambda i=i: values[i]),
-                    setter=(lambda v, i=i: values.__setitem__(i, float(v)))))
+                    setter=(lambda v, i=i: values.__setitem__(i, float(v)))), values, i, True)
 
         def _add_array_param(self, name, shape, unit, description):
             data = self.params[name]
@@ -105,13 +111,15 @@ if FMI_VERSION != 3:
                 if len(index) == 1:
                     getter = (lambda i=index[0]: data[i])
                     setter = (lambda v, i=index[0]: data.__setitem__(i, float(v)))
+                    values, i = data, index[0]
                 else:
                     getter = (lambda i=index[0], j=index[1]: data[i][j])
                     setter = (lambda v, i=index[0], j=index[1]: data[i].__setitem__(j, float(v)))
-                self.register_variable(Real(
+                    values, i = data[index[0]], index[1]
+                self._register_real(Real(
                     full, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
                     description=f"[{unit}] {description}, element {full[len(name):]}",
-                    getter=getter, setter=setter))
+                    getter=getter, setter=setter), values, i, True)
 
         def _add_scalar_param(self, name, kind, text):
             params = self.params
@@ -120,6 +128,27 @@ if FMI_VERSION != 3:
                 name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
                 description=text, getter=(lambda: params[name]),
                 setter=(lambda v: params.__setitem__(name, kind(v)))))
+
+        # fmi2GetReal / fmi2SetReal without a Python call per value: pythonfmu's loop calls one
+        # getter or setter lambda per value reference; the Reals held in lists (inputs, outputs,
+        # array parameters) are read and written through a table value reference -> (list,
+        # index) instead. A call naming any other value reference (a scalar parameter, a wrong
+        # type, an unknown one) is left to pythonfmu whole, with its conversions and errors.
+        def get_real(self, vrs):
+            cells = self._real_cells
+            try:
+                return [float(values[i]) for values, i in map(cells.__getitem__, vrs)]
+            except KeyError:
+                return super().get_real(vrs)
+
+        def set_real(self, vrs, values):
+            cells = self._real_inputs
+            try:
+                targets = [cells[vr] for vr in vrs]
+            except KeyError:
+                return super().set_real(vrs, values)
+            for (store, i), value in zip(targets, values):
+                store[i] = float(value)
 
 
 class CoreSlave(Declarations, SlaveBase):
@@ -138,6 +167,8 @@ class CoreSlave(Declarations, SlaveBase):
         self.params = {}
         self.inputs = {}
         self.outputs = {}
+        self._real_cells = {}      # FMI 2: value reference -> (list, index) of each list-held Real
+        self._real_inputs = {}     # the settable ones among them
         self.core = None
         self.start_time = self.time = 0.0         # time: the communication point reached [s]
         self.stop_time = None
@@ -239,7 +270,7 @@ class CoreSlave(Declarations, SlaveBase):
         for name, value in state["inputs"].items():
             self.inputs[name][:] = value
         for name, value in state["outputs"].items():
-            self.outputs[name] = list(value)
+            self.outputs[name][:] = value
         self.start_time, self.stop_time = state["start_time"], state["stop_time"]
         self.time = state["time"]
         if state["core"] is None:
@@ -256,9 +287,14 @@ class CoreSlave(Declarations, SlaveBase):
     def _fmu_state_from_bytes(blob):
         return loads(blob)
 
-    # helper for subclasses: copy a core's name -> list dict into the outputs
+    # helper for subclasses: copy a core's name -> list dict into the outputs, in place (the FMI
+    # getters hold these lists)
     def publish(self, values):
         out = self.outputs
         for name, vals in values.items():
-            if name in out:
-                out[name] = vals
+            target = out.get(name)
+            if target is not None:
+                if len(vals) != len(target):
+                    raise ValueError(f"{self.modelName} '{self.instance_name}': the core gave "
+                                     f"{len(vals)} values for {name}, which has {len(target)}")
+                target[:] = vals

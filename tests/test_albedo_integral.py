@@ -1,6 +1,8 @@
-"""The albedo integral: an exact quadrature, physical properties, Basilisk as an independent check."""
+"""The albedo integral: an exact quadrature, physical properties, Basilisk as an independent check,
+the fast sum against the cell-by-cell sum (its definition) to 1e-12."""
 
 import math
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
@@ -8,9 +10,10 @@ from scipy.integrate import quad
 
 from conftest import ALBEDO_DATA
 from fmus.common.constants import AU, R_EARTH_MEAN
-from fmus.css_albedo import AlbedoMap, GeometryError, albedo_ratio
+from fmus.css_albedo import AlbedoIntegrator, AlbedoMap, GeometryError, albedo_ratio
 
 import basilisk_reference
+from albedo_cell_sum import cell_sum
 
 CONSTANT = AlbedoMap.constant(0.3)
 NADIR = np.array([[-1.0, 0.0, 0.0]])
@@ -129,6 +132,30 @@ def _geometries(seed, count):
 
 
 @pytest.mark.skipif(not basilisk_reference.available(), reason="Basilisk (bsk) is not installed")
+def _narrow_low_cases(seed, count):
+    """Narrow fields of view (0.5-15 deg) near nadir from 200-800 km: blocks of cells that look
+    wider than the field of view, or hold the spacecraft in their ball."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for r, s, normals, _ in _cases(seed, count):
+        up = r / np.linalg.norm(r)
+        r = (R_EARTH_MEAN + rng.uniform(200e3, 800e3)) * up
+        s = AU * (up + rng.uniform(0.0, 1.0) * np.cross(up, normals[0]))
+        s *= AU / np.linalg.norm(s)
+        normals = -up + 0.15 * rng.standard_normal((24, 3))
+        normals /= np.linalg.norm(normals, axis=1)[:, None]
+        out.append((r, s, normals, np.radians(rng.uniform(0.5, 15.0, 24))))
+    return out
+
+
+@pytest.mark.skipif(not ALBEDO_DATA.is_dir(), reason="../shared/data/albedo not found")
+def test_equals_the_cell_by_cell_sum_for_narrow_fields_close_to_the_ground():
+    amap = AlbedoMap.from_file(ALBEDO_DATA / "Earth_ALB_2018_CERES_Clear_1x1.csv")
+    cases = _narrow_low_cases(15, 20)
+    assert all(cell_sum(amap, *c, R_EARTH_MEAN).max() > 0 for c in cases[:5])
+    _assert_equals_cell_sum(amap, cases)
+
+
 @pytest.mark.skipif(not ALBEDO_DATA.is_dir(), reason="../shared/data/albedo not found")
 @pytest.mark.parametrize("file_name", ["Earth_ALB_2018_CERES_Clear_1x1.csv",
                                        "Earth_ALB_2018_CERES_All_5x5.csv"])
@@ -147,3 +174,94 @@ def test_against_basilisks_albedo_module(file_name):
     rel = np.abs(ours[big] / theirs[big] - 1)
     assert big.sum() > 60
     assert np.median(rel) <= 0.005 and rel.max() <= 0.02, (np.median(rel), rel.max())
+
+
+# --- the fast sum against its definition, cell by cell -----------------------------------------
+
+def _cases(seed, count):
+    """(r_sc, r_sun, normals (24, 3), fov (24,)) from 300 km to 400,000 km, the sun anywhere
+    (day, terminator, night), normals towards nadir and anywhere, fields of view of 60 deg and
+    from 1 to 180 deg (narrow ones and low altitudes take the integral's per-pair path)."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(count):
+        alt = float(np.exp(rng.uniform(math.log(300e3), math.log(4e8))))
+        up = rng.standard_normal(3)
+        up /= np.linalg.norm(up)
+        side = np.cross(up, rng.standard_normal(3))
+        side /= np.linalg.norm(side)
+        sun_angle = rng.uniform(0.0, math.pi)
+        sun = AU * (math.cos(sun_angle) * up + math.sin(sun_angle) * side)
+        normals = rng.standard_normal((24, 3))
+        normals[:8] = -up + 0.4 * rng.standard_normal((8, 3))
+        normals /= np.linalg.norm(normals, axis=1)[:, None]
+        fov = np.where(rng.random(24) < 0.6, math.radians(60.0),
+                       rng.uniform(math.radians(1.0), math.pi, 24))
+        out.append(((R_EARTH_MEAN + alt) * up, sun, normals, fov))
+    return out
+
+
+def _assert_equals_cell_sum(amap, cases, radius=R_EARTH_MEAN):
+    for r, s, normals, fov in cases:
+        ours = albedo_ratio(amap, r, s, normals, fov, radius)
+        ref = cell_sum(amap, r, s, normals, fov, radius)
+        assert np.all((ours == 0.0) == (ref == 0.0)), (r, s, ours, ref)
+        rel = np.abs(ours - ref) / np.where(ref == 0.0, 1.0, np.abs(ref))
+        assert rel.max() <= 1e-12, (amap.name, np.linalg.norm(r) - radius, rel.max(),
+                                    fov[rel.argmax()], ours[rel.argmax()], ref[rel.argmax()])
+
+
+@pytest.mark.skipif(not ALBEDO_DATA.is_dir(), reason="../shared/data/albedo not found")
+@pytest.mark.parametrize("file_name", ["Earth_ALB_2018_CERES_Clear_1x1.csv",
+                                       "Earth_ALB_2018_CERES_All_5x5.csv",
+                                       "Earth_ALB_2018_CERES_Clear_10x10.csv",
+                                       "earthReflectivityMean_1p25x1.dat"])
+def test_equals_the_cell_by_cell_sum_to_1e_12(file_name):
+    _assert_equals_cell_sum(AlbedoMap.from_file(ALBEDO_DATA / file_name), _cases(11, 25))
+
+
+def test_equals_the_cell_by_cell_sum_on_uneven_grids_with_holes():
+    rng = np.random.default_rng(4)
+    # 2-degree columns, uneven latitude bands, cells without data and with albedo 0
+    edges = np.sort(np.concatenate([[-90.0, 90.0], rng.uniform(-89.0, 89.0, 70)]))
+    grid = rng.uniform(0.05, 0.6, (71, 180))
+    grid[10:20, 30:60] = np.nan
+    grid[40, :] = 0.0
+    amap = AlbedoMap(grid, edges, lon0_deg=-37.0, name="uneven")
+    _assert_equals_cell_sum(amap, _cases(12, 15))
+    _assert_equals_cell_sum(AlbedoMap.lookup_table("all", 1), _cases(13, 10), radius=3.39e6)
+
+
+@pytest.mark.skipif(not ALBEDO_DATA.is_dir(), reason="../shared/data/albedo not found")
+def test_a_call_depends_on_its_inputs_only_not_on_the_calls_before():
+    """The integrator keeps the blocks it looked at between calls; a call gives the same bits as
+    the same call made first (an FMU state restored into a new instance replays bit for bit)."""
+    amap = AlbedoMap.from_file(ALBEDO_DATA / "Earth_ALB_2018_CERES_Clear_1x1.csv")
+    warm = AlbedoIntegrator(amap, R_EARTH_MEAN)
+    rng = np.random.default_rng(6)
+    normals = rng.standard_normal((24, 3))
+    normals /= np.linalg.norm(normals, axis=1)[:, None]
+    cos_fov = np.cos(np.full(24, math.radians(60.0)))
+    rate, found = 2.0 * math.pi / 5940.0, set()
+    for k in range(0, 400, 2):
+        t = float(k)
+        r = (R_EARTH_MEAN + 730e3) * np.array([math.cos(rate * t), 0.8 * math.sin(rate * t),
+                                                0.6 * math.sin(rate * t)])
+        s = AU * np.array([math.cos(2e-3 * t), math.sin(2e-3 * t), 0.4])
+        ours = warm.ratio(r, s, normals, cos_fov)
+        found.add(warm._local.candidates[0])
+        first = AlbedoIntegrator(amap, R_EARTH_MEAN).ratio(r, s, normals, cos_fov)
+        assert np.array_equal(ours, first), (k, ours - first)
+    assert len(found) >= 5        # the blocks were found again along the way
+
+
+def test_threads_sharing_an_integrator_get_their_own_results():
+    amap = AlbedoMap.constant(0.3)
+    integrator = amap.integrator(R_EARTH_MEAN)
+    cases = _cases(14, 12)
+    alone = [integrator.ratio(r, s, n, np.cos(f)) for r, s, n, f in cases]
+    with ThreadPoolExecutor(4) as pool:
+        for _ in range(3):
+            together = list(pool.map(lambda c: integrator.ratio(c[0], c[1], c[2], np.cos(c[3])),
+                                     cases))
+            assert all(np.array_equal(a, b) for a, b in zip(alone, together))

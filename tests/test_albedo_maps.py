@@ -1,4 +1,5 @@
-"""Albedo maps: the CSV and TOMS layouts (orientation checked on the data), NetCDF, lookups, errors."""
+"""Albedo maps: the CSV and TOMS layouts (orientation checked on the data), NetCDF, lookups, errors,
+the binary copy a text map is read from after its first parse."""
 
 import math
 
@@ -8,6 +9,7 @@ import pytest
 from conftest import ALBEDO_DATA
 from fmus.css_albedo import AlbedoMap, AlbedoMapError
 from fmus.css_albedo import data as catalog
+from fmus.css_albedo import maps
 from fmus.css_albedo.lookup import TABLES, season_of_month
 
 needs_data = pytest.mark.skipif(not ALBEDO_DATA.is_dir(), reason="../shared/data/albedo not found")
@@ -262,3 +264,50 @@ def test_default_map_says_it_is_the_embedded_table():
     assert math.isclose(amap.mean(), np.average(
         [amap.value_at(la, 0) for la in amap.lat_deg], weights=np.cos(np.radians(amap.lat_deg))),
         rel_tol=1e-4)
+
+
+def _no_parse(path):
+    raise AssertionError(f"{path} was parsed again")
+
+
+@needs_data
+def test_a_map_is_parsed_once_then_read_from_its_binary_copy(tmp_path, monkeypatch):
+    name = "Earth_ALB_2018_CERES_Clear_1x1.csv"
+    first = AlbedoMap.from_file(name)
+    cached = catalog.cache_dir() / "parsed" / f"{catalog.CATALOG[name][0]}.npy"
+    assert cached.is_file()
+    monkeypatch.setattr(maps, "_parse_csv", _no_parse)
+    second = AlbedoMap.from_file(name)
+    assert np.array_equal(first.albedo, second.albedo, equal_nan=True)
+    assert (second.name, second.source) == (first.name, first.source)
+    # the same content elsewhere shares the copy; other content is parsed
+    copy = tmp_path / "copy.csv"
+    copy.write_bytes((ALBEDO_DATA / name).read_bytes())
+    assert np.array_equal(AlbedoMap.from_file(copy).albedo, first.albedo, equal_nan=True)
+    copy.write_bytes((ALBEDO_DATA / name).read_bytes().replace(b"0.", b"0.0", 1))
+    with pytest.raises(AssertionError, match="parsed again"):
+        AlbedoMap.from_file(copy)
+
+
+@needs_data
+def test_a_broken_or_unwritable_binary_copy_only_means_parsing_again(tmp_path, monkeypatch):
+    name = "earthReflectivityMean_1p25x1.dat"
+    first = AlbedoMap.from_file(name)
+    cached = catalog.cache_dir() / "parsed" / f"{catalog.CATALOG[name][0]}.npy"
+    cached.write_bytes(b"\x93NUMPY broken")
+    again = AlbedoMap.from_file(name)
+    assert np.array_equal(again.albedo, first.albedo, equal_nan=True)
+    assert np.load(cached).shape == (288, 180)                     # written anew
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    monkeypatch.setenv("XDG_DATA_HOME", str(blocker / "xdg"))      # no folder can be made there
+    assert np.array_equal(AlbedoMap.from_file(name).albedo, first.albedo, equal_nan=True)
+
+
+def test_a_malformed_map_is_not_cached(tmp_path):
+    path = tmp_path / "bad.csv"
+    path.write_text("0.1,abc\n")
+    with pytest.raises(AlbedoMapError, match="not a numeric CSV grid"):
+        AlbedoMap.from_file(path)
+    assert not (catalog.cache_dir() / "parsed").exists() or \
+        not any((catalog.cache_dir() / "parsed").iterdir())

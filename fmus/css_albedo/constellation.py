@@ -50,7 +50,7 @@ class Constellation:
 
     Attributes (k photodiodes): ``normals_B`` (k, 3) unit normals in B; ``fov`` [rad] (k,) half
     fields of view; ``cos_fov`` (k,); ``i_max`` [A] (k,); ``bias`` [A] (k,); ``scale`` (k,);
-    ``names`` (k,) labels.
+    ``names`` (k,) labels; ``unit_scale``, ``no_bias``: every scale 1, every bias 0.
     """
 
     def __init__(self, photodiodes, name="", source=""):
@@ -100,6 +100,11 @@ class Constellation:
         self.i_max = np.array(i_max)
         self.bias = np.array(bias)
         self.scale = np.array(scale)
+        # the usual case, which the CSS core's step skips: scale 1, bias 0
+        self.unit_scale = bool(np.all(self.scale == 1.0))
+        self.no_bias = bool(np.all(self.bias == 0.0))
+        self.no_current = np.zeros(len(names))        # [A] (k,) read-only zeros
+        self.no_current.flags.writeable = False
         self.names = names
         self.name = name
         self.source = source

@@ -101,41 +101,52 @@ class CssAlbedoCore(Stateful):
         ``r_BN_N``, ``r_SN_N`` [m]: spacecraft and sun from the Earth's centre in N; ``sigma_BN``;
         ``shadow`` (0..1) visible fraction of the sun; ``gmst`` [rad].
         """
-        require_finite("r_BN_N", r_BN_N)
-        require_finite("r_SN_N", r_SN_N)
-        require_finite("sigma_BN", sigma_BN)
-        require_finite("shadow", shadow)
-        require_finite("gmst", gmst)
+        rx, ry, rz = r_BN_N
+        sx, sy, sz = r_SN_N
+        # one sum is finite when every input is (an overflow only sends it to the checks below)
+        if not math.isfinite(rx + ry + rz + sx + sy + sz + sum(sigma_BN) + shadow + gmst):
+            for name, value in (("r_BN_N", r_BN_N), ("r_SN_N", r_SN_N), ("sigma_BN", sigma_BN),
+                                ("shadow", shadow), ("gmst", gmst)):
+                require_finite(name, value)
         c = self.constellation
         r = np.asarray(r_BN_N, dtype=float)
         s = np.asarray(r_SN_N, dtype=float)
-        dcm_BN = mrp_to_dcm(sigma_BN)
         to_sun = s - r
         d_sun = math.sqrt(to_sun @ to_sun)
         # no sun or no position outside the planet yet (an importer's start values of 0 before
         # the orbit's outputs arrive): no sun and no albedo, the noise still drawn
         placed = d_sun > 0.0 and float(s @ s) > 0.0 and float(r @ r) > self.planet_radius ** 2
-        sHat_B = dcm_BN @ (to_sun / d_sun) if placed else np.zeros(3)
-        direct = c.direct(sHat_B, min(1.0, max(0.0, shadow)), d_sun) if placed \
-            else np.zeros(len(c))
+        if placed:
+            dcm_BN = mrp_to_dcm(sigma_BN)
+            sHat_B = dcm_BN @ (to_sun / d_sun)
+            direct = c.direct(sHat_B, min(1.0, max(0.0, shadow)), d_sun)
+        else:
+            sHat_B = np.zeros(3)
+            direct = c.no_current
         if self.integrator is not None and placed:
             dcm = dcm_EN(gmst)
             normals_E = c.normals_B @ (dcm @ dcm_BN.T).T
-            ratio = self.integrator.ratio(dcm @ r, dcm @ s, normals_E, c.cos_fov)
-            albedo = c.i_max * ratio * (AU * AU / (s @ s))
+            albedo = c.i_max * self.integrator.ratio(dcm @ r, dcm @ s, normals_E, c.cos_fov)
+            albedo *= AU * AU / (s @ s)
+            if not c.unit_scale:
+                albedo *= c.scale
         else:
-            albedo = np.zeros(len(c))
-        albedo = c.scale * albedo
-        current = c.scale * direct + albedo + c.bias
+            albedo = c.no_current
+        # scale 1 and bias 0 (the usual case) leave every value as it is: skipped
+        current = direct if c.unit_scale else c.scale * direct
+        current = current + albedo
+        if not c.no_bias:
+            current += c.bias
         if self.noise_std > 0.0:
             draw = self.rng.standard_normal(len(c))
             if self.noise_model == "relative":
                 draw *= current / c.i_max
-            current = current + self.noise_std * draw
+            draw *= self.noise_std
+            current += draw
         if self.clip:
-            current = np.maximum(current, 0.0)
+            np.maximum(current, 0.0, out=current)
         if self.i_sat > 0.0:
-            current = np.minimum(current, self.i_sat)
+            np.minimum(current, self.i_sat, out=current)
         out = self.values
         out["I"] = current.tolist()
         out["I_albedo"] = albedo.tolist()

@@ -11,14 +11,20 @@ Every file found or fetched is checked against its pinned SHA-256 before use. Th
 ones Basilisk distributes (``supportData/AlbedoData``, ISC licence; the data are NASA's CERES, TOMS
 and TES products); ``ALBEDO_COSIM_DATA_URL`` replaces the download base address (a mirror, or a
 ``file://`` folder).
+
+A text map (CSV or TOMS) is parsed once: :func:`parsed_grid` keeps the parsed grid as a ``.npy``
+file named by the text file's SHA-256 in ``parsed/`` under the cache folder, and a later read of the
+same content (any path) loads that instead (about 0.5 ms against 40-70 ms for the 1x1 CSV). A
+cache that cannot be written or read is passed over: the file is parsed as before.
 """
 
 import hashlib
 import os
 import shutil
 import tempfile
-import urllib.request
 from pathlib import Path
+
+import numpy as np
 
 from ..common.errors import ConfigError
 
@@ -77,6 +83,37 @@ def sha256(path):
     return digest.hexdigest()
 
 
+def parsed_grid(path, parse):
+    """The 2-D float array ``parse(path)`` gives for the file ``path``, from the cache when a file
+    of the same SHA-256 was parsed before (see the module's text). Errors of ``parse`` are raised
+    as they are and nothing is cached for them."""
+    path = Path(path)
+    try:
+        cached = cache_dir() / "parsed" / f"{sha256(path)}.npy"
+    except OSError:
+        return parse(path)            # unreadable: the parser says so
+    try:
+        grid = np.load(cached, allow_pickle=False)
+        if grid.ndim == 2 and grid.dtype == np.float64 and grid.size:
+            return grid
+    except (OSError, ValueError, EOFError):
+        pass
+    grid = parse(path)
+    try:
+        cached.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=cached.parent, prefix=f".{cached.stem}.", suffix=".npy")
+        try:
+            with os.fdopen(fd, "wb") as out:
+                np.save(out, np.ascontiguousarray(grid, dtype=np.float64), allow_pickle=False)
+            os.replace(tmp, cached)
+        finally:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+    except OSError:
+        pass                          # a read-only cache: parsed again next time
+    return grid
+
+
 def _check(path, name):
     expected = CATALOG[name][0]
     got = sha256(path)
@@ -130,6 +167,8 @@ def fetch(name, base_url=None, timeout=60.0):
         pass
     if found is not None:
         return found
+    import urllib.request
+
     url = (base_url or os.environ.get(ENV_URL) or DEFAULT_URL).rstrip("/") + "/" + name
     target = cache_dir()
     target.mkdir(parents=True, exist_ok=True)

@@ -51,6 +51,32 @@ def _clean(values, name, percent=False):
     return a
 
 
+def _parse_csv(path):
+    """(rows, columns) floats of a CSV grid; empty fields are NaN."""
+    try:
+        rows = [line.split(",") for line in path.read_text().splitlines() if line.strip()]
+    except (OSError, UnicodeDecodeError) as exc:
+        raise AlbedoMapError(f"{path}: cannot read the albedo map ({exc})") from None
+    if not rows:
+        raise AlbedoMapError(f"{path}: the file is empty")
+    widths = {len(r) for r in rows}
+    if len(widths) != 1:
+        raise AlbedoMapError(f"{path}: rows have different numbers of values {sorted(widths)}; "
+                             "a map is a rectangular grid")
+    try:
+        return np.array([[float(v) if v.strip() else np.nan for v in r] for r in rows])
+    except ValueError as exc:
+        raise AlbedoMapError(f"{path}: not a numeric CSV grid ({exc})") from None
+
+
+def _parse_toms(path):
+    """(lines, values) floats of a TOMS ``.dat`` file."""
+    try:
+        return np.loadtxt(path, ndmin=2)
+    except (OSError, ValueError) as exc:
+        raise AlbedoMapError(f"{path}: cannot read the TOMS file ({exc})") from None
+
+
 class AlbedoMap:
     """Albedo on a regular lat/lon grid. Build with ``from_file``, ``from_csv``, ``from_toms``,
     ``from_netcdf``, ``constant``, ``lookup_table`` or the constructor.
@@ -139,23 +165,13 @@ class AlbedoMap:
 
     @classmethod
     def from_csv(cls, path, name=None):
-        """CERES/TES CSV in the layout of ``shared/data/albedo`` (south-first rows)."""
+        """CERES/TES CSV in the layout of ``shared/data/albedo`` (south-first rows); parsed once
+        per file content (:func:`fmus.css_albedo.data.parsed_grid`)."""
+        from .data import parsed_grid
+
         path = Path(path)
         label = name or path.name
-        try:
-            rows = [line.split(",") for line in path.read_text().splitlines() if line.strip()]
-        except (OSError, UnicodeDecodeError) as exc:
-            raise AlbedoMapError(f"{path}: cannot read the albedo map ({exc})") from None
-        if not rows:
-            raise AlbedoMapError(f"{path}: the file is empty")
-        widths = {len(r) for r in rows}
-        if len(widths) != 1:
-            raise AlbedoMapError(f"{path}: rows have different numbers of values {sorted(widths)}; "
-                                 "a map is a rectangular grid")
-        try:
-            values = np.array([[float(v) if v.strip() else np.nan for v in r] for r in rows])
-        except ValueError as exc:
-            raise AlbedoMapError(f"{path}: not a numeric CSV grid ({exc})") from None
+        values = parsed_grid(path, _parse_csv)
         n_lat, n_lon = values.shape
         if n_lat * 2 != n_lon:
             raise AlbedoMapError(f"{path}: {n_lat} rows x {n_lon} columns is not a global grid "
@@ -165,11 +181,10 @@ class AlbedoMap:
     @classmethod
     def from_toms(cls, path, name=None):
         """TOMS reflectivity ``.dat`` (percent; 288 longitude lines x 180 latitudes, north first)."""
+        from .data import parsed_grid
+
         path = Path(path)
-        try:
-            values = np.loadtxt(path, ndmin=2)
-        except (OSError, ValueError) as exc:
-            raise AlbedoMapError(f"{path}: cannot read the TOMS file ({exc})") from None
+        values = parsed_grid(path, _parse_toms)
         if values.shape != (288, 180):
             raise AlbedoMapError(f"{path}: a TOMS 1.25x1 deg file has 288 lines of 180 values, "
                                  f"got {values.shape[0]} x {values.shape[1]}")
