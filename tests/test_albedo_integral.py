@@ -109,25 +109,31 @@ def test_spacecraft_inside_the_planet_is_refused():
         albedo_ratio(CONSTANT, [np.nan, 0, 0], SUN_X, NADIR, 1.0)
 
 
+def _place(rng, lowest, highest, sun_max_deg):
+    """(zenith, r_sc, r_sun): an altitude drawn log-uniform in [lowest, highest] [m], a random
+    direction, the sun up to ``sun_max_deg`` from the zenith."""
+    alt = float(np.exp(rng.uniform(math.log(lowest), math.log(highest))))
+    up = rng.standard_normal(3)
+    up /= np.linalg.norm(up)
+    side = np.cross(up, rng.standard_normal(3))
+    side /= np.linalg.norm(side)
+    sun_angle = math.radians(rng.uniform(0, sun_max_deg))
+    return up, (R_EARTH_MEAN + alt) * up, AU * (math.cos(sun_angle) * up + math.sin(sun_angle) * side)
+
+
 def _geometries(seed, count):
     """(r_sc, r_sun, normals) over altitudes 500-20,000 km, sun angles 0-130 deg from the zenith
     (day, terminator and night), instruments from nadir through oblique to beyond the limb."""
     rng = np.random.default_rng(seed)
     out = []
     for _ in range(count):
-        alt = float(np.exp(rng.uniform(math.log(500e3), math.log(20000e3))))
-        up = rng.standard_normal(3)
-        up /= np.linalg.norm(up)
-        side = np.cross(up, rng.standard_normal(3))
-        side /= np.linalg.norm(side)
-        sun_angle = math.radians(rng.uniform(0, 130))
-        sun = AU * (math.cos(sun_angle) * up + math.sin(sun_angle) * side)
+        up, r, sun = _place(rng, 500e3, 20000e3, 130)
         normals = []
         for tilt in (0.0, 30.0, 60.0, 80.0, 100.0):
             p = np.cross(up, rng.standard_normal(3))
             p /= np.linalg.norm(p)
             normals.append(-math.cos(math.radians(tilt)) * up + math.sin(math.radians(tilt)) * p)
-        out.append(((R_EARTH_MEAN + alt) * up, sun, np.array(normals)))
+        out.append((r, sun, np.array(normals)))
     return out
 
 
@@ -185,19 +191,13 @@ def _cases(seed, count):
     rng = np.random.default_rng(seed)
     out = []
     for _ in range(count):
-        alt = float(np.exp(rng.uniform(math.log(300e3), math.log(4e8))))
-        up = rng.standard_normal(3)
-        up /= np.linalg.norm(up)
-        side = np.cross(up, rng.standard_normal(3))
-        side /= np.linalg.norm(side)
-        sun_angle = rng.uniform(0.0, math.pi)
-        sun = AU * (math.cos(sun_angle) * up + math.sin(sun_angle) * side)
+        up, r, sun = _place(rng, 300e3, 4e8, 180)
         normals = rng.standard_normal((24, 3))
         normals[:8] = -up + 0.4 * rng.standard_normal((8, 3))
         normals /= np.linalg.norm(normals, axis=1)[:, None]
         fov = np.where(rng.random(24) < 0.6, math.radians(60.0),
                        rng.uniform(math.radians(1.0), math.pi, 24))
-        out.append(((R_EARTH_MEAN + alt) * up, sun, normals, fov))
+        out.append((r, sun, normals, fov))
     return out
 
 

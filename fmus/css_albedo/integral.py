@@ -245,8 +245,7 @@ class AlbedoIntegrator:
         cos_r, cos_s = R / rn, min(1.0, R / sn)
         sin_r, sin_s = math.sqrt(1.0 - cos_r * cos_r), math.sqrt(1.0 - cos_s * cos_s)
         table, blocks = self._candidates((rx / rn, ry / rn, rz / rn), math.acos(cos_r),
-                                         (sx / sn, sy / sn, sz / sn),
-                                         math.acos(cos_s))
+                                         (sx / sn, sy / sn, sz / sn), math.acos(cos_s))
         # a block may hold a cell in a cap when centre . axis >= cos(cap + spread); then its cone
         # seen from the spacecraft: |R c - r|^2 - ball^2 (D^2 cos^2 beta), R c - r, ball
         m2R = -2.0 * R
@@ -261,42 +260,14 @@ class AlbedoIntegrator:
         if keep.size == 0 or k == 0:
             return np.zeros(k)
         cells, weight, q, ball_max = self._kept(keep, blocks)
-        n_blocks, per_block = cells.shape[1], cells.shape[2]
-        flat = cells.reshape(6, -1)
-        # per cell: a = r . n - R, b = s . n - R (the cosines times distances), d^2, |s - R n|^2
-        np.matmul(np.array([[rx, ry, rz, -R], [sx, sy, sz, -R],
-                            [m2R * rx, m2R * ry, m2R * rz, r2 + R * R],
-                            [m2R * sx, m2R * sy, m2R * sz, s2 + R * R]]), flat[:4], out=q)
-        np.maximum(q[:2], 0.0, out=q[:2])            # hidden or unlit: weight 0
-        np.sqrt(q[2:], out=q[2:])
-        w, d = flat[4], q[2]
-        np.multiply(q[0], weight, out=w)
-        w *= q[1]
-        flat[5] = d                                   # kept by the cells for the edge test
-        np.multiply(d, d, out=q[0])
-        q[0] *= q[0]
-        q[0] *= q[3]
-        w /= q[0]         # alpha dA/pi cos_sun cos_cell / d^4; cell A adds w (R n - r) . n_k
-        sums = np.einsum("jbp,bp->bj", cells[:4], cells[4])    # (blocks, 4): sum w n, sum w
+        sums = self._weigh_cells(cells, weight, q, (rx, ry, rz, r2), (sx, sy, sz, s2))
         cone = test[2:].take(keep, axis=1)            # (5, blocks): D^2 cos^2 beta, R c - r, ball
         np.maximum(cone[0], 0.0, out=cone[0])
         np.sqrt(cone[0], out=cone[0])
-        columns, to_k, sin_min, sin_phi = self._fields(
-            cos_fov if type(cos_fov) is np.ndarray else np.asarray(cos_fov, dtype=float), k)
-        columns[1:4, :k] = nHat_P.T                    # this thread's own copies
-        columns[1:4, k:] = columns[1:4, :k]
-        # D (cos theta - cos(phi - beta)) and D (cos theta - cos(phi + beta)), theta the angle
-        # from the instrument's normal to the block's centre, beta the block's angular radius
-        edge = cone.T @ columns
-        inside = edge[:, :k] > EDGE_MARGIN
-        crossed = edge[:, k:] >= -EDGE_MARGIN
-        if not ball_max * (1.0 + 1e-9) < (rn - R) * sin_min:
-            # some block may look wider than a field of view (beta >= phi: never wholly inside)
-            # or hold the spacecraft in its ball (then any direction: always crossed)
-            sin_beta = cone[4] / np.sqrt(np.maximum(cone[0] ** 2 + cone[4] ** 2, 1e-300))
-            inside &= ~np.greater_equal.outer(sin_beta, sin_phi)
-            crossed[sin_beta >= 1.0] = True
-        crossed ^= inside
+        cos_fov = cos_fov if type(cos_fov) is np.ndarray else np.asarray(cos_fov, dtype=float)
+        columns, to_k, sin_min, sin_phi = self._fields(cos_fov, k)
+        inside, crossed = self._against_fields(cone, nHat_P, columns, sin_phi,
+                                               ball_max * (1.0 + 1e-9) < (rn - R) * sin_min)
         # (R n - r) . n_k = [n, 1] . [R n_k, -r . n_k]
         np.matmul(np.array([[R, 0.0, 0.0], [0.0, R, 0.0], [0.0, 0.0, R], [-rx, -ry, -rz]]),
                   nHat_P.T, out=to_k[:4])
@@ -312,6 +283,51 @@ class AlbedoIntegrator:
             out += np.bincount(k_of, np.einsum("qp,qp,qp->q", dots, pick[4], dots >= limit),
                                minlength=k)
         return out
+
+    def _weigh_cells(self, cells, weight, q, r, s):
+        """Write each kept cell's weight w (alpha dA/pi cos_sun cos_cell / d^4: the cell adds
+        w (R n - r) . n_k to instrument k) and distance d [m] into ``cells`` rows 4 and 5; return
+        (blocks, 4) per block the sums of w n and of w. ``r``, ``s``: (x, y, z, |.|^2) [m]."""
+        R, m2R = self.radius, -2.0 * self.radius
+        flat = cells.reshape(6, -1)
+        # per cell: a = r . n - R, b = s . n - R (the cosines times distances), d^2, |s - R n|^2
+        np.matmul(np.array([[r[0], r[1], r[2], -R], [s[0], s[1], s[2], -R],
+                            [m2R * r[0], m2R * r[1], m2R * r[2], r[3] + R * R],
+                            [m2R * s[0], m2R * s[1], m2R * s[2], s[3] + R * R]]), flat[:4], out=q)
+        np.maximum(q[:2], 0.0, out=q[:2])            # hidden or unlit: weight 0
+        np.sqrt(q[2:], out=q[2:])
+        w, d = flat[4], q[2]
+        np.multiply(q[0], weight, out=w)
+        w *= q[1]
+        flat[5] = d
+        np.multiply(d, d, out=q[0])
+        q[0] *= q[0]
+        q[0] *= q[3]
+        w /= q[0]
+        return np.einsum("jbp,bp->bj", cells[:4], cells[4])
+
+    @staticmethod
+    def _against_fields(cone, nHat_P, columns, sin_phi, narrow_cones):
+        """(blocks, k) booleans: the block lies wholly inside field k, the edge of field k
+        crosses it. ``cone``: (5, blocks) D cos beta, R c - r, D sin beta [m]; ``columns``: this
+        thread's from :meth:`_fields`; ``narrow_cones``: every block's cone (beta) is known to be
+        narrower than every field (phi), and none holds the spacecraft."""
+        k = nHat_P.shape[0]
+        columns[1:4, :k] = nHat_P.T
+        columns[1:4, k:] = columns[1:4, :k]
+        # D (cos theta - cos(phi - beta)) and D (cos theta - cos(phi + beta)), theta the angle
+        # from the instrument's normal to the block's centre, beta the block's angular radius
+        edge = cone.T @ columns
+        inside = edge[:, :k] > EDGE_MARGIN
+        crossed = edge[:, k:] >= -EDGE_MARGIN
+        if not narrow_cones:
+            # beta >= phi: never wholly inside; the spacecraft in the ball: any direction
+            sin_beta = cone[4] / np.sqrt(np.maximum(cone[0] ** 2 + cone[4] ** 2, 1e-300))
+            inside &= ~np.greater_equal.outer(sin_beta, sin_phi)
+            crossed[sin_beta >= 1.0] = True
+        crossed ^= inside
+        return inside, crossed
+
 
 def albedo_ratio(albedo_map, r_sc_P, r_sun_P, nHat_P, fov, radius=R_EARTH_MEAN):
     """(k,) albedo irradiance at each instrument over the solar irradiance at the planet.
