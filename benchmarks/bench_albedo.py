@@ -7,9 +7,9 @@ at 730 km on the CERES 1x1 map (best and median of 11 repeats), of the integrato
 the CSS core calls, without the input checks), of the same sum cell by cell
 (``tests/albedo_cell_sum.py``, the definition it equals to 1e-12), Basilisk's time for the same
 instruments and map, their ratio (target: at least 30x), and tables over the number of
-instruments, the map resolution and the altitude; then the CSS core's step, and along a low orbit
-(the blocks found again as the spacecraft moves). Geometry: the sun 40 deg from the zenith; a
-random attitude (seeded).
+instruments, the map resolution and the altitude; then the CSS core's step, and the integral along
+one orbit of the paper's scenarios (day, night and the sunlit north polar pass). Geometry: the sun
+40 deg from the zenith; a random attitude (seeded).
 """
 
 import math
@@ -25,9 +25,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 from fmus.common.attitude import mrp_to_dcm, random_mrp  # noqa: E402
 from fmus.common.constants import AU, R_EARTH_MEAN  # noqa: E402
+from fmus.common.earth import dcm_EN  # noqa: E402
 from fmus.css_albedo import AlbedoMap, albedo_ratio  # noqa: E402
 from fmus.css_albedo.constellation import Constellation  # noqa: E402
 from fmus.css_albedo.core import CssAlbedoCore  # noqa: E402
+from fmus.orbit_env.environment import OrbitEnvironmentCore  # noqa: E402
 from timing import per_step_spread  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
@@ -114,20 +116,25 @@ def main():
                                                            0.5), 300)
     print(f"\nCssAlbedo core step (24 photodiodes, 1x1 map, noise, frames): {best / 1e3:.3f} ms "
           f"(median {median / 1e3:.3f})")
-    # along a 730 km orbit in the sun, one step a second, a new attitude each step
+    # along one orbit of the paper's scenarios (2018-06-01, 730 km, 96.5 deg: the north polar
+    # pass in the sun, where the 1x1 grid's cells are densest), a random attitude each step
+    env = OrbitEnvironmentCore("2018-06-01T00:00:00Z")
     rng = np.random.default_rng(3)
-    rate = 2.0 * math.pi / 5940.0
-    up = [np.array([math.cos(rate * k), 0.6 * math.sin(rate * k), 0.8 * math.sin(rate * k)])
-          for k in range(600)]
-    sun = AU * np.array([0.2, -0.9, 0.4])
-    attitudes = [normals @ mrp_to_dcm(random_mrp(rng)) for _ in range(600)]
-    best, median = per_step_spread(
-        lambda k: integrator.ratio((R_EARTH_MEAN + 730e3) * up[k], sun, attitudes[k], cos_fov),
-        600, repeats=5)
-    zenith = [math.degrees(math.acos(u @ sun / np.linalg.norm(sun))) for u in up]
-    print(f"along a 730 km orbit, the sun {min(zenith):.0f}-{max(zenith):.0f} deg from the zenith, "
-          f"600 steps: {best / 1e3:.3f} ms per call (median {median / 1e3:.3f})")
-
+    calls = []
+    for t in range(0, 5940, 10):
+        v = env.evaluate(float(t))
+        dcm = dcm_EN(v["gmst"][0])
+        normals_E = c.normals_B @ (dcm @ mrp_to_dcm(random_mrp(rng)).T).T
+        calls.append((dcm @ np.array(v["r_BN_N"]), dcm @ np.array(v["r_SN_N"]), normals_E))
+    spent = []
+    for r_E, s_E, n_E in calls * 3:
+        t0 = time.perf_counter()
+        integrator.ratio(r_E, s_E, n_E, cos_fov)
+        spent.append(time.perf_counter() - t0)
+    spent = np.sort(np.array(spent).reshape(3, -1).min(axis=0)) * 1e3      # best of 3 per call
+    print(f"along one orbit of paper-attitude-ar, every 10th step ({len(calls)} calls, best of 3 "
+          f"each): mean {spent.mean():.3f} ms, p50 {np.median(spent):.3f}, p90 "
+          f"{np.percentile(spent, 90):.3f}, max {spent.max():.3f}")
 
 if __name__ == "__main__":
     main()
