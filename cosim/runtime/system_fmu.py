@@ -103,16 +103,11 @@ def _cosim_digest():
 def export_fmu(scenario, out, say=print):
     """Write ``scenario`` (loaded, overrides applied) as the system FMU ``out``; returns the
     notes (list of str)."""
-    import sys
-
-    from .build import _forget, _shadowed
+    from .build import _shadowed
 
     if _shadowed(2):
         raise BuildError("export-fmu: this process imported the copy of pythonfmu inside an FMU "
                          "it loaded; export from a fresh process (albedo-cosim export-fmu)")
-    from pythonfmu.builder import FmuBuilder
-
-    out = Path(out)
     notes = []
     master = Master(scenario, None, say=notes.append)
     paths = {name: resolve_fmu(scenario, spec.fmu) for name, spec in scenario.instances.items()}
@@ -127,6 +122,20 @@ def export_fmu(scenario, out, say=print):
     _bundle_maps(scenario, params, paths, notes)
     if scenario.tf:
         notes.append(f"not exported: [log] tf {sorted(scenario.tf)} (MCAP frames)")
+    _build(scenario, paths, params, Path(out))
+    for line in notes:
+        say(line)
+    return notes
+
+
+def _build(scenario, paths, params, out):
+    """Stage the resources (the resolved scenario, the FMUs, the private packages, the slave
+    script), build the FMU with pythonfmu, complete it and move it to ``out``."""
+    import sys
+
+    from pythonfmu.builder import FmuBuilder
+
+    from .build import _forget
 
     fmus_name = private_name()
     cosim_name = f"albedo_cosim_cosim_{_cosim_digest()}"
@@ -135,10 +144,9 @@ def export_fmu(scenario, out, say=print):
         staging = Path(tmp) / "staging"
         inner = staging / "fmus"
         inner.mkdir(parents=True)
-        relative = {}
-        for name in scenario.instances:
-            relative[name] = f"fmus/{name}.fmu"
-            shutil.copyfile(paths[name], staging / relative[name])
+        relative = {name: f"fmus/{name}.fmu" for name in scenario.instances}
+        for name, path in relative.items():
+            shutil.copyfile(paths[name], staging / path)
         system = staging / SYSTEM_FILE
         system.write_text(resolved_scenario(scenario, relative, params))
         packages = [private_package(FMUS_DIR, staging / fmus_name, renames),
@@ -161,9 +169,6 @@ def export_fmu(scenario, out, say=print):
         partial = out.with_name(f".{out.name}.partial")
         shutil.move(str(built), str(partial))
         partial.replace(out)
-    for line in notes:
-        say(line)
-    return notes
 
 
 __all__ = ["export_fmu", "resolved_scenario"]
