@@ -34,7 +34,6 @@ Built-in scenarios live in ``cosim/scenarios/`` and are named without the ``.tom
 """
 
 import difflib
-import math
 import tomllib
 import zlib
 from dataclasses import dataclass, field
@@ -96,6 +95,15 @@ class Scenario:
     tf: dict = field(default_factory=dict)
     shared: dict = field(default_factory=dict)      # name -> {"value": v, "to": [(inst, param)]}
     overridden: set = field(default_factory=set)    # (instance, param) set by --set
+    faults: list = field(default_factory=list)      # the [[faults]] tables, checked
+    source: str = ""                                # how messages name the file
+    origins: dict = field(default_factory=dict)     # (instance, param) -> where its value came from
+    notes: list = field(default_factory=list)       # what loading decided, for the run's notes
+
+    def origin(self, instance, param):
+        """Where the value of ``instance.param`` came from, for a message: the file and key, or
+        the --set that gave it (the file alone when neither gave it)."""
+        return self.origins.get((instance, param)) or self.source or str(self.path)
 
     def shared_for(self, instance):
         """{param: value} the [shared] table gives ``instance``."""
@@ -113,11 +121,7 @@ class Scenario:
         return int(sequence.generate_state(1, np.uint32)[0] & 0x7FFFFFFF)
 
 
-def _number(data, key, default, path):
-    value = data.get(key, default)
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ScenarioError(f"{path}: {key} must be a number, got {value!r}")
-    return float(value)
+DEFAULT_EPOCH = "2018-06-01T00:00:00Z"
 
 
 def parse_connection(text, path):
@@ -135,100 +139,75 @@ def parse_connection(text, path):
     return Connection(ends[0][0], ends[0][1], ends[1][0], ends[1][1], f"{parts[0]} -> {parts[1]}")
 
 
-def load(scenario, seed=None, stop_time=None):
-    """Load a scenario from a path or a built-in name; ``seed``/``stop_time`` override the file's."""
+def load(scenario, seed=None, stop_time=None, step_size=None):
+    """Load a scenario from a path or a built-in name; ``seed``, ``stop_time`` [s] and
+    ``step_size`` [s] (the command line's) override the file's. Everything is checked against the
+    schema of :mod:`cosim.runtime.validate` first; a ScenarioError names what is wrong."""
+    from .validate import check_data
+
     builtin = builtin_scenarios()
     path = Path(scenario)
     if str(scenario) in builtin:
         path = builtin[str(scenario)]
+        source = f"built-in scenario {scenario}"
     elif not path.is_file():
         raise ScenarioError(f"unknown scenario {scenario!r}: neither a file nor a built-in "
                             f"scenario{suggest(scenario, builtin)}; built-in: "
                             f"{', '.join(builtin)}")
-    text = path.read_text()
+    else:
+        source = str(path)
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError(f"{source}: cannot be read ({exc})") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: not valid TOML ({exc})") from None
-    known = {"name", "description", "epoch_utc", "step_size", "stop_time", "seed",
-             "allow_embedded_map", "build", "instances", "connections", "log", "shared"}
-    unknown = set(data) - known
-    if unknown:
-        raise ScenarioError(f"{path}: unknown key(s) {sorted(unknown)}; known: {sorted(known)}")
-    step = _number(data, "step_size", 1.0, path)
-    stop = _number(data, "stop_time", 600.0, path) if stop_time is None else float(stop_time)
-    if not step > 0:
-        raise ScenarioError(f"{path}: step_size must be > 0, got {step}")
-    if not (stop > 0 and math.isfinite(stop)):
-        raise ScenarioError(f"stop time must be a finite number > 0 s, got {stop}")
-    if abs(stop / step - round(stop / step)) > 1e-9 * max(1.0, stop / step):
-        raise ScenarioError(f"stop time {stop} s is not a whole number of steps of {step} s")
-    master_seed = data.get("seed", 0) if seed is None else seed
-    if isinstance(master_seed, bool) or not isinstance(master_seed, int) or master_seed < 0:
-        raise ScenarioError(f"seed must be an integer >= 0, got {master_seed!r}")
-    instances = _instances(data, path)
-    connections = [parse_connection(c, path) for c in data.get("connections", [])]
-    for c in connections:
-        for inst in (c.source, c.target):
-            if inst not in instances:
-                raise ScenarioError(f"{path}: connection {c} names instance {inst!r}, which the "
-                                    f"scenario does not have{suggest(inst, instances)}")
-    shared = _shared(data.get("shared", {}), instances, path)
-    log = data.get("log", {})
-    tf = dict(log.get("tf", {}))
-    for frame, signal in tf.items():
-        if "." not in signal or signal.split(".", 1)[0] not in instances:
-            inst = signal.split(".", 1)[0]
-            raise ScenarioError(f"{path}: log.tf.{frame} = {signal!r} names no instance of the "
-                                f"scenario{suggest(inst, instances)}")
-    return Scenario(name=data.get("name", path.stem), text=text, path=path,
-                    epoch_utc=data.get("epoch_utc", "2018-06-01T00:00:00Z"), step_size=step,
-                    stop_time=stop, seed=master_seed, instances=instances,
-                    connections=connections, description=data.get("description", ""),
-                    allow_embedded_map=bool(data.get("allow_embedded_map", False)),
-                    build=dict(data.get("build", {})), tf=tf, shared=shared)
-
-
-def _instances(data, path):
-    """{name: Instance} of the [instances.*] tables, checked."""
-    instances = {}
-    for name, spec in (data.get("instances") or {}).items():
-        if not isinstance(spec, dict) or "fmu" not in spec:
-            raise ScenarioError(f"{path}: [instances.{name}] needs fmu = \"...\"")
-        extra = set(spec) - {"fmu", "parameters"}
-        if extra:
-            raise ScenarioError(f"{path}: [instances.{name}] has unknown key(s) {sorted(extra)}")
-        instances[name] = Instance(name, str(spec["fmu"]), dict(spec.get("parameters", {})))
-    if not instances:
-        raise ScenarioError(f"{path}: no [instances.*] tables")
-    return instances
-
-
-def _shared(table, instances, path):
-    """The [shared] table checked: {name: {"value": v, "to": [(instance, param)]}}."""
-    out = {}
-    for name, spec in table.items():
-        if not isinstance(spec, dict) or set(spec) != {"value", "to"}:
-            raise ScenarioError(f"{path}: shared.{name} must read {{ value = ..., to = "
-                                "[\"instance.param\", ...] }")
-        targets = []
-        for text in spec["to"]:
-            inst, _, param = str(text).partition(".")
-            if inst not in instances or not param:
-                raise ScenarioError(f"{path}: shared.{name} names {text!r}, not an "
-                                    f"'instance.param' of the scenario{suggest(inst, instances)}")
-            targets.append((inst, param))
-        out[name] = {"value": spec["value"], "to": targets}
-    return out
+        raise ScenarioError(f"{source}: not valid TOML ({exc})") from None
+    origins = {}
+    for key, value, option in (("seed", seed, "--seed"), ("stop_time", stop_time, "--stop-time"),
+                               ("step_size", step_size, "--step-size")):
+        if value is not None:
+            data[key] = value
+            origins[key] = f"{option} {value!r}"
+    check_data(data, source, origins)
+    instances = {name: Instance(name, spec["fmu"], dict(spec.get("parameters", {})))
+                 for name, spec in data["instances"].items()}
+    connections = [parse_connection(c, source) for c in data.get("connections", [])]
+    shared = {name: {"value": spec["value"],
+                     "to": [tuple(t.strip().split(".", 1)) for t in spec["to"]]}
+              for name, spec in data.get("shared", {}).items()}
+    step = float(data.get("step_size", 1.0))
+    stop = float(data.get("stop_time", 600.0))
+    sc = Scenario(name=data.get("name", path.stem), text=text, path=path,
+                  epoch_utc=data.get("epoch_utc", DEFAULT_EPOCH), step_size=step,
+                  stop_time=stop, seed=int(data.get("seed", 0)), instances=instances,
+                  connections=connections, description=data.get("description", ""),
+                  allow_embedded_map=data.get("allow_embedded_map", False),
+                  build=dict(data.get("build", {})),
+                  tf={k: v.strip() for k, v in data.get("log", {}).get("tf", {}).items()},
+                  shared=shared, faults=[dict(f) for f in data.get("faults", [])], source=source)
+    for name, inst in instances.items():
+        for param in inst.parameters:
+            sc.origins[(name, param)] = f"{source}: instances.{name}.parameters.{param}"
+    for key, spec in shared.items():
+        for target in spec["to"]:
+            sc.origins.setdefault(target, f"{source}: shared.{key}")
+    return sc
 
 
 def parse_override(text):
     """``instance.param=value`` -> (instance, param, value); the value is read as TOML (numbers,
     true/false, "strings", [lists]) and otherwise taken as a bare string."""
-    if "=" not in text or "." not in text.split("=", 1)[0]:
-        raise ScenarioError(f"--set {text!r} must read INSTANCE.PARAM=VALUE")
-    key, raw = text.split("=", 1)
-    instance, param = key.strip().split(".", 1)
+    import re
+
+    key, eq, raw = str(text).partition("=")
+    instance, dot, param = key.strip().partition(".")
+    name = r"[A-Za-z_][A-Za-z0-9_]*"
+    if not eq or not dot or not re.fullmatch(name, instance.strip()) or not re.fullmatch(
+            rf"{name}(\[[0-9]+(,[0-9]+)?\])?", param.strip()):
+        raise ScenarioError(f"--set {text!r} must read INSTANCE.PARAM=VALUE (e.g. "
+                            "--set truth.seed=7 or --set 'css.albedo_model=\"lookup\"')")
     try:
         value = tomllib.loads(f"v = {raw.strip()}")["v"]
     except tomllib.TOMLDecodeError:
@@ -237,20 +216,40 @@ def parse_override(text):
 
 
 def apply_overrides(scenario, overrides):
-    """Apply ``--set`` texts to the scenario's instance parameters (checked later against the FMU)."""
+    """Apply ``--set`` texts to the scenario's instance parameters (checked later against the FMU).
+
+    ``INSTANCE.epoch_utc=...`` sets the run's epoch (one epoch per run: every instance and the
+    log's times follow it)."""
+    from .validate import SCHEMA, check_value
+
+    value_schema = SCHEMA["properties"]["shared"]["additionalProperties"]["properties"]["value"]
     for text in overrides or []:
         instance, param, value = parse_override(text)
+        check_value(value_schema, value, f"--set {text}")
         if instance == "shared" and "shared" not in scenario.instances:
             if param not in scenario.shared:
                 raise ScenarioError(f"--set {text}: the scenario shares no {param!r}"
                                     f"{suggest(param, scenario.shared)}; shared: "
                                     f"{', '.join(scenario.shared) or 'none'}")
             scenario.shared[param]["value"] = value
+            for target in scenario.shared[param]["to"]:
+                scenario.origins[target] = f"--set {text}"
             continue
         if instance not in scenario.instances:
             raise ScenarioError(f"--set {text}: no instance {instance!r}"
                                 f"{suggest(instance, scenario.instances)}; instances: "
                                 f"{', '.join(scenario.instances)}")
+        if param == "epoch_utc":
+            check_value(SCHEMA["properties"]["epoch_utc"], value, f"--set {text}")
+            scenario.notes.append(f"--set {text}: the run's epoch is {value} (was "
+                                  f"{scenario.epoch_utc}), for every instance and the log's times")
+            scenario.epoch_utc = value
+            for inst in scenario.instances.values():
+                inst.parameters.pop("epoch_utc", None)
+            scenario.overridden.add((instance, param))
+            scenario.origins[(instance, param)] = f"--set {text}"
+            continue
         scenario.instances[instance].parameters[param] = value
         scenario.overridden.add((instance, param))
+        scenario.origins[(instance, param)] = f"--set {text}"
     return scenario
