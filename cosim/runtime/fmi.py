@@ -108,6 +108,8 @@ class FmuInstance:
         # life-cycle state: instantiated, initializing, running, error, fatal. After fatal no FMI
         # function may be called at all (pythonfmu's freeInstance then crashes the process).
         self.state = "new"
+        if logging_on:      # the FMU's errors reach _on_log: the project's FMUs need not print them
+            os.environ["ALBEDO_COSIM_FMU_STDERR"] = "0"
         try:
             safe_extract(self.path, self._dir)
             self._instantiate(md, logging_on)

@@ -12,6 +12,7 @@ carrying the instance, the time and the FMU's own log lines; instances are freed
 """
 
 import math
+import os
 import platform
 import signal
 import sys
@@ -24,7 +25,10 @@ from fmus.common.utc import UtcEpoch
 
 from .fmi import FmuError, open_instance
 from .mcaplog import McapLog, quaternion_of
+from .outputs import OutputFile
 from .scenario import ScenarioError, suggest
+from .stopping import NAMES, stop_flag
+from .validate import albedo_map, check_parameter, preflight
 
 
 class RunError(RuntimeError):
@@ -36,11 +40,13 @@ class RunError(RuntimeError):
 
 
 class Interrupted(KeyboardInterrupt):
-    """Ctrl-C during a run; ``summary`` tells how far it got (the log is finished cleanly)."""
+    """A run stopped by SIGINT (Ctrl-C), SIGTERM or SIGHUP; ``summary`` tells how far it got (the
+    log is finished cleanly; None if it stopped before stepping) and ``signum`` which signal."""
 
-    def __init__(self, summary):
+    def __init__(self, summary, signum=signal.SIGINT):
         super().__init__("interrupted")
         self.summary = summary
+        self.signum = signum
 
 
 @dataclass
@@ -192,19 +198,35 @@ class Master:
                 and "seed" not in spec.parameters:
             values["seed"] = sc.instance_seed(name)
         for param, value in {**sc.shared_for(name), **spec.parameters}.items():
-            for scalar, item in _expand(param, value, fmu.variables).items():
-                var = fmu.variables.get(scalar)
-                if var is None:
-                    settable = [v.name for v in fmu.variables.values()
-                                if v.causality in ("parameter", "input")]
-                    raise ScenarioError(f"{name}.{scalar}: instance {name!r} "
-                                        f"({fmu.model_description.modelName}) has no such "
-                                        f"variable{suggest(scalar, settable)}")
-                if var.causality not in ("parameter", "input"):
-                    raise ScenarioError(f"{name}.{scalar} is an {var.causality} and cannot be set")
-                values[scalar] = check_value(name, var, item)
-        self._albedo_map_fallback(name, fmu, values)
+            try:
+                values.update(self._parameter(name, fmu, param, value))
+            except ScenarioError as exc:
+                raise ScenarioError(f"{sc.origin(name, param)}: {exc}") from None
+        albedo_map(self, name, fmu, values)
         return values
+
+    @staticmethod
+    def _parameter(name, fmu, param, value):
+        """{scalar variable: value} of one parameter, checked against the FMU's variables: name,
+        causality, type, size, and any declared range or allowed values."""
+        out = {}
+        if isinstance(value, list) and _shape(param, fmu.variables) is None \
+                and param in fmu.variables:
+            var = fmu.variables[param]
+            raise ScenarioError(f"{name}.{param} is a scalar {var.type}; {value!r} is an array")
+        for scalar, item in _expand(param, value, fmu.variables).items():
+            var = fmu.variables.get(scalar)
+            if var is None:
+                settable = sorted({v.name.split("[")[0] for v in fmu.variables.values()
+                                   if v.causality in ("parameter", "input")})
+                raise ScenarioError(f"{name}.{scalar}: instance {name!r} "
+                                    f"({fmu.model_description.modelName}) has no such "
+                                    f"variable{suggest(scalar.split('[')[0], settable)}")
+            if var.causality not in ("parameter", "input"):
+                raise ScenarioError(f"{name}.{scalar} is an {var.causality} and cannot be set")
+            out[scalar] = check_value(name, var, item)
+            check_parameter(f"{name}.{scalar}", var, item)
+        return out
 
     def _shared_check(self, params):
         """{shared name: {"instance.param": value}}, and a note where the targets disagree (a
@@ -218,25 +240,6 @@ class Master:
                     f"{t} = {v!r}" for t, v in applied.items()) + f" (shared value "
                     f"{spec['value']!r}); the instances do not assume the same value")
         return out
-
-    def _albedo_map_fallback(self, name, fmu, values):
-        from fmus.css_albedo.data import DataError, resolve
-
-        given = values.get("albedo_map_file")
-        if not given:
-            return
-        try:
-            resolve(given)
-        except DataError as exc:
-            # the embedded map stands in only for the scenario's own map, never for a file the
-            # user named with --set
-            if not self.scenario.allow_embedded_map or \
-                    (name, "albedo_map_file") in self.scenario.overridden:
-                raise ScenarioError(f"{name}.albedo_map_file: {exc}") from None
-            values["albedo_map_file"] = ""
-            self.note(f"{name}: albedo map {given} is not at hand; this scenario allows the "
-                      "embedded map, which is used instead (run 'albedo-cosim data fetch "
-                      f"{given}' or set ALBEDO_COSIM_DATA for the real one)")
 
     def _connections(self):
         """[(source, [source vars], target, [target vars], text)] with vectors expanded."""
@@ -308,38 +311,36 @@ class Master:
 
     # --- the run -----------------------------------------------------------------------------------
     def run(self):
-        """Run the scenario; Ctrl-C (SIGINT) stops it between two steps, the log finished."""
-        stop = {"asked": False}
-
-        def on_sigint(signum, frame):
+        """Run the scenario; SIGINT (Ctrl-C), SIGTERM or SIGHUP stops it between two steps, the
+        log finished with its end record."""
+        with stop_flag() as stop:
             # only a flag: a KeyboardInterrupt raised inside an FMU's Python code would become
             # an FMI fatal error and kill that instance
-            stop["asked"] = True
-
-        try:
-            previous = signal.signal(signal.SIGINT, on_sigint)
-        except ValueError:                      # not the main thread: no handler
-            previous = None
-        try:
             return self._run(stop)
-        finally:
-            if previous is not None:
-                signal.signal(signal.SIGINT, previous)
+
+    def _output(self):
+        """The OutputFile of the log (from a path: a new file, an existing one refused)."""
+        if self.log_path is None or isinstance(self.log_path, OutputFile):
+            return self.log_path
+        return OutputFile(self.log_path, option=None)
 
     def _run(self, stop):
         sc = self.scenario
         h = sc.step_size
         h_ns = int(round(h * 1e9))
-        if abs(h_ns - h * 1e9) > 1e-3:
+        if h_ns < 1 or abs(h_ns - h * 1e9) > 1e-3:
             raise ScenarioError(f"step_size {h} s is not a whole number of nanoseconds")
         t0_ns = UtcEpoch.parse(sc.epoch_utc, "epoch_utc").unix_ns()
         steps = sc.steps
+        output = self._output()
         log = summary = end = None          # end: (status, reason) of a run that stopped early
         started = time.perf_counter()
+        for line in getattr(sc, "notes", ()):
+            self.note(line)
         try:
             paths, params, wiring = self._set_up()
-            if self.log_path is not None:
-                log = McapLog(self.log_path)
+            if output is not None:
+                log = McapLog(os.dup(output.open()))
                 record = self._log_layout(log, wiring, t0_ns, h_ns)
                 log.metadata("albedo-cosim", self._metadata(paths, params, wiring))
             else:
@@ -349,6 +350,8 @@ class Master:
                 record(0, wiring["values"])
             summary = RunSummary(str(self.log_path), 0, steps, wiring["order"], wiring["delayed"],
                                  self.notes)
+            if stop["asked"]:                   # a signal during the set-up: the log holds t = 0
+                raise KeyboardInterrupt
             self._step_all(wiring, record, summary, stop)
             return summary
         except FmuError as exc:
@@ -358,21 +361,37 @@ class Master:
                 log.metadata("albedo-cosim-failure", {"instance": exc.instance, "call": exc.call,
                                                       "time_s": repr(exc.time), "step": str(done),
                                                       "fmu_log": exc.log[-50:]})
+            kept = "kept" if summary is not None else "not written"
             raise RunError(f"{exc} (after {done} of {steps} steps; the log up to t = "
-                           f"{done * h:g} s is kept)", exc.instance, exc.time, done, exc.log) from None
-        except KeyboardInterrupt:
+                           f"{done * h:g} s is {kept})", exc.instance, exc.time,
+                           done if summary is not None else None, exc.log) from None
+        except KeyboardInterrupt as exc:
             if summary is not None:
                 summary.interrupted = True
-            end = ("interrupted", "Ctrl-C (SIGINT)")
-            raise Interrupted(summary) from None
+            signum = stop["signum"] or getattr(exc, "signum", signal.SIGINT)
+            end = ("interrupted", stop["asked"] or NAMES.get(signum, "Ctrl-C (SIGINT)"))
+            raise Interrupted(summary, signum) from None
         finally:
             for n in reversed(list(self.instances)):
                 self.instances[n].close()
             if log is not None:
                 self._log_end(log, summary, end, steps, h)
                 log.finish()
+            if output is not None:
+                self._settle(output, summary, end, steps)
             if summary is not None:
                 summary.seconds = time.perf_counter() - started
+
+    @staticmethod
+    def _settle(output, summary, end, steps):
+        """The log into place: complete at the target; a run that stepped and stopped early kept
+        (beside an old file, which stays); one that never stepped not written at all."""
+        if summary is None:
+            output.discard()
+        elif end is None and summary.steps == steps:
+            summary.path = str(output.commit())
+        else:
+            summary.path = str(output.set_aside(end[0] if end else "failed"))
 
     # --- the steps of a run ------------------------------------------------------------------------
     def _set_up(self):
@@ -381,9 +400,10 @@ class Master:
         sc = self.scenario
         paths = {name: resolve_fmu(sc, spec.fmu, self.fmi_version)
                  for name, spec in sc.instances.items()}
+        # every check against the model descriptions before any FMU is instantiated
+        params = preflight(self, paths)
         for name, path in paths.items():
             self.instances[name] = self.instance_factory(path, name, logging_on=True)
-        params = {name: self._parameters(name, fmu) for name, fmu in self.instances.items()}
         self.shared = self._shared_check(params)
         connections = self._connections()
         order, delayed = self._order(connections)
@@ -533,10 +553,22 @@ class Master:
                                           "end_time_s": repr(done * h)})
 
 
+def check(scenario, fmi_version=2):
+    """Every check a run of ``scenario`` makes before it instantiates an FMU (the project's FMUs
+    are built if they are not cached), without running it; returns the master's notes. Raises
+    ScenarioError naming what is wrong."""
+    notes = []
+    master = Master(scenario, None, say=notes.append, fmi_version=fmi_version)
+    paths = {name: resolve_fmu(scenario, spec.fmu, fmi_version)
+             for name, spec in scenario.instances.items()}
+    preflight(master, paths)
+    return notes
+
+
 def run(scenario, out=None, progress=None, say=None, stepping="gauss-seidel", fmi_version=2):
     """Run a loaded scenario, logging to ``out`` (an .mcap path, or None); returns RunSummary.
     ``fmi_version``: the project FMUs as FMI 2.0 (default) or FMI 3.0 FMUs."""
     return Master(scenario, out, progress, say, stepping=stepping, fmi_version=fmi_version).run()
 
 
-__all__ = ["Master", "RunError", "RunSummary", "Interrupted", "run"]
+__all__ = ["Master", "RunError", "RunSummary", "Interrupted", "check", "run"]

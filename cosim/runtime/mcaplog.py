@@ -103,7 +103,9 @@ class _WriteThrough:
     this object instead."""
 
     def __init__(self, path):
-        self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+        # a path (created; an existing file is refused) or an open descriptor, which is then owned
+        self._fd = path if isinstance(path, int) else os.open(
+            path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
         self._pos = 0
 
     def write(self, data):
@@ -127,11 +129,16 @@ class _WriteThrough:
 
 
 class McapLog:
-    """Writer of one run's MCAP file. Use as a context manager or call :meth:`finish`."""
+    """Writer of one run's MCAP file. Use as a context manager or call :meth:`finish`.
+
+    ``path``: a file to create (an existing one is refused), or an open, empty, writable file
+    descriptor, which the log then owns and closes (the master hands it a duplicate of its
+    :class:`~cosim.runtime.outputs.OutputFile`'s descriptor).
+    """
 
     def __init__(self, path, chunk_size=64 * 1024, compression=CompressionType.ZSTD):
         self.path = path
-        # each chunk goes to the OS as soon as the writer emits it; refuses an existing file
+        # each chunk goes to the OS as soon as the writer emits it
         self._file = _WriteThrough(path)
         self.writer = Writer(self._file, chunk_size=chunk_size, compression=compression)
         self.writer.start(profile="", library="albedo-cosim")

@@ -8,16 +8,15 @@ had at the start of the step (Jacobi), while our master steps Gauss-Seidel; ``al
 does Jacobi too with ``Master(..., stepping="jacobi")``, which is how the exports are checked.
 """
 
-import shutil
-import tempfile
 import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 
 
-from .fmi import describe
 from .master import Master, resolve_fmu
 from .scenario import ScenarioError
+from .outputs import OutputFile
+from .validate import describe_all, input_files, preflight
 
 NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
       "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
@@ -30,23 +29,18 @@ def _q(prefix, tag):
     return f"{{{NS[prefix]}}}{tag}"
 
 
-class _Described:
-    """What Master._parameters needs of an instance, from the model description alone."""
-
-    def __init__(self, path, name):
-        self.model_description = describe(path, name)
-        self.variables = {v.name: v for v in self.model_description.modelVariables}
-
-
 def export_ssp(scenario, out, say=print):
-    """Write ``scenario`` (loaded) to the SSP archive ``out``; returns the notes (list of str)."""
-    out = Path(out)
+    """Write ``scenario`` (loaded) to the SSP archive ``out`` (a path, which must not exist yet,
+    or an :class:`~cosim.runtime.outputs.OutputFile`); returns the notes (list of str)."""
+    out = out if isinstance(out, OutputFile) else OutputFile(out, option=None,
+                                                             inputs=input_files(scenario))
+    out.check()
     notes = []
     master = Master(scenario, None, say=notes.append)
     paths = {name: resolve_fmu(scenario, spec.fmu) for name, spec in scenario.instances.items()}
-    described = {name: _Described(path, name) for name, path in paths.items()}
+    params = preflight(master, paths)           # every check of a run, before anything is written
+    described = describe_all(paths)
     master.instances = described
-    params = {name: master._parameters(name, d) for name, d in described.items()}
     connections = master._connections()
     if scenario.tf:
         notes.append(f"not exported: [log] tf {sorted(scenario.tf)} (MCAP frames; SSP has none)")
@@ -121,17 +115,13 @@ def _component(elements, name, source, connected, params, described):
 
 
 def _write_archive(out, root, sources):
-    """The .ssp zip (SystemStructure.ssd and the FMUs), written beside ``out`` and moved there."""
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.NamedTemporaryFile(dir=out.parent, suffix=".ssp.tmp", delete=False) as tmp:
-        tmp_path = Path(tmp.name)
-    try:
-        with zipfile.ZipFile(tmp_path, "w", zipfile.ZIP_DEFLATED) as z:
+    """The .ssp zip (SystemStructure.ssd and the FMUs) through ``out`` (an OutputFile): written
+    under its partial name and renamed over the target when complete."""
+    with out:
+        out.open()
+        with out.file() as f, zipfile.ZipFile(f, "w", zipfile.ZIP_DEFLATED) as z:
             z.writestr("SystemStructure.ssd", b'<?xml version="1.0" encoding="UTF-8"?>\n'
                        + ET.tostring(root, encoding="utf-8"))
             for path, source in sources.items():
                 z.write(path, source)
-        shutil.move(str(tmp_path), str(out))
-    finally:
-        if tmp_path.exists():
-            tmp_path.unlink()
+        return out.commit()
