@@ -1,14 +1,16 @@
-"""Read an albedo-cosim MCAP file back: complete files through their summary, and files of runs
-that were killed (no summary) by reading their records in order until the data ends."""
+"""Read an albedo-cosim MCAP file back: complete files, files of runs that were killed (no summary:
+their records are read in order until the data ends) and damaged files (every readable chunk is
+recovered and ``LogData.damage`` says which bytes, and which log times, were lost)."""
 
 import json
 from dataclasses import dataclass, field
+from io import BytesIO
 
 import numpy as np
-from mcap.exceptions import McapError
-from mcap.reader import make_reader
-from mcap.records import Channel, Chunk, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
+from mcap.data_stream import ReadDataStream
+from mcap.opcode import Opcode
+from mcap.records import Channel, Chunk, DataEnd, Footer, Message, Metadata, Schema
+from mcap.stream_reader import breakup_chunk
 
 
 @dataclass
@@ -27,21 +29,36 @@ class LogData:
     topics: dict                        # topic -> TopicData
     metadata: dict                      # name -> {key: value}
     problem: str = ""                   # why reading stopped early, for an incomplete file
+    damage: list = field(default_factory=list)      # where a damaged file lost what, one line each
 
     def instance(self, name):
-        """Signals of ``/<name>`` as numpy arrays: {'log_time_ns': ..., 'time': ..., key: ...}."""
+        """Signals of ``/<name>`` as numpy arrays: {'log_time_ns': ..., 'time': ..., key: ...}
+        (a field that is not a number or a list of numbers stays a list of its values)."""
         topic = self.topics.get(f"/{name}")
         if topic is None:
             raise KeyError(f"no topic /{name} in {self.path}; topics: {sorted(self.topics)}")
         out = {"log_time_ns": np.array(topic.log_times, dtype=np.int64)}
         if topic.messages:
             for key in topic.messages[0]:
-                out[key] = np.array([m[key] for m in topic.messages], dtype=float)
+                values = [m.get(key) for m in topic.messages]
+                try:
+                    out[key] = np.array(values, dtype=float)
+                except (TypeError, ValueError):
+                    out[key] = values
         return out
 
     def signal(self, spec):
         """(time [s], values) of ``instance.var`` or ``instance.var[i]`` (1-based)."""
-        inst, var = spec.split(".", 1)
+        inst, dot, var = str(spec).partition(".")
+        if not dot or not inst or not var:
+            raise KeyError(f"{spec!r} must read INSTANCE.VARIABLE or INSTANCE.VARIABLE[i], e.g. "
+                           "css.I[13] or truth.omega_BN_B")
+        if inst == "tf":
+            frames = sorted({m.get("child_frame_id") for m in self.topics.get("/tf", TopicData(
+                "", "", {})).messages})
+            raise KeyError(f"{spec}: /tf holds foxglove.FrameTransform messages of the frames "
+                           f"{', '.join(map(str, frames)) or '(none)'}, not a signal; plot the "
+                           "outputs they come from (the scenario's [log] tf, e.g. truth.q_BN)")
         data = self.instance(inst)
         index = None
         if var.endswith("]") and "[" in var:
@@ -54,6 +71,9 @@ class LogData:
             keys = [k for k in data if k != "log_time_ns"]
             raise KeyError(f"/{inst} has no field {var!r}; fields: {', '.join(keys)}")
         values = data[var]
+        if not isinstance(values, np.ndarray):
+            raise KeyError(f"{spec}: the field {var!r} of /{inst} is not a number or a list of "
+                           "numbers")
         if index is not None:
             size = values.shape[1] if values.ndim == 2 else 1
             if values.ndim != 2 or not 1 <= index <= size:
@@ -63,48 +83,161 @@ class LogData:
         return data["time"], values
 
 
-def _decode(message, channels, schemas, topics):
-    channel = channels[message.channel_id]
-    topic = topics.get(channel.topic)
-    if topic is None:
-        schema = schemas.get(channel.schema_id)
-        topic = topics[channel.topic] = TopicData(
-            channel.topic, schema.name if schema else "",
-            json.loads(schema.data) if schema and schema.data else {})
-    topic.log_times.append(message.log_time)
-    topic.messages.append(json.loads(message.data))
+_MAGIC = b"\x89MCAP0\r\n"
+
+#: opcode -> the mcap record class read from a record's body (the others are skipped)
+_RECORDS = {Opcode.SCHEMA: Schema, Opcode.CHANNEL: Channel, Opcode.MESSAGE: Message,
+            Opcode.CHUNK: Chunk, Opcode.METADATA: Metadata, Opcode.DATA_END: DataEnd,
+            Opcode.FOOTER: Footer}
+
+
+def _plausible(data, pos):
+    """True if a chunk, metadata or data-end record starts at ``pos`` (its lengths add up): where
+    reading resumes after damaged bytes."""
+    n = len(data)
+    if pos + 9 > n or data[pos] not in (Opcode.CHUNK, Opcode.METADATA, Opcode.DATA_END):
+        return False
+    length = int.from_bytes(data[pos + 1:pos + 9], "little")
+    body = pos + 9
+    if body + length > n:
+        return False
+    if data[pos] == Opcode.DATA_END:
+        return length == 4
+    if data[pos] == Opcode.METADATA:
+        name = int.from_bytes(data[body:body + 4], "little")
+        if not 0 < name < 256 or body + 4 + name + 4 > body + length:
+            return False
+        size = int.from_bytes(data[body + 4 + name:body + 8 + name], "little")
+        return 8 + name + size == length and data[body + 4:body + 4 + name].isascii()
+    start, end = (int.from_bytes(data[body + k:body + k + 8], "little") for k in (0, 8))
+    comp = int.from_bytes(data[body + 28:body + 32], "little")
+    if start > end or comp > 4 or data[body + 32:body + 32 + comp] not in (b"", b"zstd", b"lz4"):
+        return False
+    records = int.from_bytes(data[body + 32 + comp:body + 40 + comp], "little")
+    return 40 + comp + records == length
+
+
+def _chunk_times(data, body):
+    """(first, last) message log time [ns] a chunk's header names, read without the chunk."""
+    return tuple(int.from_bytes(data[body + k:body + k + 8], "little") for k in (0, 8))
+
+
+class _Scan:
+    """Every readable record of an MCAP file, record by record: a damaged chunk (bad CRC, bad
+    compression) is skipped and noted, bytes that are no record are skipped to the next record that
+    reads, so that everything around the damage is recovered."""
+
+    def __init__(self, data):
+        self.data = data
+        self.schemas, self.channels, self.metadata = {}, {}, {}
+        self.messages = []                    # (channel id, log time, data)
+        self.damage = []                      # one line each
+        self.footer = self.data_end = False
+        self.tail = ""                        # a record torn off at the end (a run killed)
+
+    def run(self):
+        data, pos, n = self.data, len(_MAGIC), len(self.data)
+        while pos < n and not self.footer:
+            if pos + 9 > n:
+                self.tail = f"the file ends inside a record at byte {pos} of {n}"
+                break
+            op, length = data[pos], int.from_bytes(data[pos + 1:pos + 9], "little")
+            end = pos + 9 + length
+            if op not in Opcode._value2member_map_ or end > n:
+                pos = self._skip(pos)
+                continue
+            self._record(op, pos, end)
+            pos = end
+
+    def _skip(self, pos):
+        """Skip from ``pos`` to the next record that reads; note the bytes lost."""
+        nxt = next((p for p in range(pos + 1, len(self.data)) if _plausible(self.data, p)), None)
+        stop = len(self.data) if nxt is None else nxt
+        torn = self.data[pos] in Opcode._value2member_map_ and pos + 9 + int.from_bytes(
+            self.data[pos + 1:pos + 9], "little") > len(self.data)
+        if nxt is None and torn:
+            self.tail = f"the file ends inside a record at byte {pos} of {len(self.data)}"
+        elif not (self.data_end and nxt is None):     # an unreadable summary loses no message
+            self.damage.append(f"bytes {pos}..{stop}: not readable as MCAP records (skipped)")
+        return stop
+
+    def _record(self, op, pos, end):
+        cls = _RECORDS.get(op)
+        if cls is None:
+            return
+        stream = ReadDataStream(BytesIO(self.data[pos + 9:end]))
+        try:
+            record = cls.read(stream, end - pos - 9) if cls is Message else cls.read(stream)
+            inner = breakup_chunk(record, validate_crc=True) if cls is Chunk else [record]
+        except Exception as exc:                  # a damaged record: its bytes are lost
+            what = type(exc).__name__
+            if op == Opcode.CHUNK:
+                t0, t1 = _chunk_times(self.data, pos + 9)
+                self.damage.append(f"bytes {pos}..{end}: a chunk of messages logged "
+                                   f"{_utc(t0)} .. {_utc(t1)} is damaged ({what}: {exc})")
+            else:
+                self.damage.append(f"bytes {pos}..{end}: a {Opcode(op).name.lower()} record is "
+                                   f"damaged ({what}: {exc})")
+            return
+        for r in inner:
+            if isinstance(r, Schema):
+                self.schemas[r.id] = r
+            elif isinstance(r, Channel):
+                self.channels[r.id] = r
+            elif isinstance(r, Message):
+                self.messages.append((r.channel_id, r.log_time, r.data))
+            elif isinstance(r, Metadata):
+                self.metadata[r.name] = dict(r.metadata)
+            elif isinstance(r, DataEnd):
+                self.data_end = True
+            elif isinstance(r, Footer):
+                self.footer = self.data.endswith(_MAGIC)
+
+
+def _utc(ns):
+    from datetime import datetime, timezone
+    return datetime.fromtimestamp(ns // 10**9, timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
 
 
 def read_log(path):
-    """Read every message and metadata record of ``path`` (see :class:`LogData`)."""
-    topics, metadata = {}, {}
-    with open(path, "rb") as f:
-        try:
-            reader = make_reader(f)
-            summary = reader.get_summary()
-        except (McapError, ValueError, EOFError, OSError):
-            summary = None
-        if summary is not None:
-            for schema, channel, message in reader.iter_messages(log_time_order=True):
-                _decode(message, {channel.id: channel}, {schema.id: schema} if schema else {}, topics)
-            for record in reader.iter_metadata():
-                metadata[record.name] = dict(record.metadata)
-            return LogData(str(path), True, topics, metadata)
-    # no summary: a run that did not finish; read the records as they come
-    channels, schemas, problem = {}, {}, ""
-    with open(path, "rb") as f:
-        try:
-            for record in StreamReader(f, skip_magic=False, emit_chunks=False).records:
-                if isinstance(record, Schema):
-                    schemas[record.id] = record
-                elif isinstance(record, Channel):
-                    channels[record.id] = record
-                elif isinstance(record, Message):
-                    _decode(record, channels, schemas, topics)
-                elif isinstance(record, Metadata):
-                    metadata[record.name] = dict(record.metadata)
-                elif isinstance(record, Chunk):
-                    pass
-        except Exception as exc:                 # the torn last record of a killed run
-            problem = f"{type(exc).__name__}: {exc}"
-    return LogData(str(path), False, topics, metadata, problem)
+    """Read every message and metadata record of ``path`` (see :class:`LogData`): a complete log,
+    the log of a run that was killed (no summary: read until the data ends), or a damaged file,
+    from which every readable chunk is recovered and ``damage`` says where the rest was."""
+    try:
+        with open(path, "rb") as f:
+            data = f.read()
+    except IsADirectoryError:
+        raise ValueError(f"{path} is a folder, not an MCAP log") from None
+    except FileNotFoundError:
+        raise ValueError(f"{path}: no such file") from None
+    if not data.startswith(_MAGIC):
+        return LogData(str(path), False, {}, {}, "no MCAP magic at the start: not an MCAP file")
+    scan = _Scan(data)
+    scan.run()
+    topics, lost = {}, 0
+    for channel_id, log_time, payload in scan.messages:
+        channel = scan.channels.get(channel_id)
+        if channel is None:
+            lost += 1
+            continue
+        topic = topics.get(channel.topic)
+        if topic is None:
+            schema = scan.schemas.get(channel.schema_id)
+            topic = topics[channel.topic] = TopicData(
+                channel.topic, schema.name if schema else "",
+                json.loads(schema.data) if schema and schema.data else {})
+        topic.log_times.append(log_time)
+        topic.messages.append(json.loads(payload))
+    if lost:
+        scan.damage.append(f"{lost} messages of channels whose definition was in a damaged part")
+    for topic in topics.values():                 # log-time order (a chunk's own order is kept)
+        order = sorted(range(len(topic.log_times)), key=topic.log_times.__getitem__)
+        if order != list(range(len(order))):
+            topic.log_times = [topic.log_times[i] for i in order]
+            topic.messages = [topic.messages[i] for i in order]
+    complete = scan.footer and scan.data_end
+    problem = "; ".join(scan.damage[:3]) + (f"; and {len(scan.damage) - 3} more"
+                                            if len(scan.damage) > 3 else "")
+    if not complete and not problem:
+        problem = f"no summary: the run did not finish ({scan.tail or 'no end record'})"
+    return LogData(str(path), complete, topics, scan.metadata, problem, scan.damage)
