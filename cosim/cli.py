@@ -4,37 +4,87 @@ import argparse
 import os
 import sys
 import time
+from pathlib import Path
 
 
 def _cmd_build(args):
-    from .runtime.build import build_all
+    import shutil
+    import tempfile
 
+    from .runtime.build import SLAVES, build_all
+    from .runtime.outputs import OutputFile
+
+    inputs = [(p, f"--{k.replace('_', '-')}") for k, p in (("constellation", args.constellation),
+                                                          ("albedo_map", args.albedo_map)) if p]
+    outs = {model: OutputFile(Path(args.out) / f"{model}.fmu", force=args.force, inputs=inputs)
+            for model in SLAVES}
+    for out in outs.values():
+        out.check()
     t0 = time.perf_counter()
-    paths = build_all(args.out, args.constellation, args.albedo_map, args.fmi_version)
-    for model, path in paths.items():
-        print(f"built {path}  ({path.stat().st_size / 1024:.0f} KiB)")
-    print(f"{len(paths)} FMI {args.fmi_version}.0 FMUs in {time.perf_counter() - t0:.1f} s")
+    try:
+        for out in outs.values():
+            out.open()                      # each FMU locked under its partial name while built
+        with tempfile.TemporaryDirectory(prefix="albedo_cosim_build_") as tmp:
+            paths = build_all(tmp, args.constellation, args.albedo_map, args.fmi_version)
+            for model, path in paths.items():
+                with open(path, "rb") as src, outs[model].file() as dst:
+                    shutil.copyfileobj(src, dst)
+                outs[model].commit()
+    finally:
+        for out in outs.values():
+            out.discard()
+    for out in outs.values():
+        print(f"built {out.final}  ({out.final.stat().st_size / 1024:.0f} KiB)")
+    print(f"{len(outs)} FMI {args.fmi_version}.0 FMUs in {time.perf_counter() - t0:.1f} s")
     return 0
 
 
 def _cmd_sweep(args):
-    from .analysis import sweeps
+    import tempfile
 
+    from .analysis import sweeps
+    from .runtime.outputs import OutputFile
+
+    stem = "fig14_altitude" if args.kind == "altitude" else "fig15_longitude"
+    outs = [OutputFile(Path(args.out) / f"{stem}{suffix}", force=args.force, option="--out")
+            for suffix in (".csv", ".png")]
+    for out in outs:
+        out.check()
     maps = sweeps.load_maps(args.map_clear, args.map_all)
     for sky, amap in maps.items():
         print(f"{sky}-sky map: {amap.name} ({amap.shape[0]}x{amap.shape[1]})")
+    with tempfile.TemporaryDirectory(prefix="albedo_cosim_sweep_") as tmp:
+        if args.kind == "altitude":
+            header, rows = sweeps.altitude_sweep(tmp, maps, args.lat, args.lon)
+        else:
+            header, rows, std = sweeps.longitude_sweep(tmp, maps, args.alt_km)
+        _publish(Path(tmp), outs)
     if args.kind == "altitude":
-        header, rows = sweeps.altitude_sweep(args.out, maps, args.lat, args.lon)
-        print(f"wrote {args.out}/fig14_altitude.csv and .png ({len(rows)} altitudes)")
+        print(f"wrote {outs[0].final} and {outs[1].final} ({len(rows)} altitudes)")
         print("alt_km  " + "  ".join(h.replace("_A", "") for h in header[1:5]))
         for row in rows[[0, 3, 10, -1]]:
             print(f"{row[0]:6.0f}  " + "  ".join(f"{v:.4f}" for v in row[1:5]))
     else:
-        header, rows, std = sweeps.longitude_sweep(args.out, maps, args.alt_km)
-        print(f"wrote {args.out}/fig15_longitude.csv and .png ({len(rows)} longitudes)")
+        print(f"wrote {outs[0].final} and {outs[1].final} ({len(rows)} longitudes)")
         print("standard deviation over longitude of the face-4 CSS-1 albedo current [A]:")
         print(sweeps.std_table(std))
     return 0
+
+
+def _publish(folder, outs):
+    """Each OutputFile's file, made in ``folder`` under the target's name, put in place."""
+    import shutil
+
+    try:
+        for out in outs:
+            out.open()
+        for out in outs:
+            with open(folder / out.path.name, "rb") as src, out.file() as dst:
+                shutil.copyfileobj(src, dst)
+            out.commit()
+    finally:
+        for out in outs:
+            out.discard()
 
 
 def _cmd_data(args):
@@ -79,60 +129,52 @@ class _Progress:
 
 
 def _cmd_run(args):
-    from pathlib import Path
+    from .runtime import master, scenario, stopping
+    from .runtime.outputs import OutputFile
+    from .runtime.validate import input_files
 
-    from .runtime import master
-
-    from .runtime import scenario
-
-    out = Path(args.out)
-    if out.exists() and not args.force:
-        print(f"albedo-cosim run: {out} exists; choose another --out or pass --force to "
-              "overwrite it", file=sys.stderr)
-        return 2
     sc = scenario.load(args.scenario, seed=args.seed, stop_time=args.stop_time)
     scenario.apply_overrides(sc, args.set)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    # an existing file is replaced only by a run that got as far as stepping: the new log goes to
-    # a file beside it first (without one to keep, straight to --out, so that a killed run
-    # leaves its messages there)
-    target = out.with_name(f".{out.name}.partial-{os.getpid()}") if out.exists() else out
+    out = OutputFile(args.out, force=args.force, inputs=input_files(sc))
+    out.check()                             # refused before any work: nothing written
     progress = _Progress()
     try:
-        summary = master.run(sc, target, progress=progress, fmi_version=args.fmi_version)
+        summary = master.run(sc, out, progress=progress, fmi_version=args.fmi_version)
     except master.Interrupted as exc:
         progress.done()
-        _settle(target, out, keep=True)
         done = exc.summary.steps if exc.summary else 0
-        print(f"albedo-cosim run: interrupted after {done} steps; {out} is complete up to "
-              f"t = {done * sc.step_size:g} s", file=sys.stderr)
-        return 130
+        print(f"albedo-cosim run: interrupted ({stopping.NAMES.get(exc.signum, 'a signal')}) "
+              f"after {done} steps; {_kept(out, done * sc.step_size)}", file=sys.stderr)
+        return stopping.exit_status(exc)
     except master.RunError as exc:
         progress.done()
-        if exc.step:                        # it stepped: the log up to the failure is kept
-            _settle(target, out, keep=True)
-            print(f"albedo-cosim run: error: {exc}", file=sys.stderr)
+        if exc.step is not None:            # it stepped: the log up to the failure is kept
+            print(f"albedo-cosim run: error: {exc}\n{_kept(out, exc.step * sc.step_size)}",
+                  file=sys.stderr)
             return 1
         # refused at initialisation (a parameter the model does not accept): one line, the
-        # model's own reason; the log of the attempt is dropped if it would replace a file
-        kept = _settle(target, out, keep=True) if target == out else _settle(target, out, False)
+        # model's own reason; nothing was written
         print(f"albedo-cosim run: error: instance '{exc.instance}' refused to initialise: "
-              f"{_first_error(exc)}" + ("" if kept else f" ({out} is unchanged)"),
-              file=sys.stderr)
+              f"{_first_error(exc)} (nothing written)", file=sys.stderr)
         return 2
-    except BaseException:
-        _settle(target, out, keep=False)
-        raise
-    _settle(target, out, keep=True)
     progress.done()
-    print(f"{sc.name}: {summary.steps} steps of {sc.step_size:g} s; wrote {out}")
+    print(f"{sc.name}: {summary.steps} steps of {sc.step_size:g} s; wrote {summary.path}")
     from .analysis.evaluate import summary_lines
     from .runtime.mcapread import read_log
-    for line in summary_lines(read_log(out)):
+    for line in summary_lines(read_log(summary.path)):
         print(line)
     print(f"({summary.seconds:.1f} s, {summary.loop_seconds / max(1, summary.steps) * 1e3:.2f} "
           f"ms/step after {summary.seconds - summary.loop_seconds:.1f} s of set-up)", file=sys.stderr)
     return 0
+
+
+def _kept(out, t):
+    """Where the log of a run that stopped early is, for the user."""
+    if out.final is None:
+        return f"nothing was written ({out.path} is unchanged)"
+    if out.final == out.path:
+        return f"{out.path} is complete up to t = {t:g} s"
+    return f"the log up to t = {t:g} s is in {out.final}; {out.path} is unchanged (the old file)"
 
 
 def _first_error(exc):
@@ -144,77 +186,56 @@ def _first_error(exc):
     return str(exc).split("\n")[0]
 
 
-def _settle(written, out, keep):
-    """Put the log ``written`` in place as ``out`` (keep) or drop it; True if ``out`` is new."""
-    if written == out:
-        return True
-    if keep:
-        os.replace(written, out)
-        return True
-    if os.path.exists(written):
-        os.unlink(written)
-    return False
-
-
 def _cmd_scenarios(args):
+    import re
+    import textwrap
+
     from .runtime.scenario import builtin_scenarios, load
 
     for name in builtin_scenarios():
         sc = load(name)
-        first = sc.description.strip().split("\n")[0] if sc.description else ""
-        print(f"{name:24s} {sc.stop_time:7g} s  {len(sc.instances)} instances  {first}")
+        text = " ".join(sc.description.split())
+        first = re.split(r"(?<=[.:])\s+(?=[A-Z-])", text, maxsplit=1)[0] if text else ""
+        head = f"{name:24s} {sc.stop_time:7g} s  {len(sc.instances):2d} instances  "
+        print(textwrap.fill(first, width=100, initial_indent=head,
+                            subsequent_indent=" " * len(head)))
     return 0
 
 
 def _cmd_inspect(args):
-    import json
+    from .runtime import inspection
 
-    from .runtime.mcapread import read_log
-
-    log = read_log(args.file)
-    if not log.complete and not log.topics and not log.metadata:
-        print(f"albedo-cosim inspect: error: {args.file} is not an MCAP log "
-              f"({log.problem or 'nothing readable'})", file=sys.stderr)
-        return 2
-    state = "complete" if log.complete else f"INCOMPLETE (no summary; {log.problem or 'ended early'})"
-    print(f"{args.file}: {state}")
-    start = min((t.log_times[0] for t in log.topics.values() if t.log_times), default=None)
-    end = max((t.log_times[-1] for t in log.topics.values() if t.log_times), default=None)
-    if start is not None:
-        from datetime import datetime, timezone
-        fmt = lambda ns: datetime.fromtimestamp(ns // 10**9, timezone.utc).strftime(  # noqa: E731
-            "%Y-%m-%dT%H:%M:%S") + f".{ns % 10**9 // 10**6:03d}Z"
-        print(f"time span: {fmt(start)} .. {fmt(end)} ({(end - start) / 1e9:g} s)")
-    print(f"{'topic':16s} {'messages':>9s}  schema")
-    for name, topic in sorted(log.topics.items()):
-        fields = [k for k in topic.schema.get("properties", {})]
-        print(f"{name:16s} {len(topic.messages):9d}  {topic.schema_name} "
-              f"({len(fields)} fields)")
-    for name, record in log.metadata.items():
-        print(f"metadata {name}:")
-        for key, value in record.items():
-            if key == "scenario":
-                print(f"  {key}: {len(value.splitlines())} lines of TOML")
-                continue
-            text = value if len(value) < 200 else value[:200] + " ..."
-            try:
-                parsed = json.loads(value)
-                if isinstance(parsed, (dict, list)):
-                    text = json.dumps(parsed)[:200] + (" ..." if len(json.dumps(parsed)) > 200 else "")
-            except ValueError:
-                pass
-            print(f"  {key}: {text}")
-    return 0
+    target = Path(args.file)
+    if target.suffix == ".fmu" or (target.is_file() and inspection.is_fmu(target)):
+        return inspection.fmu(target)
+    if target.suffix == ".toml" or (not target.exists() and not target.suffix):
+        return inspection.scenario(args.file)
+    return inspection.log(target)
 
 
 def _cmd_plot(args):
     from .runtime.mcapread import read_log
+    from .runtime.outputs import OutputFile
 
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    out = OutputFile(args.out, force=args.force, inputs=[(args.file, "the log plotted")])
+    kinds = plt.figure().canvas.get_supported_filetypes()
+    plt.close("all")
+    fmt = Path(args.out).suffix.lstrip(".").lower()
+    if fmt not in kinds:
+        raise ValueError(f"--out {args.out}: name an image file ending in one of "
+                         f"{', '.join('.' + k for k in sorted(kinds))} (e.g. "
+                         f"{Path(args.out).with_suffix('.png').name})")
+    out.check()
     log = read_log(args.file)
+    if not log.topics:
+        raise ValueError(f"{args.file} is not an MCAP log ({log.problem or 'nothing readable'})")
+    if log.damage:
+        print(f"albedo-cosim plot: warning: {args.file} is damaged, plotting what was recovered: "
+              f"{log.damage[0]}", file=sys.stderr)
     fig, ax = plt.subplots(figsize=(9, 4.5))
     for spec in args.signal:
         try:
@@ -231,24 +252,27 @@ def _cmd_plot(args):
     ax.legend(fontsize=8)
     ax.set_title(args.file)
     fig.tight_layout()
-    fig.savefig(args.out, dpi=110)
-    print(f"wrote {args.out}")
+    with out:
+        out.open()
+        with out.file() as f:
+            fig.savefig(f, format=fmt, dpi=110)
+        out.commit()
+    print(f"wrote {out.final}")
     return 0
 
 
 def _cmd_export_ssp(args):
-    from pathlib import Path
-
+    from .runtime.outputs import OutputFile
     from .runtime.scenario import apply_overrides, load
     from .runtime.ssp import export_ssp
+    from .runtime.validate import input_files
 
-    out = Path(args.out)
-    if out.exists() and not args.force:
-        print(f"albedo-cosim export-ssp: {out} exists; pass --force to overwrite it", file=sys.stderr)
-        return 2
     sc = apply_overrides(load(args.scenario, seed=args.seed, stop_time=args.stop_time), args.set)
+    out = OutputFile(args.out, force=args.force, inputs=input_files(sc))
+    out.check()
     export_ssp(sc, out, say=lambda line: print(line, file=sys.stderr))
-    print(f"wrote {out} ({len(sc.instances)} components, {out.stat().st_size / 1024:.0f} KiB)")
+    print(f"wrote {out.final} ({len(sc.instances)} components, "
+          f"{out.final.stat().st_size / 1024:.0f} KiB)")
     return 0
 
 
@@ -259,7 +283,7 @@ def _cmd_montecarlo(args):
     summary = run_campaign(args.scenario, args.runs, args.out, workers=args.workers,
                            scheduler=args.scheduler, master_seed=args.seed,
                            overrides=args.set, stop_time=args.stop_time, keep_mcap=args.mcap,
-                           progress=progress)
+                           progress=progress, force=args.force)
     progress.done()
     print(f"{summary['scenario']}: {summary['ok']} of {summary['runs']} runs ok, "
           f"{summary['failed']} failed; wrote {args.out}/summary.json")
@@ -271,22 +295,29 @@ def _cmd_montecarlo(args):
 def _cmd_reproduce(args):
     from .analysis.reproduce import reproduce
 
-    seeds = tuple(int(v) for v in args.seeds.split(",") if v.strip())
-    if args.runs < 1:
-        raise ValueError(f"--runs {args.runs}: the Monte Carlo needs at least 1 run")
-    report = reproduce(args.out, runs=args.runs, seeds=seeds, workers=args.workers,
-                       orbits=args.orbits, say=lambda line: print(line, file=sys.stderr))
+    report = reproduce(args.out, runs=args.runs, seeds=args.seeds, workers=args.workers,
+                       orbits=args.orbits, say=lambda line: print(line, file=sys.stderr),
+                       force=args.force)
     print(f"wrote {report}")
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, with a usage error on one line (and exit status 2)."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+
 def make_parser():
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="albedo-cosim",
-        description="Coarse-sun-sensor albedo co-simulation (FMI 2.0 FMUs on FMPy).")
+        description="Coarse-sun-sensor albedo co-simulation (FMI 2.0 FMUs on FMPy). Exit status: "
+                    "0 done, 1 failed while running, 2 bad input (nothing written or changed), "
+                    "130 / 143 interrupted by SIGINT / SIGTERM or SIGHUP (the log complete).")
     from fmus import __version__
     parser.add_argument("--version", action="version", version=f"albedo-cosim {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     _add_build(sub)
     _add_run(sub)
     _add_export_ssp(sub)
@@ -300,6 +331,14 @@ def make_parser():
     return parser
 
 
+FORCE = "replace the outputs if they exist (without it an existing output is refused)"
+
+
+def _number(option, parse=float):
+    from .runtime.validate import option_type
+    return option_type(option, parse)
+
+
 def _add_build(sub):
     p = sub.add_parser("build", help="build every FMU of the project")
     p.add_argument("--out", default="build/fmus", help="output folder (default: build/fmus)")
@@ -307,6 +346,7 @@ def _add_build(sub):
                    "(paper-6x4, one-per-face; default paper-6x4)")
     p.add_argument("--albedo-map", help="albedo map file or catalogue name to bundle into "
                    "CssAlbedo.fmu (default: none; chosen at run time)")
+    p.add_argument("--force", action="store_true", help=FORCE)
     _add_fmi_version(p, "build")
     p.set_defaults(func=_cmd_build)
 
@@ -314,54 +354,78 @@ def _add_build(sub):
 def _add_fmi_version(p, verb):
     p.add_argument("--fmi-version", type=int, choices=(2, 3), default=2,
                    help=f"{verb} the project's FMUs as FMI 2.0 (pythonfmu, the default) or FMI 3.0 "
-                   "(pythonfmu3) co-simulation FMUs")
+                   "(pythonfmu3, from the extra albedo-cosim[fmi3]) co-simulation FMUs")
+
+
+def _add_scenario_options(p, what):
+    p.add_argument("scenario", help="a scenario file or a built-in name (see 'albedo-cosim "
+                   "scenarios')")
+    p.add_argument("--stop-time", type=_number("--stop-time"), metavar="S",
+                   help=f"override the scenario's stop time [s] for {what}")
+    p.add_argument("--seed", type=_number("--seed", int), metavar="N",
+                   help="override the scenario's master seed (each instance's seed derives "
+                   "from it)")
+    p.add_argument("--set", action="append", default=[], metavar="INSTANCE.PARAM=VALUE",
+                   help="override a parameter (repeatable); VALUE is read as TOML: 3, true, "
+                   "\"text\", [1, 0, 0]; shared.NAME=VALUE sets a [shared] value")
 
 
 def _add_run(sub):
     p = sub.add_parser("run", help="run a scenario and log every signal to MCAP")
-    p.add_argument("scenario", help="a scenario file or a built-in name (see 'scenarios')")
-    p.add_argument("--out", required=True, help="the MCAP file to write")
-    p.add_argument("--stop-time", type=float, help="override the scenario's stop time [s]")
-    p.add_argument("--seed", type=int, help="override the scenario's master seed")
-    p.add_argument("--set", action="append", default=[], metavar="INSTANCE.PARAM=VALUE",
-                   help="override a parameter (repeatable); VALUE is read as TOML")
-    p.add_argument("--force", action="store_true", help="overwrite --out if it exists")
+    _add_scenario_options(p, "this run")
+    p.add_argument("--out", required=True, metavar="FILE.mcap", help="the MCAP file to write")
+    p.add_argument("--force", action="store_true", help=FORCE)
     _add_fmi_version(p, "run")
     p.set_defaults(func=_cmd_run)
 
 
 def _add_export_ssp(sub):
     p = sub.add_parser("export-ssp", help="export a scenario as an SSP 1.0 archive")
-    p.add_argument("scenario")
-    p.add_argument("--out", required=True, help="the .ssp file to write")
-    p.add_argument("--stop-time", type=float)
-    p.add_argument("--seed", type=int)
-    p.add_argument("--set", action="append", default=[], metavar="INSTANCE.PARAM=VALUE")
-    p.add_argument("--force", action="store_true")
+    _add_scenario_options(p, "the exported default experiment")
+    p.add_argument("--out", required=True, metavar="FILE.ssp", help="the .ssp file to write")
+    p.add_argument("--force", action="store_true", help=FORCE)
     p.set_defaults(func=_cmd_export_ssp)
 
 
 def _add_montecarlo(sub):
     p = sub.add_parser("montecarlo", help="a seeded Monte Carlo campaign on Dask (resumable)")
-    p.add_argument("scenario")
-    p.add_argument("--runs", type=int, required=True)
-    p.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
-    p.add_argument("--scheduler", help="address of an existing Dask scheduler (tcp://host:port)")
-    p.add_argument("--seed", type=int, default=0, help="master seed of the campaign")
-    p.add_argument("--stop-time", type=float)
-    p.add_argument("--set", action="append", default=[], metavar="INSTANCE.PARAM=VALUE")
+    p.add_argument("scenario", help="a scenario file or a built-in name (see 'albedo-cosim "
+                   "scenarios')")
+    p.add_argument("--runs", type=_number("--runs", int), required=True, metavar="N",
+                   help="number of runs; run i has a seed derived from --seed and i")
+    p.add_argument("--workers", type=_number("--workers", int), default=2, metavar="W",
+                   help="local worker processes (default 2)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="address of an existing Dask scheduler (tcp://host:port)")
+    p.add_argument("--seed", type=_number("--seed", int), default=0, metavar="N",
+                   help="master seed of the campaign (default 0)")
+    p.add_argument("--stop-time", type=_number("--stop-time"), metavar="S",
+                   help="override the scenario's stop time [s] of every run")
+    p.add_argument("--set", action="append", default=[], metavar="INSTANCE.PARAM=VALUE",
+                   help="override a parameter of every run (repeatable); VALUE is read as TOML")
     p.add_argument("--mcap", action="store_true", help="keep each run's MCAP log in OUT/runs/")
-    p.add_argument("--out", required=True, help="campaign folder (resumed if it holds this campaign)")
+    p.add_argument("--out", required=True, metavar="DIR",
+                   help="campaign folder (resumed if it holds this campaign)")
+    p.add_argument("--force", action="store_true", help="replace a campaign folder that holds "
+                   "another campaign")
     p.set_defaults(func=_cmd_montecarlo)
 
 
 def _add_reproduce(sub):
+    from .runtime.validate import seeds_type
+
     p = sub.add_parser("reproduce", help="the paper's tables and figures in one command")
-    p.add_argument("--out", required=True, help="output folder")
-    p.add_argument("--runs", type=int, default=100, help="Monte Carlo runs per case (default 100)")
-    p.add_argument("--seeds", default="1,2,3", help="seeds of Tables 4 and 5 (default 1,2,3)")
-    p.add_argument("--workers", type=int, default=2, help="Dask worker processes (default 2)")
-    p.add_argument("--orbits", type=float, default=3.0, help="orbits in Fig. 17 (default 3)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument("--runs", type=_number("--runs", int), default=100, metavar="N",
+                   help="Monte Carlo runs per case (default 100)")
+    p.add_argument("--seeds", type=seeds_type, default=(1, 2, 3), metavar="N,N,...",
+                   help="seeds of Tables 4 and 5 (default 1,2,3)")
+    p.add_argument("--workers", type=_number("--workers", int), default=2, metavar="W",
+                   help="Dask worker processes (default 2)")
+    p.add_argument("--orbits", type=_number("--orbits"), default=3.0, metavar="K",
+                   help="orbits in Fig. 17 (default 3)")
+    p.add_argument("--force", action="store_true", help="write into a folder that holds other "
+                   "files (files of the same names are replaced; campaigns resume)")
     p.set_defaults(func=_cmd_reproduce)
 
 
@@ -371,60 +435,92 @@ def _add_scenarios(sub):
 
 
 def _add_inspect(sub):
-    p = sub.add_parser("inspect", help="topics, counts, time span and metadata of an MCAP log")
-    p.add_argument("file")
+    p = sub.add_parser("inspect", help="an MCAP log (topics, counts, time span, metadata, damage), "
+                       "an FMU or a scenario (parameters with units, defaults, allowed values)")
+    p.add_argument("file", metavar="FILE", help="an .mcap log, an .fmu file, or a scenario "
+                   "(a .toml file or a built-in name)")
     p.set_defaults(func=_cmd_inspect)
 
 
 def _add_plot(sub):
-    p = sub.add_parser("plot", help="plot signals of an MCAP log to a PNG")
-    p.add_argument("file")
+    p = sub.add_parser("plot", help="plot signals of an MCAP log to an image")
+    p.add_argument("file", metavar="LOG.mcap", help="the MCAP log to plot from")
     p.add_argument("--signal", action="append", required=True, metavar="INSTANCE.VAR",
-                   help="a signal such as truth.omega_BN_B or css.I[3] (repeatable)")
-    p.add_argument("--out", required=True, help="the PNG to write")
+                   help="a signal such as truth.omega_BN_B or 'css.I[3]' (repeatable; quote "
+                   "the brackets for the shell)")
+    p.add_argument("--out", required=True, metavar="FILE.png",
+                   help="the image to write (.png, .pdf, .svg, ...)")
+    p.add_argument("--force", action="store_true", help=FORCE)
     p.set_defaults(func=_cmd_plot)
 
 
 def _add_sweep(sub):
     p = sub.add_parser("sweep", help="the paper's Scenario 1 sweeps (Fig. 14, Fig. 15)")
-    p.add_argument("kind", choices=["altitude", "longitude"])
-    p.add_argument("--out", default="results/scenario1", help="output folder")
+    p.add_argument("kind", choices=["altitude", "longitude"],
+                   help="altitude (Fig. 14, 500-20000 km) or longitude (Fig. 15, five latitudes)")
+    p.add_argument("--out", default="results/scenario1", metavar="DIR",
+                   help="output folder (default results/scenario1)")
     p.add_argument("--map-clear", help="clear-sky map (default Earth_ALB_2018_CERES_Clear_1x1.csv)")
     p.add_argument("--map-all", help="all-sky map (default Earth_ALB_2018_CERES_All_1x1.csv)")
-    p.add_argument("--lat", type=float, default=0.0, help="altitude sweep: latitude [deg]")
-    p.add_argument("--lon", type=float, default=0.0, help="altitude sweep: longitude [deg]")
-    p.add_argument("--alt-km", type=float, default=800.0, help="longitude sweep: altitude [km]")
+    p.add_argument("--lat", type=_number("--lat"), default=0.0,
+                   help="altitude sweep: latitude [deg] (default 0)")
+    p.add_argument("--lon", type=_number("--lon"), default=0.0,
+                   help="altitude sweep: longitude [deg] (default 0)")
+    p.add_argument("--alt-km", type=_number("--alt-km"), default=800.0,
+                   help="longitude sweep: altitude [km] (default 800)")
+    p.add_argument("--force", action="store_true", help=FORCE)
     p.set_defaults(func=_cmd_sweep)
 
 
 def _add_data(sub):
     p = sub.add_parser("data", help="list or fetch the public albedo maps (SHA-256 pinned)")
-    p.add_argument("action", choices=["list", "fetch"])
+    p.add_argument("action", choices=["list", "fetch"],
+                   help="list: the maps and where each one is; fetch: download into the cache")
     p.add_argument("names", nargs="*", help="map names for fetch (see 'data list')")
     p.set_defaults(func=_cmd_data)
 
 
-def main(argv=None):
+def _error_text(exc):
+    """One line for an error: a KeyError's text, an OSError's file and reason."""
+    if isinstance(exc, KeyError) and exc.args:
+        text = str(exc.args[0])
+    elif isinstance(exc, OSError) and exc.filename:
+        text = f"{exc.filename}: {exc.strerror or exc}"
+    else:
+        text = str(exc)
+    return " | ".join(line.strip() for line in text.splitlines() if line.strip())
+
+
+def run_cli(argv=None):
+    """Parse ``argv`` and run the command; returns the exit status (0 done, 1 failed while running,
+    2 bad input, 130 / 143 interrupted)."""
+    from .runtime import stopping
+
     parser = make_parser()
     args = parser.parse_args(argv)
+    stopping.raise_on_termination()
     try:
-        status = args.func(args)
-    except KeyboardInterrupt:
-        print("albedo-cosim: interrupted", file=sys.stderr)
-        status = 130
+        return args.func(args)
+    except KeyboardInterrupt as exc:
+        print(f"albedo-cosim {args.command}: interrupted ({exc.args[0] if exc.args else 'SIGINT'})",
+              file=sys.stderr)
+        return stopping.exit_status(exc)
     except BrokenPipeError:                 # e.g. 'albedo-cosim inspect FILE | head'
-        status = 0
+        return 0
     except (ValueError, RuntimeError, OSError, KeyError, LookupError) as exc:
-        text = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
-        print(f"albedo-cosim {args.command}: error: {text}", file=sys.stderr)
-        status = 2
-    except Exception as exc:                # anything else: one line, and the way out below
-        print(f"albedo-cosim {args.command}: error: {type(exc).__name__}: {exc} (set "
+        print(f"albedo-cosim {args.command}: error: {_error_text(exc)}", file=sys.stderr)
+        return 2
+    except Exception as exc:                # anything else is a bug of ours: one line, status 1
+        print(f"albedo-cosim {args.command}: internal error: {type(exc).__name__}: {exc} (set "
               "ALBEDO_COSIM_TRACEBACK=1 for the traceback)", file=sys.stderr)
         if os.environ.get("ALBEDO_COSIM_TRACEBACK") == "1":
             import traceback
             traceback.print_exc()
-        status = 2
+        return 1
+
+
+def main(argv=None):
+    status = run_cli(argv)
     sys.stdout.flush()
     sys.stderr.flush()
     # A process that hosted pythonfmu FMUs can abort in the FMU binary's exit-time finalizer

@@ -142,37 +142,84 @@ def _write_json(path, data):
 
 def run_campaign(scenario, runs, out_dir, workers=2, scheduler=None, master_seed=0,
                  overrides=(), stop_time=None, keep_mcap=False, progress=None, task=run_one,
-                 connect_timeout=10.0, client=None):
+                 connect_timeout=10.0, client=None, force=False):
     """Run (or resume) a campaign; returns the summary dict (also in ``out_dir/summary.json``).
 
     ``client``: an existing ``distributed.Client`` to use (then ``workers``/``scheduler`` are not).
+    Everything is checked before the folder is touched (the scenario, the overrides, against the
+    FMUs); a folder holding this campaign is resumed, one holding anything else is refused unless
+    ``force`` (then another campaign's files are removed first).
     """
+    from ..runtime.master import check
+    from ..runtime.outputs import OutputFolder
+
     if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
         raise CampaignError(f"--runs {runs!r}: a campaign needs at least 1 run")
     if scheduler is None and (not isinstance(workers, int) or workers < 1):
         raise CampaignError(f"--workers {workers!r}: at least 1 worker")
     sc = apply_overrides(load(scenario, stop_time=stop_time), list(overrides))
-    out = Path(out_dir)
-    (out / "runs").mkdir(parents=True, exist_ok=True)
-    identity = _claim(out, _identity(sc, overrides, master_seed, sc.stop_time))
-    done = _finished_runs(out, runs)
-    failed = {}
+    check(sc)                                 # a bad --set is refused here, not in every run
+    identity = _identity(sc, overrides, master_seed, sc.stop_time)
+    if not force and (Path(out_dir) / "campaign.json").is_file():
+        _claim(Path(out_dir), identity, write=False)     # another campaign: say which
+    with OutputFolder(out_dir, force=force, reuse=lambda p: _holds(p, identity)):
+        out = Path(out_dir)
+        if force and not _holds(out, identity):
+            _clear(out)
+        fresh = not (out / "campaign.json").exists()
+        (out / "runs").mkdir(parents=True, exist_ok=True)
+        _claim(out, identity)
+        done = _finished_runs(out, runs)
+        failed = {}
+        try:
+            _run_todo(sc, identity, out, runs, done, failed, master_seed, overrides, keep_mcap,
+                      progress, task, client, scheduler, workers, connect_timeout)
+        except BaseException:
+            if fresh and not any((out / "runs").iterdir()):
+                _clear(out)                   # nothing ran: leave no campaign behind
+            raise
+        return _summarise(out, identity, runs, done, failed)
+
+
+def _run_todo(sc, identity, out, runs, done, failed, master_seed, overrides, keep_mcap,
+              progress, task, client, scheduler, workers, connect_timeout):
+    """Submit the runs not done yet and collect them as they come back."""
     todo = [i for i in range(runs) if i not in done]
-    if todo:
-        with _dask_client(client, scheduler, workers, connect_timeout) as dask_client:
-            futures = {}
-            for i in todo:
-                seed = run_seed(master_seed, i)
-                mcap = str((out / "runs" / f"run_{i:05d}.mcap").resolve()) if keep_mcap else None
-                future = dask_client.submit(
-                    task, sc.text, str(sc.path), seed, list(overrides), sc.stop_time, mcap,
-                    key=f"run-{identity['scenario_sha256'][:8]}-{master_seed}-{i}", pure=False)
-                futures[future] = (i, seed)
-            _collect(futures, out, done, failed, runs, progress)
-    return _summarise(out, identity, runs, done, failed)
+    if not todo:
+        return
+    with _dask_client(client, scheduler, workers, connect_timeout) as dask_client:
+        futures = {}
+        for i in todo:
+            seed = run_seed(master_seed, i)
+            mcap = str((out / "runs" / f"run_{i:05d}.mcap").resolve()) if keep_mcap else None
+            future = dask_client.submit(
+                task, sc.text, str(sc.path), seed, list(overrides), sc.stop_time, mcap,
+                key=f"run-{identity['scenario_sha256'][:8]}-{master_seed}-{i}", pure=False)
+            futures[future] = (i, seed)
+        _collect(futures, out, done, failed, runs, progress)
 
 
-def _claim(out, identity):
+def _holds(out, identity):
+    """True if the folder ``out`` holds the campaign ``identity`` (campaign.json)."""
+    try:
+        return json.loads((Path(out) / "campaign.json").read_text()) == identity
+    except (OSError, ValueError):
+        return False
+
+
+def _clear(out):
+    """Remove another campaign's files from ``out`` (--force); other files stay."""
+    for name in ("campaign.json", "summary.json"):
+        (out / name).unlink(missing_ok=True)
+    runs = out / "runs"
+    if runs.is_dir():
+        for path in list(runs.glob("run_*.json")) + list(runs.glob("run_*.mcap")):
+            path.unlink()
+        if not any(runs.iterdir()):
+            runs.rmdir()
+
+
+def _claim(out, identity, write=True):
     """Pin the campaign to its folder (campaign.json), or refuse a folder holding another."""
     marker = out / "campaign.json"
     if marker.exists():
@@ -180,8 +227,8 @@ def _claim(out, identity):
         if held != identity:
             raise CampaignError(f"{out} holds another campaign ({held['scenario']}, master seed "
                                 f"{held['master_seed']}, overrides {held['overrides']}); choose "
-                                "another --out")
-    else:
+                                "another --out or pass --force to replace it")
+    elif write:
         _write_json(marker, identity)
     return identity
 

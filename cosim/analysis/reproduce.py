@@ -26,6 +26,7 @@ from .montecarlo import local_cluster, run_campaign
 from .reference import PAPER_TABLE4, PAPER_TABLE5, PAPER_TABLE6
 from .tables import (CORRECTIONS, table4, table5,
                     table5_case_overrides)
+from ..runtime.outputs import OutputFolder, replacing
 from ..runtime.scenario import load
 
 REFERENCES = {"Ref 1": ("2018-03-01T00:00:00Z", 2), "Ref 2": ("2018-07-01T00:00:00Z", 3)}
@@ -39,12 +40,19 @@ def _plt():
     return plt
 
 
+def _save(fig, path):
+    """A figure written under its partial name and renamed into place when complete."""
+    with replacing(path) as tmp:
+        fig.savefig(tmp, dpi=110)
+
+
 def _write_table(out, name, header, rows, data):
-    with open(out / f"{name}.csv", "w", newline="") as f:
+    with replacing(out / f"{name}.csv") as tmp, open(tmp, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(header)
         w.writerows(rows)
-    (out / f"{name}.json").write_text(json.dumps(data, indent=1))
+    with replacing(out / f"{name}.json") as tmp:
+        tmp.write_text(json.dumps(data, indent=1))
 
 
 def _albedo_runs(out, seeds, say):
@@ -142,7 +150,7 @@ parameters = {{ albedo_model = "map", albedo_map_file = "Earth_ALB_2018_CERES_Cl
     ax.grid(True, alpha=0.3)
     ax.legend()
     fig.tight_layout()
-    fig.savefig(out / "fig17_reference_albedo.png", dpi=110)
+    _save(fig, out / "fig17_reference_albedo.png")
     plt.close(fig)
     say("Fig. 17: done")
 
@@ -166,7 +174,7 @@ def _fig18(out, logs):
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8, ncol=2)
         fig.tight_layout()
-        fig.savefig(out / f"fig18_models_{ref.replace(' ', '').lower()}.png", dpi=110)
+        _save(fig, out / f"fig18_models_{ref.replace(' ', '').lower()}.png")
         plt.close(fig)
 
 
@@ -192,7 +200,7 @@ def _attitude_figures(out, logs, seed):
         ax.grid(True, which="both", alpha=0.3)
         ax.legend()
         fig.tight_layout()
-        fig.savefig(out / f"{name}.png", dpi=110)
+        _save(fig, out / f"{name}.png")
         plt.close(fig)
 
 
@@ -231,7 +239,7 @@ def _albedo_signal_figure(out, logs, seed):
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8, loc=where)
     fig.tight_layout()
-    fig.savefig(out / "fig21c_css_albedo_in_model.png", dpi=110)
+    _save(fig, out / "fig21c_css_albedo_in_model.png")
     plt.close(fig)
 
 
@@ -241,7 +249,7 @@ TABLE6_CASES = [("tam", "none", "ekf", "photodiodes")] + [
     for sensors, method in PAPER_TABLE6 for correction in ("model4", "ar")]
 
 
-def _table6(out, runs, workers, say):
+def _table6(out, runs, workers, say, force=False):
     from distributed import Client
 
     result = {}
@@ -251,7 +259,8 @@ def _table6(out, runs, workers, say):
         for case in TABLE6_CASES:
             folder = out / "montecarlo" / "_".join(case)
             summary = run_campaign(CORRECTIONS[case[1]][0], runs, folder, master_seed=1,
-                                   overrides=table5_case_overrides(case), client=client)
+                                   overrides=table5_case_overrides(case), client=client,
+                                   force=force)
             result[" ".join(case)] = {
                 "nrms_percent": summary["mean"].get("filter.nrms_percent"),
                 "mean_deg": summary["mean"].get("filter.mean_deg"),
@@ -293,10 +302,18 @@ def require_maps(say=print):
     say(f"maps: {', '.join(REQUIRED_MAPS)} at hand")
 
 
-def reproduce(out_dir, runs=100, seeds=(1, 2, 3), workers=2, orbits=3.0, say=print):
-    """Run everything and write the report; returns the path of report.md."""
+def reproduce(out_dir, runs=100, seeds=(1, 2, 3), workers=2, orbits=3.0, say=print, force=False):
+    """Run everything and write the report; returns the path of report.md. ``out_dir`` must be
+    new or empty unless ``force`` (then files of the same names are replaced, and the Monte Carlo
+    campaigns resume); it is locked while the reproduction writes into it."""
+    folder = OutputFolder(out_dir, force=force)
+    folder.check()
     require_maps(say)
-    out = Path(out_dir)
+    with folder:
+        return _reproduce(Path(out_dir), runs, seeds, workers, orbits, say, force)
+
+
+def _reproduce(out, runs, seeds, workers, orbits, say, force):
     (out / "logs").mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
     timings = {}
@@ -325,7 +342,7 @@ def reproduce(out_dir, runs=100, seeds=(1, 2, 3), workers=2, orbits=3.0, say=pri
     say("Table 5, Fig. 20, 21: done")
 
     t0 = time.perf_counter()
-    t6 = _table6(out, runs, workers, say)
+    t6 = _table6(out, runs, workers, say, force)
     timings[f"Monte Carlo ({runs} runs x {len(TABLE6_CASES)} cases)"] = time.perf_counter() - t0
 
     _write_tables(out, t4, cost, t5, t6)
@@ -458,7 +475,8 @@ def _report(out, t4, cost, t5, t6, stds, runs, seeds, timings, maps):
     for name, seconds in timings.items():
         lines.append(f"- {name}: {seconds:.0f} s")
     path = out / "report.md"
-    path.write_text("\n".join(lines) + "\n")
+    with replacing(path) as tmp:
+        tmp.write_text("\n".join(lines) + "\n")
     return path
 
 

@@ -16,7 +16,9 @@ import numpy as np
 from fmus.common.constants import AU
 from fmus.css_albedo import AlbedoMap, albedo_ratio
 from fmus.css_albedo.constellation import Constellation
-from fmus.css_albedo.data import DataError
+from fmus.css_albedo.data import MissingMapError
+
+from ..runtime.outputs import replacing
 
 from .reference import PAPER_STD
 
@@ -33,7 +35,7 @@ def load_maps(clear=None, all_sky=None, say=None):
     for sky, given in (("clear", clear), ("all", all_sky)):
         try:
             out[sky] = AlbedoMap.from_file(given or MAPS[sky])
-        except DataError as exc:
+        except MissingMapError as exc:
             if given:
                 raise
             out[sky] = AlbedoMap.lookup_table(sky, 2)
@@ -95,7 +97,8 @@ def _plot(path, x, series, xlabel, ylabel, title, panels=None):
             ax.set_xlabel(xlabel)
         fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    with replacing(path) as tmp:
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)
 
 
@@ -155,7 +158,7 @@ def longitude_sweep(out_dir, maps=None, alt_km=800.0, constellation=None, step_d
 
 
 def _write_csv(path, header, rows):
-    with open(path, "w", newline="") as f:
+    with replacing(path) as tmp, open(tmp, "w", newline="") as f:
         writer = csv.writer(f)
         writer.writerow(header)
         for row in rows:
