@@ -13,7 +13,9 @@ N, x``; the build writes the ``unit`` attributes and UnitDefinitions from it
 
 import copy
 import importlib
+import os
 import pkgutil
+import sys
 import traceback
 
 import fmus as _package           # the private name inside an FMU (cosim/runtime/build.py)
@@ -122,6 +124,21 @@ if FMI_VERSION != 3:
                 setter=(lambda v: params.__setitem__(name, kind(v)))))
 
 
+def _declare_range(var, minimum, maximum):
+    """Write ``min`` / ``max`` into the variable's XML (FMI 2: its Real / Integer element; FMI 3:
+    the variable's own element), which pythonfmu's variables do not declare themselves."""
+    to_xml = var.to_xml
+
+    def with_range():
+        node = to_xml()
+        typed = next((child for child in node if child.tag in ("Real", "Integer")), node)
+        for key, value in (("min", minimum), ("max", maximum)):
+            if value is not None:
+                typed.set(key, repr(float(value)) if isinstance(value, float) else str(value))
+        return node
+    var.to_xml = with_range
+
+
 class CoreSlave(Declarations, SlaveBase):
     """Base of the albedo-cosim slaves: variable declaration helpers, core life cycle, errors.
 
@@ -142,23 +159,33 @@ class CoreSlave(Declarations, SlaveBase):
         self.start_time = self.time = 0.0         # time: the communication point reached [s]
         self.stop_time = None
 
-    def add_param(self, name, start, unit="", description="", shape=None):
+    def add_param(self, name, start, unit="", description="", shape=None, minimum=None,
+                  maximum=None, choices=None):
         """A fixed parameter: Real (float start), Integer (int), Boolean (bool) or String (str).
 
         ``shape`` (n,) or (n, m) declares a Real vector or matrix (FMI 2: ``name[i]`` or
         ``name[i,j]``; FMI 3: one array) whose start is a nested sequence; ``self.params[name]``
-        then holds a list (of lists).
+        then holds a list (of lists). ``minimum`` / ``maximum`` (Real, Integer) become the
+        variable's ``min`` / ``max`` in modelDescription.xml; ``choices`` (String) end its
+        description as ``(one of: a | b | c)``. Importers (and the albedo-cosim master, before it
+        instantiates anything) can check a value against them; the core checks it again.
         """
+        first = len(self.vars)
         if shape is not None:
             self.params[name] = [list(map(float, row)) for row in start] if len(shape) == 2 \
                 else [float(v) for v in start]
             self._add_array_param(name, shape, unit, description)
-            return
-        # bool before int: a bool is an int to isinstance
-        kind = next((t for t in (bool, int, str) if isinstance(start, t)), float)
-        self.params[name] = kind(start)
-        text = f"[{unit}] {description}" if kind is float else description
-        self._add_scalar_param(name, kind, text)
+        else:
+            # bool before int: a bool is an int to isinstance
+            kind = next((t for t in (bool, int, str) if isinstance(start, t)), float)
+            self.params[name] = kind(start)
+            text = f"[{unit}] {description}" if kind is float else description
+            if choices:
+                text = f"{text} (one of: {' | '.join(choices)})"
+            self._add_scalar_param(name, kind, text)
+        if minimum is not None or maximum is not None:
+            for var in list(self.vars.values())[first:]:
+                _declare_range(var, minimum, maximum)
 
     # --- life cycle ----------------------------------------------------------------------------
     def make_core(self):
@@ -178,10 +205,16 @@ class CoreSlave(Declarations, SlaveBase):
         self.stop_time = None if stop_time is None else float(stop_time)
 
     def _fail(self, where, exc):
+        """Log an error: to the importer's logger, and on stderr too unless the importer said it
+        listens (``ALBEDO_COSIM_FMU_STDERR=0``, which the albedo-cosim master sets): pythonfmu
+        passes log messages on only when the importer instantiated with logging on, and FMPy's
+        default is off, which left a refused parameter as a bare 'status 4 (fatal)'."""
         message = f"{self.modelName} '{self.instance_name}' {where}: {exc}"
         if not isinstance(exc, (ValueError, RuntimeError)):
             message += "\n" + traceback.format_exc()
         self.log(message, Status.error)
+        if os.environ.get("ALBEDO_COSIM_FMU_STDERR", "1") != "0":
+            print(f"[error] {message}", file=sys.stderr, flush=True)
         return message
 
     def exit_initialization_mode(self):

@@ -52,6 +52,7 @@ def test_altitude_sweep_writes_fig14_and_falls_off_with_altitude(tmp_path):
 
 
 def test_sweep_without_data_uses_the_embedded_tables_and_says_so(tmp_path):
+    (tmp_path / "empty").mkdir()                  # a data folder without the maps
     run = _cli("sweep", "altitude", "--out", str(tmp_path),
                env_extra={"ALBEDO_COSIM_DATA": str(tmp_path / "empty"),
                           "XDG_DATA_HOME": str(tmp_path / "xdg")})

@@ -162,32 +162,24 @@ def test_an_fmu_failing_at_step_k_keeps_the_log_and_names_instance_and_time(tmp_
 
 
 def test_a_loop_is_broken_with_a_one_step_delay_and_reported(tmp_path):
-    path = _scenario_file(tmp_path, """
-name = "loop"
-stop_time = 5.0
-connections = ["truth.sigma_BN -> css.sigma_BN", "css.y_css_B -> truth.torque_B",
-               "orbit.r_BN_N -> css.r_BN_N", "orbit.r_SN_N -> css.r_SN_N"]
-[instances.orbit]
-fmu = "OrbitEnvironment"
-[instances.truth]
-fmu = "AttitudeTruth"
-parameters = { I_B = [[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0]] }
-[instances.css]
-fmu = "CssAlbedo"
-parameters = { albedo_model = "none", noise_std = 0.0 }
-""")
+    """paper-attitude-model4: model4 (declared first) evaluates Model 4 at the filter's attitude,
+    and the filter uses model4's albedo: model4 takes the filter's estimate of the step before."""
     notes = []
     from cosim.runtime.master import run
-    summary = run(load(path), tmp_path / "loop.mcap", say=notes.append)
-    assert summary.order == ["orbit", "truth", "css"]
-    assert summary.delayed == ["css.y_css_B -> truth.torque_B"]
-    assert any("one-step delay" in n and "css.y_css_B -> truth.torque_B" in n for n in notes)
-    # truth's rate changes by the torque it got: the previous step's y_css_B (I = 1 kg m^2, 1 s)
+    summary = run(load("paper-attitude-model4", stop_time=5.0), tmp_path / "loop.mcap",
+                  say=notes.append)
+    assert summary.order == ["orbit", "truth", "css", "model4", "filter"]
+    assert summary.delayed == ["filter.sigma_BN_est -> model4.sigma_BN"]
+    assert any("one-step delay" in n and "filter.sigma_BN_est -> model4.sigma_BN" in n
+               for n in notes)
     log = read_log(tmp_path / "loop.mcap")
-    truth, css = log.instance("truth"), log.instance("css")
+    orbit, model4, est = log.instance("orbit"), log.instance("model4"), log.instance("filter")
     for k in (1, 2, 3):
-        dw = truth["omega_BN_B"][k + 1] - truth["omega_BN_B"][k]
-        assert np.allclose(dw, css["y_css_B"][k], rtol=1e-6, atol=1e-12), k
+        to_sun = orbit["r_SN_N"][k + 1] - orbit["r_BN_N"][k + 1]
+        previous = mrp_to_dcm(est["sigma_BN_est"][k]) @ (to_sun / np.linalg.norm(to_sun))
+        current = mrp_to_dcm(est["sigma_BN_est"][k + 1]) @ (to_sun / np.linalg.norm(to_sun))
+        assert np.allclose(model4["sHat_B"][k + 1], previous, atol=1e-12), k
+        assert not np.allclose(model4["sHat_B"][k + 1], current, atol=1e-9), k
 
 
 @pytest.mark.parametrize("overrides, words", [
@@ -267,12 +259,21 @@ def _wait_for_size(path, size, proc, timeout=120):
 
 
 def test_a_killed_run_keeps_its_earlier_messages(tmp_path):
+    """SIGKILL leaves the log under its visible partial name, readable up to its last chunk;
+    the next run on that --out says so instead of replacing it."""
     out = tmp_path / "killed.mcap"
+    partial = tmp_path / "killed.partial.mcap"
     proc = _cli("run", "demo", "--out", str(out), "--stop-time", "100000")
-    _wait_for_size(out, 400_000, proc)
+    _wait_for_size(partial, 400_000, proc)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
-    log = read_log(out)
+    assert not out.exists()
+    before = partial.read_bytes()
+    again = _cli("run", "demo", "--out", str(out), "--stop-time", "2")
+    _, stderr = again.communicate(timeout=120)
+    assert again.returncode == 2 and "left from a command that was killed" in stderr, stderr
+    assert partial.read_bytes() == before and not out.exists()
+    log = read_log(partial)
     assert not log.complete
     counts = {t: len(d.messages) for t, d in log.topics.items()}
     assert min(counts.values()) > 50, counts
@@ -284,11 +285,11 @@ def test_a_killed_run_keeps_its_earlier_messages(tmp_path):
 def test_ctrl_c_finishes_the_file_and_exits_130(tmp_path):
     out = tmp_path / "interrupted.mcap"
     proc = _cli("run", "demo", "--out", str(out), "--stop-time", "100000")
-    _wait_for_size(out, 200_000, proc)
+    _wait_for_size(tmp_path / "interrupted.partial.mcap", 200_000, proc)
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 130, (stdout, stderr)
-    assert "interrupted after" in stderr and "is complete up to" in stderr
+    assert "interrupted (Ctrl-C (SIGINT)) after" in stderr and "is complete up to" in stderr
     log = read_log(out)
     assert log.complete and len(log.topics["/orbit"].messages) > 50
 
@@ -300,6 +301,7 @@ def test_cli_refuses_to_overwrite_without_force(tmp_path):
     stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 2 and "--force" in stderr
     assert out.read_bytes() == b"precious"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["exists.mcap"]
     proc = _cli("run", "demo", "--out", str(out), "--stop-time", "2", "--force")
     stdout, stderr = proc.communicate(timeout=300)
     assert proc.returncode == 0, stderr
@@ -319,7 +321,8 @@ def test_cli_scenarios_inspect_and_plot(tmp_path, demo_log):
     stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 0, stderr
     assert png.read_bytes()[:4] == b"\x89PNG"
-    proc = _cli("plot", str(demo_log[0]), "--signal", "truth.omega", "--out", str(png))
+    proc = _cli("plot", str(demo_log[0]), "--signal", "truth.omega", "--out",
+                str(tmp_path / "other.png"))
     _, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 2 and "no field 'omega'" in stderr
 

@@ -44,8 +44,9 @@ def test_sub_steps_converge_at_fourth_order():
     start = ((0.1, 0.2, 0.3), (0.05, -0.03, 0.02))
     reference, _ = RigidBody(FULL_INERTIA, max_substep=0.01).propagate(*start, (0, 0, 0), 60.0)
 
-    def error(substep):
-        sigma, _ = RigidBody(FULL_INERTIA, max_substep=substep).propagate(*start, (0, 0, 0), 60.0)
+    def error(substep):   # the sub-step set by max_substep alone (max_angle out of the way)
+        sigma, _ = RigidBody(FULL_INERTIA, max_substep=substep, max_angle=1.0).propagate(
+            *start, (0, 0, 0), 60.0)
         return att.mrp_angle(att.mrp_relative(np.array(sigma), np.array(reference)))
     e1, e2 = error(1.0), error(0.5)
     assert e1 < 1e-7 and 10 < e1 / e2 < 24, (e1, e2)

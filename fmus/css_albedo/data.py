@@ -62,6 +62,10 @@ class DataError(ConfigError):
     """A named map is unknown, missing, or fails its checksum."""
 
 
+class MissingMapError(DataError):
+    """A known map is in neither the data folder nor the cache (nothing there is wrong)."""
+
+
 def cache_dir():
     """The user's cache folder for albedo maps (not created here)."""
     base = os.environ.get("XDG_DATA_HOME") or os.path.join(os.path.expanduser("~"), ".local",
@@ -81,9 +85,11 @@ def _check(path, name):
     expected = CATALOG[name][0]
     got = sha256(path)
     if got != expected:
-        raise DataError(f"{path}: SHA-256 {got} does not match the pinned {expected} for {name}; "
-                        "the file is corrupt or another version: delete it and run "
-                        f"'albedo-cosim data fetch {name}'")
+        error = DataError(f"{path}: SHA-256 {got} does not match the pinned {expected} for "
+                          f"{name}; the file is corrupt or another version: delete it and run "
+                          f"'albedo-cosim data fetch {name}'")
+        error.path = path
+        raise error
     return path
 
 
@@ -92,6 +98,9 @@ def locate(name):
     if name not in CATALOG:
         raise DataError(f"unknown albedo map {name!r}; known: {', '.join(sorted(CATALOG))}")
     folder = os.environ.get(ENV_FOLDER)
+    if folder and not Path(folder).is_dir():
+        raise DataError(f"${ENV_FOLDER} = {folder} is not a folder: point it at the folder "
+                        f"holding the maps, or unset it")
     for base in ([Path(folder)] if folder else []) + [cache_dir()]:
         candidate = base / name
         if candidate.is_file():
@@ -107,7 +116,7 @@ def resolve(path_or_name):
     if path.name == str(path_or_name) and path.name in CATALOG:
         found = locate(path.name)
         if found is None:
-            raise DataError(f"albedo map {path.name} is neither in ${ENV_FOLDER} "
+            raise MissingMapError(f"albedo map {path.name} is neither in ${ENV_FOLDER} "
                             f"({os.environ.get(ENV_FOLDER) or 'not set'}) nor in the cache "
                             f"{cache_dir()}: run 'albedo-cosim data fetch {path.name}' or set "
                             f"{ENV_FOLDER} to a folder holding it")
@@ -126,8 +135,11 @@ def fetch(name, base_url=None, timeout=60.0):
     found = None
     try:
         found = locate(name)
-    except DataError:
-        pass
+    except DataError as exc:
+        # a corrupt copy in the cache is fetched again; one in the data folder, or a data folder
+        # that does not exist, is the user's to mend
+        if getattr(exc, "path", None) is None or Path(exc.path).parent != cache_dir():
+            raise
     if found is not None:
         return found
     url = (base_url or os.environ.get(ENV_URL) or DEFAULT_URL).rstrip("/") + "/" + name

@@ -9,7 +9,8 @@ from pathlib import Path
 
 from fmus.common.constants import R_EARTH_MEAN
 from fmus.css_albedo.constellation import Constellation
-from fmus.css_albedo.core import OUTPUT_VECTORS, CssAlbedoCore, make_albedo_map
+from fmus.css_albedo.core import (ALBEDO_MODELS, NOISE_MODELS, OUTPUT_VECTORS, CssAlbedoCore,
+                                  make_albedo_map)
 from fmus.slavekit import CoreSlave, Status
 
 CONSTELLATION_FILE = "css_constellation.toml"
@@ -49,23 +50,27 @@ class CssAlbedo(CoreSlave):
         k = len(self.constellation)
         self.add_param("albedo_model", "map", description="albedo model: map (albedo_map_file, "
                        "else the bundled map, else the embedded Table 1), lookup (the paper's "
-                       "Table 1/2), constant (albedo_constant) or none")
+                       "Table 1/2), constant (albedo_constant) or none", choices=ALBEDO_MODELS)
         self.add_param("albedo_map_file", "", description="albedo map file or catalogue name "
                        "(albedo-cosim data list); empty: the bundled map")
-        self.add_param("albedo_constant", 0.29, "1", "albedo of the constant model")
+        self.add_param("albedo_constant", 0.29, "1", "albedo of the constant model", minimum=0.0,
+                       maximum=1.0)
         self.add_param("lookup_sky", "clear", description="lookup table sky: clear (Table 1) "
-                       "or all (Table 2)")
-        self.add_param("lookup_season", 3, description="lookup season 1 DJF, 2 MAM, 3 JJA, 4 SON")
-        self.add_param("planet_radius", R_EARTH_MEAN, "m", "radius of the spherical planet")
+                       "or all (Table 2)", choices=("clear", "all"))
+        self.add_param("lookup_season", 3, description="lookup season 1 DJF, 2 MAM, 3 JJA, 4 SON",
+                       minimum=1, maximum=4)
+        self.add_param("planet_radius", R_EARTH_MEAN, "m", "radius of the spherical planet",
+                       minimum=0.0)
         self.add_param("noise_std", 0.02, "A", "photodiode white noise, 1 sigma per sample (with "
-                       "noise_model relative: at I = I_max, scaled by I / I_max)")
+                       "noise_model relative: at I = I_max, scaled by I / I_max)", minimum=0.0)
         self.add_param("noise_model", "absolute", description="absolute (noise_std on every "
                        "photodiode) or relative (proportional to the noise-free "
-                       "current, none on a dark photodiode)")
+                       "current, none on a dark photodiode)", choices=NOISE_MODELS)
         self.add_param("clip_at_zero", True, description="clip each current at 0 after the noise "
                        "(a photodiode cannot deliver a negative current)")
-        self.add_param("i_sat_A", 0.0, "A", "saturation current of a photodiode (0: none)")
-        self.add_param("seed", 0, description="seed of the photodiode noise")
+        self.add_param("i_sat_A", 0.0, "A", "saturation current of a photodiode (0: none)",
+                       minimum=0.0)
+        self.add_param("seed", 0, description="seed of the photodiode noise", minimum=0)
         self.add_input("r_BN_N", 3, "m", "spacecraft position in N (TEME)", start=[7.1e6, 0.0, 0.0])
         self.add_input("r_SN_N", 3, "m", "sun position from the Earth's centre in N",
                        start=[1.496e11, 0.0, 0.0])

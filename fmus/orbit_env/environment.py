@@ -10,7 +10,7 @@ from ..common.errors import ConfigError
 from ..common.state import Stateful
 from ..common.utc import UtcEpoch
 from .igrf import Igrf
-from .orbit import Orbit, tle_from_elements
+from .orbit import Orbit, check_tle_age, tle_from_elements, validate_tle
 from .shadow import shadow_fraction
 from .sun import sun_position_N
 
@@ -34,14 +34,17 @@ OUTPUTS = {
 class OrbitEnvironmentCore(Stateful):
     """Environment at the spacecraft.
 
-    ``OrbitEnvironmentCore(epoch_utc, tle_line1="", tle_line2="", **elements)``: the run epoch
-    (ISO 8601 UTC); a TLE, or, when both lines are empty, SGP4 mean elements at the run epoch
-    (keywords of :func:`tle_from_elements`; the paper's orbit by default).
+    ``OrbitEnvironmentCore(epoch_utc, tle_line1="", tle_line2="", stop_time=None,
+    tle_max_age_days=30.0, **elements)``: the run epoch (ISO 8601 UTC); a TLE, refused when the run
+    (from the epoch to ``stop_time`` [s]) reaches further than ``tle_max_age_days`` [day] from the
+    TLE's epoch, or, when both lines are empty, SGP4 mean elements at the run epoch (keywords of
+    :func:`tle_from_elements`; the paper's orbit by default).
     """
 
     STATE = ("values",)
 
-    def __init__(self, epoch_utc, tle_line1="", tle_line2="", stop_time=None, **elements):
+    def __init__(self, epoch_utc, tle_line1="", tle_line2="", stop_time=None,
+                 tle_max_age_days=30.0, **elements):
         self.epoch = UtcEpoch.parse(epoch_utc, "epoch_utc")
         if bool(tle_line1.strip()) != bool(tle_line2.strip()):
             raise ConfigError("give both tle_line1 and tle_line2, or neither (then the mean "
@@ -54,6 +57,9 @@ class OrbitEnvironmentCore(Stateful):
                                   f"known: {sorted(params)}")
             params.update(elements)
             tle_line1, tle_line2 = tle_from_elements(epoch_utc, **params)
+        else:
+            validate_tle(tle_line1, tle_line2)
+            check_tle_age(tle_line1, self.epoch, stop_time or 0.0, tle_max_age_days)
         self.orbit = Orbit(tle_line1, tle_line2, self.epoch)
         self.igrf = Igrf()
         self.igrf.check_epoch(self.epoch.jd, self.epoch.fr, "epoch_utc")

@@ -21,7 +21,14 @@ _PARAMS = {
     "st_noise_std": ("rad", "star tracker noise, 1 sigma rotation per axis"),
     "seed": ("", "seed of the sensor noise and of the drawn initial values"),
     "max_substep": ("s", "largest RK4 sub-step of the attitude integration"),
+    "max_substep_angle": ("rad", "largest rotation of the body in one RK4 sub-step (the sub-step "
+                                 "follows the rate; about 1e-8 rad of error per radian turned)"),
 }
+
+#: declared ranges (min, max) of the scalar parameters; the core checks them again
+_RANGES = {"gyro_noise_std": (0.0, None), "gyro_bias_std": (0.0, None), "gyro_rw_std": (0.0, None),
+           "tam_noise_std": (0.0, None), "st_noise_std": (0.0, None), "seed": (0, None),
+           "max_substep": (0.0, None), "max_substep_angle": (0.0, 1.0)}
 
 
 class AttitudeTruth(CoreSlave):
@@ -38,7 +45,8 @@ class AttitudeTruth(CoreSlave):
                 shape = (3, 3) if isinstance(default[0], tuple) else (len(default),)
                 self.add_param(name, default, unit, text, shape=shape)
             else:
-                self.add_param(name, default, unit, text)
+                low, high = _RANGES.get(name, (None, None))
+                self.add_param(name, default, unit, text, minimum=low, maximum=high)
         self.add_input("B_N", 3, "T", "magnetic field at the spacecraft in N")
         self.add_input("torque_B", 3, "N.m", "external torque on the spacecraft in B")
         for name, (size, unit, text) in OUTPUTS.items():

@@ -124,6 +124,41 @@ def tle_from_elements(epoch_utc, alt_km=730.0, incl_deg=96.5, ecc=0.001, raan_de
     return validate_tle(line1, line2)
 
 
+def tle_epoch(line1):
+    """The epoch of a TLE (columns 19-32 of line 1: two-digit year, 57-99 meaning 19xx, and day of
+    the year with its fraction, day 1.0 = 1 January 00:00 UTC) as a :class:`UtcEpoch`."""
+    year = int(line1[18:20])
+    year += 1900 if year >= 57 else 2000
+    day = float(line1[20:32])
+    start = UtcEpoch.parse(f"{year:04d}-01-01T00:00:00Z")
+    jd, fr = start.plus((day - 1.0) * 86400.0)
+    return UtcEpoch.from_jd(jd, fr)
+
+
+def tle_age_days(line1, epoch, span_s=0.0):
+    """[day] the largest |t - TLE epoch| over a run from ``epoch`` (UtcEpoch or ISO text) lasting
+    ``span_s`` [s]."""
+    if isinstance(epoch, str):
+        epoch = UtcEpoch.parse(epoch, "epoch_utc")
+    tle = tle_epoch(line1)
+    start = (epoch.jd - tle.jd) + (epoch.fr - tle.fr)
+    return max(abs(start), abs(start + span_s / 86400.0))
+
+
+def check_tle_age(line1, epoch, span_s=0.0, max_days=30.0):
+    """Raise :class:`ConfigError` if a run from ``epoch`` over ``span_s`` [s] reaches further than
+    ``max_days`` [day] from the epoch of the TLE whose first line is ``line1``: SGP4's error grows
+    with the time from the TLE's epoch (roughly 1-3 km per day for a low orbit)."""
+    age = tle_age_days(line1, epoch, span_s)
+    if age > max_days:
+        raise ConfigError(f"the TLE's epoch {tle_epoch(line1).isoformat()} is {age:.1f} days from "
+                          f"the run (epoch {epoch if isinstance(epoch, str) else epoch.text}, "
+                          f"{span_s:g} s); SGP4 from a TLE is accepted up to tle_max_age_days = "
+                          f"{max_days:g} days: use a TLE from the run's time, or raise "
+                          "tle_max_age_days")
+    return age
+
+
 class Orbit:
     """An SGP4 satellite propagated from a UTC run epoch.
 

@@ -5,8 +5,17 @@ State x = (sigma_BN, omega_BN_B): MRP [-] and body rate [rad/s] in B. Equations:
     I omega_dot = -omega x (I omega) + torque_B                 (Euler)
     sigma_dot   = 1/4 [(1 - s^2) I + 2 [sigma x] + 2 sigma sigma^T] omega   (MRP kinematics)
 
-integrated with classical fixed-step RK4; a step of length h is split into ceil(h / max_substep)
-equal sub-steps, and sigma is switched to its shadow set after each sub-step when |sigma| > 1.
+integrated with classical RK4; a step of length h is split into n equal sub-steps, the more of
+
+    ceil(h / max_substep)  and  ceil(w h / max_angle),  w = |omega| + |I^-1 torque| h,
+
+so that the body turns at most ``max_angle`` (0.05 rad) in a sub-step at any rate: the attitude
+error then stays below about 1e-8 rad per radian turned (measured 1e-9 to 6e-9 from 0.3 to
+1000 rad/s, tests/test_truth.py), where a fixed 0.5 s sub-step was 0.44 deg per 1 s step at
+3 rad/s and lost the attitude altogether above 5 rad/s. At the paper's rates (|omega| = 0.06 rad/s,
+1 s steps) n is 2, as before, to the bit. A step that would need more than ``max_substeps``
+(100000) sub-steps is refused with the limit named. sigma is switched to its shadow set after
+each sub-step when |sigma| > 1.
 The derivative is written in scalar arithmetic: for 3-vectors that is several times faster in
 CPython than numpy's per-call overhead.
 """
@@ -15,7 +24,7 @@ import math
 
 import numpy as np
 
-from ..common.errors import ConfigError
+from ..common.errors import ConfigError, StepError
 
 
 def validate_inertia(I_B, name="I_B"):
@@ -42,13 +51,19 @@ def validate_inertia(I_B, name="I_B"):
 
 
 class RigidBody:
-    """Torque-driven rigid body. ``RigidBody(I_B, max_substep=0.5)``: inertia [kg m^2], sub-step [s]."""
+    """Torque-driven rigid body. ``RigidBody(I_B, max_substep=0.5, max_angle=0.05,
+    max_substeps=100000)``: inertia [kg m^2]; the longest sub-step [s]; the largest rotation in a
+    sub-step [rad]; the most sub-steps a step may take."""
 
-    def __init__(self, I_B, max_substep=0.5):
+    def __init__(self, I_B, max_substep=0.5, max_angle=0.05, max_substeps=100_000):
         self.I_B = validate_inertia(I_B)
         if not (max_substep > 0.0 and math.isfinite(max_substep)):
             raise ConfigError(f"max_substep={max_substep} must be a positive number of seconds")
+        if not (0.0 < max_angle <= 1.0):
+            raise ConfigError(f"max_substep_angle={max_angle} must be in (0, 1] rad")
         self.max_substep = float(max_substep)
+        self.max_angle = float(max_angle)
+        self.max_substeps = int(max_substeps)
         inv = np.linalg.inv(self.I_B)
         self._I = tuple(self.I_B.ravel().tolist())
         self._Iinv = tuple(inv.ravel().tolist())
@@ -82,7 +97,7 @@ class RigidBody:
         ``sigma`` [-], ``omega`` [rad/s]: 3-sequences. Returns (sigma, omega) as 3-tuples of floats,
         sigma switched to |sigma| <= 1.
         """
-        n = max(1, math.ceil(h / self.max_substep - 1e-9))
+        n = self.substeps(omega, torque, h)
         dt = h / n
         half = 0.5 * dt
         sixth = dt / 6.0
@@ -107,6 +122,27 @@ class RigidBody:
             if ss > 1.0:
                 s1, s2, s3 = -s1 / ss, -s2 / ss, -s3 / ss
         return (s1, s2, s3), (w1, w2, w3)
+
+    def substeps(self, omega, torque, h):
+        """The number of RK4 sub-steps for a step of ``h`` [s] from ``omega`` [rad/s] under
+        ``torque`` [N m] (see the module's docstring); StepError above ``max_substeps``."""
+        w1, w2, w3 = omega
+        t1, t2, t3 = torque
+        b11, b12, b13, b21, b22, b23, b31, b32, b33 = self._Iinv
+        a1 = b11 * t1 + b12 * t2 + b13 * t3
+        a2 = b21 * t1 + b22 * t2 + b23 * t3
+        a3 = b31 * t1 + b32 * t2 + b33 * t3
+        rate = math.sqrt(w1 * w1 + w2 * w2 + w3 * w3) + math.sqrt(a1 * a1 + a2 * a2 + a3 * a3) * h
+        if not math.isfinite(rate):
+            raise StepError(f"the body rate is not finite (omega_BN_B = {list(omega)} rad/s)")
+        n = max(1, math.ceil(h / self.max_substep - 1e-9),
+                math.ceil(rate * h / self.max_angle - 1e-9))
+        if n > self.max_substeps:
+            raise StepError(f"|omega_BN_B| up to {rate:.4g} rad/s turns the body {rate * h:.4g} "
+                            f"rad in a step of {h:g} s; at most {self.max_angle:g} rad per RK4 "
+                            f"sub-step that takes {n} sub-steps, more than the limit of "
+                            f"{self.max_substeps}: use a shorter step_size")
+        return n
 
     def energy(self, omega):
         """[J] rotational kinetic energy 1/2 omega^T I omega for ``omega`` [rad/s] (3,)."""

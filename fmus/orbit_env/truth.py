@@ -32,7 +32,7 @@ _DEFAULTS = dict(
     sigma_BN_0=(0.0, 0.0, 0.0), omega_BN_B_0=(0.05, -0.03, 0.02), random_attitude_0=False,
     gyro_noise_std=1e-4, gyro_bias_B=(0.0, 0.0, 0.0), gyro_bias_std=1e-3, gyro_rw_std=0.0,
     tam_noise_std=300e-9, tam_bias_B=(0.0, 0.0, 0.0), st_noise_std=math.radians(1.0 / 3600.0),
-    seed=0, max_substep=0.5,
+    seed=0, max_substep=0.5, max_substep_angle=0.05,
 )
 
 
@@ -59,7 +59,8 @@ class AttitudeTruthCore(Stateful):
     draw the initial attitude uniformly from the seed instead; ``gyro_noise_std`` [rad/s] per sample;
     ``gyro_bias_B`` [rad/s] fixed bias plus N(0, ``gyro_bias_std``^2) per axis; ``gyro_rw_std``
     [rad/s/sqrt(s)]; ``tam_noise_std`` [T]; ``tam_bias_B`` [T]; ``st_noise_std`` [rad] per axis;
-    ``seed``; ``max_substep`` [s] of the RK4 integrator.
+    ``seed``; ``max_substep`` [s] and ``max_substep_angle`` [rad] of the RK4 integrator (a
+    sub-step is at most that long and turns the body at most that far).
     """
 
     STATE = ("sigma", "omega", "bias", "rng", "values")
@@ -70,7 +71,7 @@ class AttitudeTruthCore(Stateful):
             raise ConfigError(f"unknown AttitudeTruth parameter(s) {sorted(unknown)}; "
                               f"known: {sorted(_DEFAULTS)}")
         p = dict(_DEFAULTS, **params)
-        self.body = RigidBody(p["I_B"], p["max_substep"])
+        self.body = RigidBody(p["I_B"], p["max_substep"], p["max_substep_angle"])
         self.gyro_noise_std = _nonnegative("gyro_noise_std", p["gyro_noise_std"])
         self.gyro_rw_std = _nonnegative("gyro_rw_std", p["gyro_rw_std"])
         self.tam_noise_std = _nonnegative("tam_noise_std", p["tam_noise_std"])
