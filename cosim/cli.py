@@ -222,6 +222,7 @@ def _cmd_plot(args):
     import matplotlib.pyplot as plt
 
     out = OutputFile(args.out, force=args.force, inputs=[(args.file, "the log plotted")])
+    out.check()
     kinds = plt.figure().canvas.get_supported_filetypes()
     plt.close("all")
     fmt = Path(args.out).suffix.lstrip(".").lower()
@@ -229,7 +230,6 @@ def _cmd_plot(args):
         raise ValueError(f"--out {args.out}: name an image file ending in one of "
                          f"{', '.join('.' + k for k in sorted(kinds))} (e.g. "
                          f"{Path(args.out).with_suffix('.png').name})")
-    out.check()
     log = read_log(args.file)
     if not log.topics:
         raise ValueError(f"{args.file} is not an MCAP log ({log.problem or 'nothing readable'})")

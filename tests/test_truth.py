@@ -159,3 +159,51 @@ def test_nan_inputs_raise_a_clear_error_and_do_not_advance():
 def test_bad_parameters_are_refused(params, words):
     with pytest.raises(ConfigError, match=words):
         AttitudeTruthCore(**params)
+
+
+def _turned_error(inertia, omega, h, steps, rng):
+    """Attitude error [rad] of the default integrator after ``steps`` steps of ``h`` [s], against
+    the same RK4 with sub-steps ten times shorter (0.005 rad each), from a random attitude."""
+    sigma0 = tuple(att.random_mrp(rng))
+    body = RigidBody(inertia)
+    fine = RigidBody(inertia, max_angle=0.005, max_substeps=10**7)
+    a = b = (sigma0, tuple(omega))
+    for _ in range(steps):
+        a = body.propagate(*a, (0.0, 0.0, 0.0), h)
+        b = fine.propagate(*b, (0.0, 0.0, 0.0), h)
+    return att.mrp_angle(att.mrp_relative(np.array(a[0]), np.array(b[0])))
+
+
+@pytest.mark.parametrize("rate", [0.06, 3.0, 10.0, 100.0, 300.0])
+@pytest.mark.parametrize("inertia", [np.diag([0.055, 0.055, 0.017]), FULL_INERTIA])
+def test_the_attitude_is_held_to_1e_7_rad_per_radian_turned_at_any_rate(rate, inertia):
+    """The sub-step follows |omega|: at most 0.05 rad per sub-step (a fixed 0.5 s sub-step was
+    0.44 deg off after one step at 3 rad/s and lost the attitude above 5 rad/s)."""
+    rng = np.random.default_rng(int(rate * 100))
+    h, steps = (1.0, 3) if rate < 100 else (0.1, 3)
+    for _ in range(2):
+        axis = rng.normal(size=3)
+        omega = rate * axis / np.linalg.norm(axis)
+        error = _turned_error(inertia, omega, h, steps, rng)
+        assert error / (rate * h * steps) < 1e-7, (rate, error)
+
+
+def test_a_fast_spin_about_a_principal_axis_turns_by_exactly_omega_t():
+    """The issue's --set truth.omega_BN_B_0=[100,0,0]: the attitude turns 100 rad a second about
+    x (it collapsed to the identity with the fixed sub-step)."""
+    body = RigidBody(np.diag([0.055, 0.055, 0.017]))
+    sigma, omega = (0.0, 0.0, 0.0), (100.0, 0.0, 0.0)
+    for k in range(1, 4):
+        sigma, omega = body.propagate(sigma, omega, (0.0, 0.0, 0.0), 1.0)
+        expected = att.mrp_switch(np.array([math.tan(100.0 * k / 4.0), 0.0, 0.0]))
+        angle = att.mrp_angle(att.mrp_relative(np.array(sigma), expected))
+        assert angle < 1e-6 and omega == (100.0, 0.0, 0.0), (k, angle, sigma)
+
+
+def test_the_paper_rate_keeps_two_sub_steps_and_a_rate_past_the_limit_is_refused():
+    body = RigidBody(np.diag([0.055, 0.055, 0.017]))
+    assert body.substeps((0.05, -0.03, 0.02), (0.0, 0.0, 0.0), 1.0) == 2     # as before
+    assert body.substeps((3.0, 0.0, 0.0), (0.0, 0.0, 0.0), 1.0) == 60
+    with pytest.raises(StepError, match="more than the limit of 100000: use a shorter step_size"):
+        body.propagate((0.0, 0.0, 0.0), (6000.0, 0.0, 0.0), (0.0, 0.0, 0.0), 1.0)
+    assert body.substeps((6000.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.5) == 60000

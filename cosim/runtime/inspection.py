@@ -189,14 +189,16 @@ def fmu(path, say=print):
 
     md = Described(path, path.stem).model_description
     kind = "co-simulation" if md.coSimulation is not None else "model exchange"
-    say(f"{path}: {md.modelName} (FMI {md.fmiVersion} {kind})")
+    say(f"{path.name}: {md.modelName} (FMI {md.fmiVersion} {kind})")
     if getattr(md, "description", None):
         say(f"  {md.description}")
     say("parameters:")
     _table(parameter_rows(md), say)
     for causality in ("input", "output"):
         variables = [v for v in md.modelVariables if v.causality == causality]
-        say(f"{causality}s:")
+        say(f"{causality}s:" if variables else f"{causality}s: none")
+        if not variables:
+            continue
         rows = [("name", "type", "unit", "meaning")]
         rows += [(name, members[0].type, unit_of(members[0]) or "-", meaning(members[0]))
                  for name, members in _groups(variables)]

@@ -30,7 +30,17 @@ A scenario is TOML::
     [log]
     tf = { B = "truth.q_BN", B_est = "filter.sigma_BN_est" }   # quaternion (4) or MRP (3) outputs
 
-Built-in scenarios live in ``cosim/scenarios/`` and are named without the ``.toml``.
+    [[faults]]                             # a fault on an output, as its readers receive it
+    signal = "css.I[3]"                    # INSTANCE.OUTPUT
+    start = 100.0                          # s
+    stop = 200.0                           # s, after start
+    kind = "offset"                        # "nan" | "stuck" | "offset"
+    value = 0.1                            # the offset added (kind = "offset")
+
+Every key, its type, range and meaning is in :data:`cosim.runtime.validate.SCHEMA`; :func:`load`
+checks a file against it (and the command line's ``--seed``, ``--stop-time``, ``--step-size``
+with it) before anything else. Built-in scenarios live in ``cosim/scenarios/`` and are named
+without the ``.toml``.
 """
 
 import difflib

@@ -512,12 +512,16 @@ def _check_log_signals(sc, described):
 def _check_orbits(sc, params, described):
     """A TLE must be within its accepted age of the whole run (OrbitEnvironment)."""
     from fmus.common.errors import ConfigError
-    from fmus.orbit_env.orbit import check_tle_age
+    from fmus.orbit_env.orbit import check_tle_age, validate_tle
 
     for name, values in params.items():
         line1 = values.get("tle_line1")
         if not line1 or "tle_max_age_days" not in described[name].variables:
             continue
+        try:
+            validate_tle(line1, values.get("tle_line2", ""))
+        except ConfigError as exc:
+            raise ScenarioError(f"{sc.origin(name, 'tle_line1')}: {name}: {exc}") from None
         var = described[name].variables["tle_max_age_days"]
         limit = values.get("tle_max_age_days", float(var.start) if var.start else TLE_MAX_AGE_DAYS)
         try:

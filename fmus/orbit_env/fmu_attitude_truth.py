@@ -22,7 +22,7 @@ _PARAMS = {
     "seed": ("", "seed of the sensor noise and of the drawn initial values"),
     "max_substep": ("s", "largest RK4 sub-step of the attitude integration"),
     "max_substep_angle": ("rad", "largest rotation of the body in one RK4 sub-step (the sub-step "
-                                 "follows the rate; about 1e-8 rad of error per radian turned)"),
+                                 "follows the rate: below 1e-7 rad of error per radian turned)"),
 }
 
 #: declared ranges (min, max) of the scalar parameters; the core checks them again

@@ -10,9 +10,10 @@ integrated with classical RK4; a step of length h is split into n equal sub-step
     ceil(h / max_substep)  and  ceil(w h / max_angle),  w = |omega| + |I^-1 torque| h,
 
 so that the body turns at most ``max_angle`` (0.05 rad) in a sub-step at any rate: the attitude
-error then stays below about 1e-8 rad per radian turned (measured 1e-9 to 6e-9 from 0.3 to
-1000 rad/s, tests/test_truth.py), where a fixed 0.5 s sub-step was 0.44 deg per 1 s step at
-3 rad/s and lost the attitude altogether above 5 rad/s. At the paper's rates (|omega| = 0.06 rad/s,
+error then stays below 1e-7 rad per radian turned (measured against sub-steps ten times shorter:
+median 1e-9 to 2e-8, at most 5e-8, from 0.06 to 1000 rad/s; tests/test_truth.py), where a fixed
+0.5 s sub-step was 0.44 deg off after one 1 s step at 3 rad/s and lost the attitude altogether
+above 5 rad/s. At the paper's rates (|omega| = 0.06 rad/s,
 1 s steps) n is 2, as before, to the bit. A step that would need more than ``max_substeps``
 (100000) sub-steps is refused with the limit named. sigma is switched to its shadow set after
 each sub-step when |sigma| > 1.
