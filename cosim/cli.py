@@ -195,9 +195,11 @@ def _cmd_scenarios(args):
     for name in builtin_scenarios():
         sc = load(name)
         text = " ".join(sc.description.split())
-        first = re.split(r"(?<=[.:])\s+(?=[A-Z-])", text, maxsplit=1)[0] if text else ""
+        # the first sentence: a full stop before a capital, not one of an abbreviation
+        first = re.split(r"(?<!\bSec\.)(?<!\bFig\.)(?<!\bEq\.)(?<!\be\.g\.)(?<!\bi\.e\.)(?<=\.)\s+(?=[A-Z]|--)",
+                         text, maxsplit=1)[0] if text else ""
         head = f"{name:24s} {sc.stop_time:7g} s  {len(sc.instances):2d} instances  "
-        print(textwrap.fill(first, width=100, initial_indent=head,
+        print(textwrap.fill(first, width=100, initial_indent=head, break_on_hyphens=False,
                             subsequent_indent=" " * len(head)))
     return 0
 

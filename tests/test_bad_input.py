@@ -487,9 +487,12 @@ def test_scenarios_lists_whole_first_sentences():
             entries.append(current)
     assert [e[0].split()[0] for e in entries][:4] == ["demo", "paper-albedo",
                                                       "paper-attitude-ar", "paper-attitude-model4"]
+    from cosim.runtime.scenario import load
     for entry in entries:
-        text = " ".join(entry)
-        assert text.endswith((".", ":")), text               # never cut mid-sentence
+        name, text = entry[0].split()[0], " ".join(" ".join(entry).split()[5:])
+        whole = " ".join(load(name).description.split())
+        assert whole.startswith(text) and text.endswith("."), (name, text)   # whole sentences
+        assert text.count("(") == text.count(")") and not text.endswith(("Sec.", "Fig.")), text
 
 
 def test_inspect_lists_an_fmus_and_a_scenarios_parameters(tmp_path):

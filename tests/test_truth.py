@@ -177,8 +177,8 @@ def _turned_error(inertia, omega, h, steps, rng):
 @pytest.mark.parametrize("rate", [0.06, 3.0, 10.0, 100.0, 300.0])
 @pytest.mark.parametrize("inertia", [np.diag([0.055, 0.055, 0.017]), FULL_INERTIA])
 def test_the_attitude_is_held_to_1e_7_rad_per_radian_turned_at_any_rate(rate, inertia):
-    """The sub-step follows |omega|: at most 0.05 rad per sub-step (a fixed 0.5 s sub-step was
-    0.44 deg off after one step at 3 rad/s and lost the attitude above 5 rad/s)."""
+    """The sub-step follows |omega|: at most 0.05 rad per sub-step (the fixed 0.5 s sub-step was
+    up to 1.7 deg off after one step at 3 rad/s and diverged at 100 rad/s)."""
     rng = np.random.default_rng(int(rate * 100))
     h, steps = (1.0, 3) if rate < 100 else (0.1, 3)
     for _ in range(2):

@@ -23,7 +23,29 @@ def cache_root():
     return Path(base) / "albedo-cosim" / "fmus"
 
 
+_KEYS = {}
+
+
+def _stamp(path):
+    """(mtime, size) of an existing file, else the name itself (a bundled or catalogue name)."""
+    try:
+        st = os.stat(path)
+        return (st.st_mtime_ns, st.st_size)
+    except (OSError, TypeError, ValueError):
+        return path
+
+
 def _key(constellation, albedo_map, fmi_version=2):
+    """The cache key, computed once per process for the same options and input files (hashing the
+    sources took about 16 ms, for every instance of every run)."""
+    memo = (constellation, albedo_map, fmi_version, _stamp(constellation), _stamp(albedo_map),
+            os.environ.get("ALBEDO_COSIM_DATA"))
+    if memo not in _KEYS:
+        _KEYS[memo] = _compute_key(constellation, albedo_map, fmi_version)
+    return _KEYS[memo]
+
+
+def _compute_key(constellation, albedo_map, fmi_version=2):
     from fmus.css_albedo.constellation import Constellation
     from fmus.css_albedo.data import resolve
 

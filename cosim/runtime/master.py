@@ -90,7 +90,8 @@ def resolve_fmu(scenario, spec, fmi_version=2):
         path = here if here.exists() else Path.cwd() / path
     if not path.is_file():
         from .build import SLAVES
-        raise ScenarioError(f"FMU {spec!r} is neither a project FMU{suggest(spec, SLAVES)} "
+        raise ScenarioError(f"{scenario.source or scenario.path}: FMU {spec!r} is neither a "
+                            f"project FMU{suggest(spec, SLAVES)} "
                             f"({', '.join(SLAVES)}) nor a file")
     return path
 

@@ -317,7 +317,7 @@ def check_data(data, source, origins=None):
         path = list(error.absolute_path)
         origin = origins.get(path[0]) if path else None
         if origin:
-            raise ScenarioError(f"{origin}: {_message(error)}")
+            raise ScenarioError(f"{source}: {origin}: {_message(error)}")
         raise ScenarioError(f"{source}: {_message(error)}")
     _cross_checks(data, source, origins)
     return data
@@ -326,7 +326,8 @@ def check_data(data, source, origins=None):
 def _cross_checks(data, source, origins):
     """What one key's schema cannot say: relations between keys."""
     def fail(key, text):
-        raise ScenarioError(f"{origins.get(key) or source}: {text}")
+        origin = origins.get(key)
+        raise ScenarioError(f"{source}: {origin}: {text}" if origin else f"{source}: {text}")
 
     step = data.get("step_size", 1.0)
     stop = data.get("stop_time", 600.0)
@@ -337,7 +338,8 @@ def _cross_checks(data, source, origins):
              f"most {MAX_STEPS:,} (choose a longer step_size or a shorter stop time)")
     if abs(steps - round(steps)) > 1e-9 * max(1.0, steps) or round(steps) < 1:
         key = "stop_time" if "stop_time" in origins else "step_size"
-        fail(key, f"stop time {stop:g} s is not a whole number of steps of {step:g} s")
+        fail(key, f"stop time {stop:g} s is not a whole number of steps of {step:g} s "
+             "(step_size)")
     instances = data.get("instances", {})
     names = list(instances)
 
@@ -440,22 +442,35 @@ def check_parameter(label, var, value):
                                 f"{suggest(value, allowed)}")
 
 
+_DESCRIBED = {}
+
+
 def describe_all(paths):
-    """{instance: Described} for {instance: FMU path}."""
-    return {name: Described(path, name) for name, path in paths.items()}
+    """{instance: Described} for {instance: FMU path} (each file read once per version of it)."""
+    out = {}
+    for name, path in paths.items():
+        st = Path(path).stat()
+        key = (str(Path(path).resolve()), st.st_mtime_ns, st.st_size)
+        if key not in _DESCRIBED:
+            _DESCRIBED[key] = Described(path, name)
+        out[name] = _DESCRIBED[key]
+    return out
 
 
 def preflight(master, paths):
     """Every check of the scenario against its FMUs' model descriptions, before any FMU is
     instantiated; returns {instance: {scalar variable: value}}, the parameters to apply."""
     described = describe_all(paths)
+    sc = master.scenario
     real, master.instances = master.instances, described
     try:
         params = {name: master._parameters(name, d) for name, d in described.items()}
-        connections = master._connections()
+        try:
+            connections = master._connections()
+        except ScenarioError as exc:
+            raise ScenarioError(f"{sc.source}: {exc}") from None
     finally:
         master.instances = real
-    sc = master.scenario
     _check_connection_units(sc, connections, described)
     _check_log_signals(sc, described)
     _check_orbits(sc, params, described)

@@ -11,12 +11,12 @@ integrated with classical RK4; a step of length h is split into n equal sub-step
 
 so that the body turns at most ``max_angle`` (0.05 rad) in a sub-step at any rate: the attitude
 error then stays below 1e-7 rad per radian turned (measured against sub-steps ten times shorter:
-median 1e-9 to 2e-8, at most 5e-8, from 0.06 to 1000 rad/s; tests/test_truth.py), where a fixed
-0.5 s sub-step was 0.44 deg off after one 1 s step at 3 rad/s and lost the attitude altogether
-above 5 rad/s. At the paper's rates (|omega| = 0.06 rad/s,
-1 s steps) n is 2, as before, to the bit. A step that would need more than ``max_substeps``
-(100000) sub-steps is refused with the limit named. sigma is switched to its shadow set after
-each sub-step when |sigma| > 1.
+median 1e-9 to 2e-8, at most 5e-8, from 0.06 to 1000 rad/s; tests/test_truth.py), where the fixed
+0.5 s sub-step it replaced was up to 1.7 deg off after one 1 s step at 3 rad/s, 17 deg at 5,
+175 deg at 10, and diverged at 100 (examples/truth_rate_accuracy.py). At the paper's rates
+(|omega| = 0.06 rad/s, 1 s steps) n is 2, as before, to the bit. A step that would need more than
+``max_substeps`` (100000) sub-steps, or whose result is not finite, is refused with the reason.
+sigma is switched to its shadow set after each sub-step when |sigma| > 1.
 The derivative is written in scalar arithmetic: for 3-vectors that is several times faster in
 CPython than numpy's per-call overhead.
 """
@@ -122,6 +122,9 @@ class RigidBody:
             ss = s1 * s1 + s2 * s2 + s3 * s3
             if ss > 1.0:
                 s1, s2, s3 = -s1 / ss, -s2 / ss, -s3 / ss
+        if not math.isfinite(ss + w1 + w2 + w3):
+            raise StepError(f"the attitude integration diverged in a step of {h:g} s from "
+                            f"omega_BN_B = {[float(w) for w in omega]} rad/s")
         return (s1, s2, s3), (w1, w2, w3)
 
     def substeps(self, omega, torque, h):
