@@ -35,6 +35,21 @@ def fmu3_dir(tmp_path_factory):
     return out
 
 
+def wait_for_size(path, size, proc, timeout=180):
+    """Wait until the file ``path`` holds more than ``size`` bytes, while the process ``proc``
+    (a Popen) runs; AssertionError if it ends first or the file does not grow."""
+    import time
+
+    t0 = time.time()
+    while time.time() - t0 < timeout:
+        if path.exists() and path.stat().st_size > size:
+            return
+        if proc.poll() is not None:
+            raise AssertionError(f"the run ended early: {proc.communicate()}")
+        time.sleep(0.05)
+    raise AssertionError(f"{path} did not grow")
+
+
 _exit_status = {}
 
 

@@ -184,6 +184,10 @@ def main():
     texts = {name: (ROOT / "cosim" / "scenarios" / f"{name}.toml").read_text() for name in BASES}
     failures, counts, seen = [], {}, set()
     started = time.perf_counter()
+    from cosim.runtime.build import SLAVES
+    from cosim.runtime.fmucache import project_fmu
+    for model in SLAVES:          # built before any FMU is hosted here (see tests/test_bad_input)
+        project_fmu(model)
     timings = {"validate": 0.0, "run": 0.0}
     for i in range(args.count):
         faulthandler.dump_traceback_later(120, exit=True)

@@ -15,13 +15,13 @@ import signal
 import stat
 import subprocess
 import sys
-import time
 import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from conftest import wait_for_size
 from cosim.cli import make_parser, run_cli
 from cosim.runtime.mcapread import read_log
 from fmus.common.attitude import mrp_angle, mrp_relative
@@ -33,8 +33,22 @@ TLE2 = "2 25544  51.6401 106.5447 0003822 180.3325 283.5367 15.54008439116172"
 
 
 @pytest.fixture(autouse=True)
-def fmu_cache(tmp_path_factory, monkeypatch):
+def fmu_cache(tmp_path_factory, monkeypatch, built):
     monkeypatch.setenv("ALBEDO_COSIM_FMU_CACHE", str(tmp_path_factory.getbasetemp() / "fmu_cache"))
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    """The project's five FMUs in the session's cache, built in a process of their own: a build in
+    this process drops the private package from sys.modules, which the slave modules of FMUs
+    already hosted here still use (cosim/runtime/build.py, _forget)."""
+    cache = str(tmp_path_factory.getbasetemp() / "fmu_cache")
+    code = ("import os, sys\nfrom cosim.runtime.build import SLAVES\n"
+            "from cosim.runtime.fmucache import project_fmu\n"
+            "for model in SLAVES:\n    project_fmu(model)\nsys.stdout.flush()\nos._exit(0)\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          env=dict(os.environ, ALBEDO_COSIM_FMU_CACHE=cache), timeout=600)
+    assert done.returncode == 0, done.stderr
 
 
 def cli(*args, env=None):
@@ -83,24 +97,13 @@ def scenario(tmp_path, text, name="s.toml"):
 
 
 @pytest.fixture(scope="module")
-def demo_log(tmp_path_factory):
+def demo_log(tmp_path_factory, built):
     path = tmp_path_factory.mktemp("demo") / "demo.mcap"
     os.environ.setdefault("ALBEDO_COSIM_FMU_CACHE",
                           str(tmp_path_factory.getbasetemp() / "fmu_cache"))
     status, _, err = cli("run", "demo", "--out", path, "--stop-time", "200")
     assert status == 0, err
     return path
-
-
-def _wait_for(path, size, proc, timeout=180):
-    t0 = time.time()
-    while time.time() - t0 < timeout:
-        if path.exists() and path.stat().st_size > size:
-            return
-        if proc.poll() is not None:
-            raise AssertionError(f"the run ended early: {proc.communicate()}")
-        time.sleep(0.05)
-    raise AssertionError(f"{path} did not grow")
 
 
 # --- 1. data lost ---------------------------------------------------------------------------
@@ -113,7 +116,7 @@ def test_a_second_run_on_the_same_out_is_refused_and_sigterm_keeps_the_old_file(
     out.write_bytes(demo_log.read_bytes())
     before = out.read_bytes()
     first = cli_process("run", "demo", "--out", out, "--force", "--stop-time", "100000")
-    _wait_for(tmp_path / "same.partial.mcap", 100_000, first)
+    wait_for_size(tmp_path / "same.partial.mcap", 100_000, first)
     refused(cli("run", "demo", "--out", out, "--force", "--stop-time", "5"),
             "being written by another albedo-cosim command")
     first.send_signal(signal.SIGTERM)
@@ -131,7 +134,7 @@ def test_a_second_run_on_the_same_out_is_refused_and_sigterm_keeps_the_old_file(
 def test_sighup_stops_a_run_with_a_complete_log_and_exit_143(tmp_path):
     out = tmp_path / "hup.mcap"
     proc = cli_process("run", "demo", "--out", out, "--stop-time", "100000")
-    _wait_for(tmp_path / "hup.partial.mcap", 100_000, proc)
+    wait_for_size(tmp_path / "hup.partial.mcap", 100_000, proc)
     proc.send_signal(signal.SIGHUP)
     _, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 143, stderr

@@ -6,12 +6,12 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from conftest import wait_for_size
 from cosim import run_scenario
 from cosim.runtime.master import RunError, run as run_master
 from cosim.runtime.mcapread import read_log
@@ -247,24 +247,13 @@ def _cli(*args, **kwargs):
                             stderr=subprocess.PIPE, text=True, **kwargs)
 
 
-def _wait_for_size(path, size, proc, timeout=120):
-    t0 = time.time()
-    while time.time() - t0 < timeout:
-        if path.exists() and path.stat().st_size > size:
-            return
-        if proc.poll() is not None:
-            raise AssertionError(f"run ended early: {proc.communicate()}")
-        time.sleep(0.05)
-    raise AssertionError("the log did not grow")
-
-
 def test_a_killed_run_keeps_its_earlier_messages(tmp_path):
     """SIGKILL leaves the log under its visible partial name, readable up to its last chunk;
     the next run on that --out says so instead of replacing it."""
     out = tmp_path / "killed.mcap"
     partial = tmp_path / "killed.partial.mcap"
     proc = _cli("run", "demo", "--out", str(out), "--stop-time", "100000")
-    _wait_for_size(partial, 400_000, proc)
+    wait_for_size(partial, 400_000, proc)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     assert not out.exists()
@@ -285,7 +274,7 @@ def test_a_killed_run_keeps_its_earlier_messages(tmp_path):
 def test_ctrl_c_finishes_the_file_and_exits_130(tmp_path):
     out = tmp_path / "interrupted.mcap"
     proc = _cli("run", "demo", "--out", str(out), "--stop-time", "100000")
-    _wait_for_size(tmp_path / "interrupted.partial.mcap", 200_000, proc)
+    wait_for_size(tmp_path / "interrupted.partial.mcap", 200_000, proc)
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 130, (stdout, stderr)

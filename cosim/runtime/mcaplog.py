@@ -20,6 +20,8 @@ import os
 
 from mcap.writer import CompressionType, Writer
 
+from .validate import unit_of
+
 try:                                    # optional: turns floats into text about ten times faster
     import orjson
 
@@ -61,15 +63,6 @@ def output_groups(model_description):
     return [(key, groups[key]) for key in order]
 
 
-def _unit(var):
-    unit = getattr(var, "unit", None) or (var.declaredType.unit if getattr(var, "declaredType", None)
-                                          and getattr(var.declaredType, "unit", None) else None)
-    if unit:
-        return unit
-    text = var.description or ""
-    return text[1:text.index("]")] if text.startswith("[") and "]" in text else ""
-
-
 def instance_schema(model_description, groups):
     """JSON Schema of an instance's messages."""
     props = {"time": {"type": "number", "description": "[s] simulation time"}}
@@ -82,7 +75,7 @@ def instance_schema(model_description, groups):
             base = text.rsplit(",", 1)[0] if "," in text else text
             props[key] = {"type": "array", "items": {"type": "number"},
                           "minItems": len(variables), "maxItems": len(variables),
-                          "description": base or f"[{_unit(first)}] {key}"}
+                          "description": base or f"[{unit_of(first)}] {key}"}
     return {"title": f"albedo_cosim.{model_description.modelName}", "type": "object",
             "properties": props, "required": list(props)}
 

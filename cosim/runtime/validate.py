@@ -200,20 +200,16 @@ def _validate(schema, data):
     return sorted(errors, key=jsonschema.exceptions.relevance, reverse=True)[:1] if errors else []
 
 
+_KINDS = ((bool, "a boolean", lambda v: str(v).lower()), (int, "an integer", str),
+          (float, "a number", repr), (str, "a string", repr), (list, "an array", repr),
+          (dict, "a table", repr))
+
+
 def kind_of(value):
     """How a value reads to a TOML user: 'a string "x"', 'an integer 3', 'a TOML date-time' ..."""
-    if isinstance(value, bool):
-        return f"a boolean {str(value).lower()}"
-    if isinstance(value, int):
-        return f"an integer {value}"
-    if isinstance(value, float):
-        return f"a number {value!r}"
-    if isinstance(value, str):
-        return f"a string {_short(repr(value))}"
-    if isinstance(value, list):
-        return f"an array {_short(repr(value))}"
-    if isinstance(value, dict):
-        return f"a table {_short(repr(value))}"
+    for kind, name, text in _KINDS:
+        if isinstance(value, kind):
+            return f"{name} {_short(text(value))}"
     if isinstance(value, (datetime.datetime, datetime.date, datetime.time)):
         return f"a TOML date-time {value.isoformat()} (quote it to make it a string)"
     return f"{type(value).__name__} {_short(repr(value))}"
