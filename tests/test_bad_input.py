@@ -224,6 +224,10 @@ def test_an_epoch_set_on_the_orbit_is_the_runs_epoch_and_two_epochs_are_refused(
                         'fmu = "OrbitEnvironment"\nparameters = { epoch_utc = "2019-01-01T00:00:00Z" }')
     refused(cli("run", scenario(tmp_path, text), "--out", tmp_path / "two.mcap"),
             "instances.orbit.parameters.epoch_utc", "a run has one epoch")
+    shared = DEMO.replace("[instances.orbit]", '[shared]\ne = { value = "2019-01-01T00:00:00Z", '
+                          'to = ["orbit.epoch_utc"] }\n\n[instances.orbit]')
+    refused(cli("run", scenario(tmp_path, shared, "shared.toml"), "--out", tmp_path / "two.mcap"),
+            "shared.e targets 'orbit.epoch_utc'", "a run has one epoch")
 
 
 def test_a_tle_far_from_the_run_is_refused_with_the_limit_named(tmp_path):
@@ -355,6 +359,10 @@ def test_the_success_message_names_the_file_written(tmp_path, demo_log):
      ["faults (item 1)", "must be after start"]),
     ('[[faults]]\nsignal = "orbit.B_N"\nstart = 0.0\nstop = 1.0\nkind = "drift"\n' + TWO,
      ["faults (item 1).kind", "one of \"nan\", \"stuck\", \"offset\""]),
+    ('[[faults]]\nsignal = "orbit.B_M"\nstart = 0.0\nstop = 1.0\nkind = "nan"\n' + TWO,
+     ["faults (item 1).signal = 'orbit.B_M'", "no output 'B_M'", "did you mean 'B_N'"]),
+    ('[[faults]]\nsignal = "orbit.B_N"\nstart = 0.0\nstop = 1.0\nkind = "offset"\n' + TWO,
+     ["faults (item 1)", "needs value"]),
 ])
 def test_a_malformed_scenario_is_one_line_naming_the_key(tmp_path, text, words):
     refused(cli("run", scenario(tmp_path, "stop_time = 2.0\n" + text), "--out",

@@ -281,6 +281,11 @@ def test_ctrl_c_finishes_the_file_and_exits_130(tmp_path):
     assert "interrupted (Ctrl-C (SIGINT)) after" in stderr and "is complete up to" in stderr
     log = read_log(out)
     assert log.complete and len(log.topics["/orbit"].messages) > 50
+    end = log.metadata["albedo-cosim-end"]
+    assert end["status"] == "interrupted" and end["reason"] == "Ctrl-C (SIGINT)", end
+    assert 0 < int(end["steps"]) < int(end["planned_steps"]) == 100000, end
+    assert float(end["end_time_s"]) == int(end["steps"]) * 1.0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["interrupted.mcap"]
 
 
 def test_cli_refuses_to_overwrite_without_force(tmp_path):

@@ -350,6 +350,9 @@ def _cross_checks(data, source, origins):
     for name, spec in data.get("shared", {}).items():
         for target in spec["to"]:
             known(target.strip().split(".")[0], f"shared.{name} target {target!r}")
+            if target.strip().endswith(".epoch_utc"):
+                fail(name, f"shared.{name} targets {target!r}: a run has one epoch; set "
+                     "epoch_utc once, at the top of the scenario")
     for frame, signal in data.get("log", {}).get("tf", {}).items():
         known(signal.strip().split(".")[0], f"log.tf.{frame} = {signal!r}")
     for i, fault in enumerate(data.get("faults", [])):
