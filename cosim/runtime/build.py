@@ -16,6 +16,7 @@ the private copy is ``albedo_cosim_fmus3_<digest>`` with ``FMI_VERSION = 3`` wri
 subclass that adds pythonfmu3's ``Fmi3Slave`` (which pythonfmu3 looks for by name).
 """
 
+import contextlib
 import hashlib
 import os
 import re
@@ -173,11 +174,25 @@ def _private_copy(staging, model, fmi_version=2):
     return package, script
 
 
-def _forget(package, module):
-    """Drop the private package and the slave module from ``sys.modules`` (a build imports them
-    from a temporary copy, which is gone afterwards)."""
-    for name in [n for n in sys.modules if n == module or n.split(".")[0] == package]:
-        del sys.modules[name]
+def _forget(packages, module):
+    """Drop the private ``packages`` and the slave ``module`` from ``sys.modules``; returns what
+    was dropped ({name: module})."""
+    names = [n for n in sys.modules if n == module or n.split(".")[0] in packages]
+    return {name: sys.modules.pop(name) for name in names}
+
+
+@contextlib.contextmanager
+def isolated_imports(packages, module):
+    """While a build imports the private ``packages`` and the slave ``module`` from its staging
+    copy (pythonfmu instantiates the slave class), keep them apart from the same names imported
+    by FMUs this process hosts: those are set aside before and put back after, and the staging
+    copy's modules are dropped (their folder is gone after the build)."""
+    hosted = _forget(packages, module)
+    try:
+        yield
+    finally:
+        _forget(packages, module)
+        sys.modules.update(hosted)
 
 
 def _shadowed(fmi_version=2):
@@ -247,15 +262,14 @@ def build_fmu(model, out_dir=DEFAULT_OUT, constellation=None, albedo_map=None, f
         staging = Path(tmp) / "staging"
         staging.mkdir()
         package, script = _private_copy(staging, model, fmi_version)
-        _forget(package.name, script.stem)
         try:
-            built = FmuBuilder.build_FMU(script, dest=Path(tmp) / "out",
-                                         project_files=[package, *files], **options)
+            with isolated_imports({package.name}, script.stem):
+                built = FmuBuilder.build_FMU(script, dest=Path(tmp) / "out",
+                                             project_files=[package, *files], **options)
         except Exception as exc:
             raise BuildError(f"building {model} from {script} failed: {exc}") from exc
         finally:
             sys.path[:] = saved_path
-            _forget(package.name, script.stem)    # pythonfmu imported them from the staging copy
         (complete_model_description if fmi_version == 2 else complete_model_description3)(built)
         target = out_dir / f"{model}.fmu"
         shutil.move(str(built), str(target))

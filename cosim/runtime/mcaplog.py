@@ -20,6 +20,8 @@ import os
 
 from mcap.writer import CompressionType, Writer
 
+from .validate import unit_of
+
 try:                                    # optional: turns floats into text about ten times faster
     import orjson
 
@@ -61,15 +63,6 @@ def output_groups(model_description):
     return [(key, groups[key]) for key in order]
 
 
-def _unit(var):
-    unit = getattr(var, "unit", None) or (var.declaredType.unit if getattr(var, "declaredType", None)
-                                          and getattr(var.declaredType, "unit", None) else None)
-    if unit:
-        return unit
-    text = var.description or ""
-    return text[1:text.index("]")] if text.startswith("[") and "]" in text else ""
-
-
 def instance_schema(model_description, groups):
     """JSON Schema of an instance's messages."""
     props = {"time": {"type": "number", "description": "[s] simulation time"}}
@@ -82,7 +75,7 @@ def instance_schema(model_description, groups):
             base = text.rsplit(",", 1)[0] if "," in text else text
             props[key] = {"type": "array", "items": {"type": "number"},
                           "minItems": len(variables), "maxItems": len(variables),
-                          "description": base or f"[{_unit(first)}] {key}"}
+                          "description": base or f"[{unit_of(first)}] {key}"}
     return {"title": f"albedo_cosim.{model_description.modelName}", "type": "object",
             "properties": props, "required": list(props)}
 
@@ -103,7 +96,9 @@ class _WriteThrough:
     this object instead."""
 
     def __init__(self, path):
-        self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+        # a path (created; an existing file is refused) or an open descriptor, which is then owned
+        self._fd = path if isinstance(path, int) else os.open(
+            path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
         self._pos = 0
 
     def write(self, data):
@@ -127,11 +122,16 @@ class _WriteThrough:
 
 
 class McapLog:
-    """Writer of one run's MCAP file. Use as a context manager or call :meth:`finish`."""
+    """Writer of one run's MCAP file. Use as a context manager or call :meth:`finish`.
+
+    ``path``: a file to create (an existing one is refused), or an open, empty, writable file
+    descriptor, which the log then owns and closes (the master hands it a duplicate of its
+    :class:`~cosim.runtime.outputs.OutputFile`'s descriptor).
+    """
 
     def __init__(self, path, chunk_size=64 * 1024, compression=CompressionType.ZSTD):
         self.path = path
-        # each chunk goes to the OS as soon as the writer emits it; refuses an existing file
+        # each chunk goes to the OS as soon as the writer emits it
         self._file = _WriteThrough(path)
         self.writer = Writer(self._file, chunk_size=chunk_size, compression=compression)
         self.writer.start(profile="", library="albedo-cosim")

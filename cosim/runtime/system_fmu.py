@@ -101,9 +101,16 @@ def _cosim_digest():
 
 
 def export_fmu(scenario, out, say=print):
-    """Write ``scenario`` (loaded, overrides applied) as the system FMU ``out``; returns the
-    notes (list of str)."""
+    """Write ``scenario`` (loaded, overrides applied) as the system FMU ``out`` (a path, which must
+    not exist yet, or an :class:`~cosim.runtime.outputs.OutputFile`); returns the notes (list of
+    str)."""
     from .build import _shadowed
+    from .outputs import OutputFile
+    from .validate import input_files
+
+    out = out if isinstance(out, OutputFile) else OutputFile(out, option=None,
+                                                             inputs=input_files(scenario))
+    out.check()
 
     if _shadowed(2):
         raise BuildError("export-fmu: this process imported the copy of pythonfmu inside an FMU "
@@ -122,7 +129,7 @@ def export_fmu(scenario, out, say=print):
     _bundle_maps(scenario, params, paths, notes)
     if scenario.tf:
         notes.append(f"not exported: [log] tf {sorted(scenario.tf)} (MCAP frames)")
-    _build(scenario, paths, params, Path(out))
+    _build(scenario, paths, params, out)
     for line in notes:
         say(line)
     return notes
@@ -130,12 +137,12 @@ def export_fmu(scenario, out, say=print):
 
 def _build(scenario, paths, params, out):
     """Stage the resources (the resolved scenario, the FMUs, the private packages, the slave
-    script), build the FMU with pythonfmu, complete it and move it to ``out``."""
+    script), build the FMU with pythonfmu, complete it and write it to ``out`` (an OutputFile)."""
     import sys
 
     from pythonfmu.builder import FmuBuilder
 
-    from .build import _forget
+    from .build import isolated_imports
 
     fmus_name = private_name()
     cosim_name = f"albedo_cosim_cosim_{_cosim_digest()}"
@@ -156,19 +163,19 @@ def _build(scenario, paths, params, out):
         rewrite_imports(script, renames)
         saved_path = list(sys.path)
         try:
-            built = FmuBuilder.build_FMU(script, dest=Path(tmp) / "out",
-                                         project_files=[*packages, system, inner])
+            with isolated_imports({fmus_name, cosim_name}, script.stem):
+                built = FmuBuilder.build_FMU(script, dest=Path(tmp) / "out",
+                                             project_files=[*packages, system, inner])
         except Exception as exc:
             raise BuildError(f"building the system FMU of {scenario.name} failed: {exc}") from exc
         finally:
             sys.path[:] = saved_path
-            for package in (fmus_name, cosim_name):
-                _forget(package, script.stem)
         complete_model_description(built, strict_units=False)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        partial = out.with_name(f".{out.name}.partial")
-        shutil.move(str(built), str(partial))
-        partial.replace(out)
+        with out:
+            out.open()
+            with out.file() as f, open(built, "rb") as source:
+                shutil.copyfileobj(source, f)
+            out.commit()
 
 
 __all__ = ["export_fmu", "resolved_scenario"]
