@@ -67,6 +67,21 @@ def needs(record):
             f"sgp4.")
 
 
+#: how the sentence of :func:`needs` starts (both forms)
+NEEDS_STARTS = ("Runs in any FMI host", "Runs in Python hosts")
+
+
+def split_description(description):
+    """(the model's own description, the sentence of :func:`needs` or '') of an FMU's
+    description."""
+    text = description or ""
+    for start in NEEDS_STARTS:
+        at = text.find(start)
+        if at >= 0:
+            return text[:at].rstrip(" ."), text[at:]
+    return text, ""
+
+
 def install_loader(members, identifier, fmi_version, record):
     """Put the loader in place of the builder's binary in an FMU's archive ``members``
     ({name: bytes}, changed in place) and record the environment in its resources."""

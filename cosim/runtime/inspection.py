@@ -185,13 +185,19 @@ def parameter_rows(md, values=None, sources=None):
 def fmu(path, say=print):
     """Print an FMU's parameters (type, default, unit, allowed values, meaning), inputs and
     outputs; returns 0."""
+    from .hostless import NEEDS_STARTS, split_description
     from .validate import Described
 
     md = Described(path, path.stem).model_description
     kind = "co-simulation" if md.coSimulation is not None else "model exchange"
     say(f"{path.name}: {md.modelName} (FMI {md.fmiVersion} {kind})")
-    if getattr(md, "description", None):
-        say(f"  {md.description}")
+    model, host = split_description(getattr(md, "description", None))
+    if model:
+        say(f"  {model}")
+    if host:
+        say("  runs in any FMI host, with or without Python in it, on the machine it was built on "
+            "(modelDescription.xml says which Python it starts)" if host.startswith(NEEDS_STARTS[0])
+            else "  runs in Python hosts only (modelDescription.xml says why)")
     say("parameters:")
     _table(parameter_rows(md), say)
     for causality in ("input", "output"):

@@ -26,9 +26,10 @@ from pathlib import Path
 from .build import (BuildError, FMUS_DIR, complete_model_description, private_name,
                     private_package, rewrite_imports)
 from .master import Master, resolve_fmu
+from .outputs import OutputFile
 from .scenario import ScenarioError
-from .ssp import _Described
 from .system_slave import SYSTEM_FILE
+from .validate import describe_all, input_files, preflight
 
 COSIM_DIR = Path(__file__).resolve().parents[1]
 
@@ -105,9 +106,6 @@ def export_fmu(scenario, out, say=print):
     not exist yet, or an :class:`~cosim.runtime.outputs.OutputFile`); returns the notes (list of
     str)."""
     from .build import _shadowed
-    from .outputs import OutputFile
-    from .validate import input_files
-
     out = out if isinstance(out, OutputFile) else OutputFile(out, option=None,
                                                              inputs=input_files(scenario))
     out.check()
@@ -118,14 +116,12 @@ def export_fmu(scenario, out, say=print):
     notes = []
     master = Master(scenario, None, say=notes.append)
     paths = {name: resolve_fmu(scenario, spec.fmu) for name, spec in scenario.instances.items()}
-    master.instances = {name: _Described(path, name) for name, path in paths.items()}
-    for name, described in master.instances.items():
+    for name, described in describe_all(paths).items():
         version = described.model_description.fmiVersion
         if not version.startswith("2."):
             raise ScenarioError(f"export-fmu: instance {name!r} is an FMI {version} FMU; the "
                                 "system FMU holds FMI 2.0 FMUs")
-    params = {name: master._parameters(name, d) for name, d in master.instances.items()}
-    master._connections()                    # the connections checked as the master checks them
+    params = preflight(master, paths)           # every check of a run, before anything is built
     _bundle_maps(scenario, params, paths, notes)
     if scenario.tf:
         notes.append(f"not exported: [log] tf {sorted(scenario.tf)} (MCAP frames)")
