@@ -148,3 +148,17 @@ def test_export_refuses_what_it_cannot_write(tmp_path):
                          "nosuch.param=1")
     assert status == 2 and "no instance 'nosuch'" in err, err
     assert not (tmp_path / "y.fmu").exists()
+
+
+def test_a_scenario_that_fell_back_to_the_embedded_map_exports_and_runs(tmp_path):
+    """Without the map at hand, paper-attitude-ar runs on the embedded map (it allows that, with a
+    note); its system FMU then initialises and runs too, and says so in its own log."""
+    empty = tmp_path / "no-maps"
+    empty.mkdir()
+    env = {**os.environ, "ALBEDO_COSIM_DATA": str(empty), "XDG_DATA_HOME": str(empty)}
+    fmu = tmp_path / "embedded.fmu"
+    status, _, err = cli("export-fmu", "paper-attitude-ar", "--out", str(fmu), "--stop-time", "5",
+                         env=env)
+    assert status == 0 and "is not at hand" in err, err
+    result, names = simulate(fmu, stop=5.0)
+    assert np.all(np.isfinite([result[n][-1] for n in names]))

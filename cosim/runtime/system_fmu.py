@@ -65,6 +65,8 @@ def resolved_scenario(scenario, fmus, params):
              f"step_size = {_toml_value(float(scenario.step_size))}",
              f"stop_time = {_toml_value(float(scenario.stop_time))}",
              f"seed = {int(scenario.seed)}",
+             # the export's own fallback to the embedded map (noted then) holds inside too
+             f"allow_embedded_map = {_toml_value(bool(scenario.allow_embedded_map))}",
              "connections = [" + "".join(f"\n    {_toml_value(c.text)}," for c in
                                          scenario.connections) + "\n]", ""]
     for name in scenario.instances:
