@@ -26,9 +26,10 @@ from pathlib import Path
 from .build import (BuildError, FMUS_DIR, complete_model_description, private_name,
                     private_package, rewrite_imports)
 from .master import Master, resolve_fmu
+from .outputs import OutputFile
 from .scenario import ScenarioError
-from .ssp import _Described
 from .system_slave import SYSTEM_FILE
+from .validate import describe_all, input_files, preflight
 
 COSIM_DIR = Path(__file__).resolve().parents[1]
 
@@ -64,6 +65,8 @@ def resolved_scenario(scenario, fmus, params):
              f"step_size = {_toml_value(float(scenario.step_size))}",
              f"stop_time = {_toml_value(float(scenario.stop_time))}",
              f"seed = {int(scenario.seed)}",
+             # the export's own fallback to the embedded map (noted then) holds inside too
+             f"allow_embedded_map = {_toml_value(bool(scenario.allow_embedded_map))}",
              "connections = [" + "".join(f"\n    {_toml_value(c.text)}," for c in
                                          scenario.connections) + "\n]", ""]
     for name in scenario.instances:
@@ -101,32 +104,43 @@ def _cosim_digest():
 
 
 def export_fmu(scenario, out, say=print):
-    """Write ``scenario`` (loaded, overrides applied) as the system FMU ``out``; returns the
-    notes (list of str)."""
-    import sys
-
-    from .build import _forget, _shadowed
+    """Write ``scenario`` (loaded, overrides applied) as the system FMU ``out`` (a path, which must
+    not exist yet, or an :class:`~cosim.runtime.outputs.OutputFile`); returns the notes (list of
+    str)."""
+    from .build import _shadowed
+    out = out if isinstance(out, OutputFile) else OutputFile(out, option=None,
+                                                             inputs=input_files(scenario))
+    out.check()
 
     if _shadowed(2):
         raise BuildError("export-fmu: this process imported the copy of pythonfmu inside an FMU "
                          "it loaded; export from a fresh process (albedo-cosim export-fmu)")
-    from pythonfmu.builder import FmuBuilder
-
-    out = Path(out)
     notes = []
     master = Master(scenario, None, say=notes.append)
     paths = {name: resolve_fmu(scenario, spec.fmu) for name, spec in scenario.instances.items()}
-    master.instances = {name: _Described(path, name) for name, path in paths.items()}
-    for name, described in master.instances.items():
+    for name, described in describe_all(paths).items():
         version = described.model_description.fmiVersion
         if not version.startswith("2."):
             raise ScenarioError(f"export-fmu: instance {name!r} is an FMI {version} FMU; the "
                                 "system FMU holds FMI 2.0 FMUs")
-    params = {name: master._parameters(name, d) for name, d in master.instances.items()}
-    master._connections()                    # the connections checked as the master checks them
+    params = preflight(master, paths)           # every check of a run, before anything is built
     _bundle_maps(scenario, params, paths, notes)
     if scenario.tf:
         notes.append(f"not exported: [log] tf {sorted(scenario.tf)} (MCAP frames)")
+    _build(scenario, paths, params, out)
+    for line in notes:
+        say(line)
+    return notes
+
+
+def _build(scenario, paths, params, out):
+    """Stage the resources (the resolved scenario, the FMUs, the private packages, the slave
+    script), build the FMU with pythonfmu, complete it and write it to ``out`` (an OutputFile)."""
+    import sys
+
+    from pythonfmu.builder import FmuBuilder
+
+    from .build import isolated_imports
 
     fmus_name = private_name()
     cosim_name = f"albedo_cosim_cosim_{_cosim_digest()}"
@@ -135,10 +149,9 @@ def export_fmu(scenario, out, say=print):
         staging = Path(tmp) / "staging"
         inner = staging / "fmus"
         inner.mkdir(parents=True)
-        relative = {}
-        for name in scenario.instances:
-            relative[name] = f"fmus/{name}.fmu"
-            shutil.copyfile(paths[name], staging / relative[name])
+        relative = {name: f"fmus/{name}.fmu" for name in scenario.instances}
+        for name, path in relative.items():
+            shutil.copyfile(paths[name], staging / path)
         system = staging / SYSTEM_FILE
         system.write_text(resolved_scenario(scenario, relative, params))
         packages = [private_package(FMUS_DIR, staging / fmus_name, renames),
@@ -148,22 +161,19 @@ def export_fmu(scenario, out, say=print):
         rewrite_imports(script, renames)
         saved_path = list(sys.path)
         try:
-            built = FmuBuilder.build_FMU(script, dest=Path(tmp) / "out",
-                                         project_files=[*packages, system, inner])
+            with isolated_imports({fmus_name, cosim_name}, script.stem):
+                built = FmuBuilder.build_FMU(script, dest=Path(tmp) / "out",
+                                             project_files=[*packages, system, inner])
         except Exception as exc:
             raise BuildError(f"building the system FMU of {scenario.name} failed: {exc}") from exc
         finally:
             sys.path[:] = saved_path
-            for package in (fmus_name, cosim_name):
-                _forget(package, script.stem)
         complete_model_description(built, strict_units=False)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        partial = out.with_name(f".{out.name}.partial")
-        shutil.move(str(built), str(partial))
-        partial.replace(out)
-    for line in notes:
-        say(line)
-    return notes
+        with out:
+            out.open()
+            with out.file() as f, open(built, "rb") as source:
+                shutil.copyfileobj(source, f)
+            out.commit()
 
 
 __all__ = ["export_fmu", "resolved_scenario"]
