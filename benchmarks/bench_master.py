@@ -6,7 +6,9 @@ Runs the scenario three ways in one process and prints ms per step:
   direct   the slave classes (the same Python objects the FMUs hold) called in a plain loop,
            wired the same way, no FMI and no log;
   master   albedo-cosim's master through FMPy and the FMUs, without a log;
-  logged   the same with the MCAP log.
+  logged   the same with the MCAP log (with its /timing topic);
+  untimed  the logged run without /timing.
+and what /timing costs a step alone (its clock reads and message), against the logged step.
 The FMI+master overhead is master / direct (target < 1.5); the master's own cost per FMU per
 step is (logged - direct) / instances.
 """
@@ -24,6 +26,7 @@ from pathlib import Path
 from fmpy import read_model_description
 
 from cosim.runtime.master import Master, resolve_fmu
+from cosim.runtime.mcaplog import McapLog
 from cosim.runtime.scenario import load
 
 
@@ -114,13 +117,35 @@ def direct_loop(scenario, steps):
     return (time.perf_counter() - t0) / steps
 
 
-def master_run(scenario, steps, log):
+def master_run(scenario, steps, log, timing=True):
     scenario.stop_time = steps * scenario.step_size
     out = None
     if log:
         out = os.path.join(tempfile.mkdtemp(prefix="bench_master_"), "run.mcap")
-    summary = Master(scenario, out, say=lambda line: None).run()
+    master = Master(scenario, out, say=lambda line: None)
+    master.timing = timing
+    summary = master.run()
     return summary.loop_seconds / steps
+
+
+def timing_cost(names, calls=20000):
+    """Seconds per step of what /timing adds: two clock reads per instance, one per step and
+    the message written to an MCAP log (best of 5)."""
+    clock = time.perf_counter
+    best = float("inf")
+    with tempfile.TemporaryDirectory() as folder, McapLog(os.path.join(folder, "t.mcap")) as log:
+        write = log.add_timing(names)
+        seconds = [1e-4] * len(names)
+        for _ in range(5):
+            t0 = clock()
+            for k in range(calls):
+                for i in range(len(names)):
+                    start = clock()
+                    seconds[i] = clock() - start
+                now = clock()
+                write(k, float(k), seconds, now - sum(seconds))
+            best = min(best, (clock() - t0) / calls)
+    return best
 
 
 def basilisk_step():
@@ -144,15 +169,19 @@ def main():
     args = parser.parse_args()
     scenario = load(args.scenario)
     n_inst = len(scenario.instances)
-    rows = {"direct": [], "master": [], "logged": []}
+    rows = {"direct": [], "master": [], "logged": [], "untimed": []}
     for _ in range(3):
         rows["direct"].append(direct_loop(load(args.scenario), args.steps))
         rows["master"].append(master_run(load(args.scenario), args.steps, False))
         rows["logged"].append(master_run(load(args.scenario), args.steps, True))
+        rows["untimed"].append(master_run(load(args.scenario), args.steps, True, timing=False))
     med = {k: statistics.median(v) for k, v in rows.items()}
     print(f"scenario {args.scenario}: {n_inst} instances, {args.steps} steps, median of 3 runs")
-    for k in ("direct", "master", "logged"):
+    for k in ("direct", "master", "logged", "untimed"):
         print(f"  {k:7s} {med[k] * 1e3:8.3f} ms/step")
+    cost = timing_cost(list(load(args.scenario).instances))
+    print(f"/timing: {cost * 1e6:.1f} us/step alone = {cost / med['logged']:.2%} of the logged "
+          f"step (target < 2 %); logged / untimed = {med['logged'] / med['untimed']:.3f}")
     print(f"FMI+master overhead: master / direct = {med['master'] / med['direct']:.2f} (target < 1.5)")
     basilisk = basilisk_step()
     if basilisk is not None:

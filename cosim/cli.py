@@ -208,6 +208,8 @@ def _cmd_inspect(args):
     from .runtime import inspection
 
     target = Path(args.file)
+    if args.timing:
+        return inspection.timing(target)
     if target.suffix == ".fmu" or (target.is_file() and inspection.is_fmu(target)):
         return inspection.fmu(target)
     if target.suffix == ".toml" or (not target.exists() and not target.suffix):
@@ -476,6 +478,9 @@ def _add_inspect(sub):
                        "an FMU or a scenario (parameters with units, defaults, allowed values)")
     p.add_argument("file", metavar="FILE", help="an .mcap log, an .fmu file, or a scenario "
                    "(a .toml file or a built-in name)")
+    p.add_argument("--timing", action="store_true", help="of a log: each instance's doStep wall "
+                   "time and the master's (mean, p50, p99 per step) and their share of the "
+                   "stepping loop, from its /timing topic")
     p.set_defaults(func=_cmd_inspect)
 
 

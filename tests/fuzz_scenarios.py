@@ -116,7 +116,7 @@ def check_log(path, sc):
     log = read_log(path)
     if not log.complete or log.damage:
         return f"log not complete: {log.problem}"
-    expected = {f"/{n}" for n in sc.instances} | ({"/tf"} if sc.tf else set())
+    expected = {f"/{n}" for n in sc.instances} | ({"/tf"} if sc.tf else set()) | {"/timing"}
     if set(log.topics) != expected:
         return f"topics {sorted(log.topics)} != {sorted(expected)}"
     t0 = UtcEpoch.parse(sc.epoch_utc).unix_ns()
@@ -124,9 +124,10 @@ def check_log(path, sc):
     times = [t0 + k * h_ns for k in range(sc.steps + 1)]
     for name, topic in log.topics.items():
         per_time = len(sc.tf) if name == "/tf" else 1
-        if sorted(set(topic.log_times)) != times or len(topic.log_times) != per_time * len(times):
+        expect = times[1:] if name == "/timing" else times        # /timing: steps 1 .. N
+        if sorted(set(topic.log_times)) != expect or len(topic.log_times) != per_time * len(expect):
             return f"{name}: {len(topic.log_times)} messages, not {per_time} at each of " \
-                   f"{len(times)} times"
+                   f"{len(expect)} times"
     end = log.metadata.get("albedo-cosim-end", {})
     if end.get("status") != "completed":
         return f"end record {end}"

@@ -149,7 +149,8 @@ def test_a_scenario_value_of_the_wrong_length_is_refused_with_both_lengths(fmi_v
 
 
 def _messages(log):
-    return {t: (d.schema, d.log_times, d.messages) for t, d in log.topics.items()}
+    # /timing: the wall clock's, not the models'
+    return {t: (d.schema, d.log_times, d.messages) for t, d in log.topics.items() if t != "/timing"}
 
 
 @pytest.mark.parametrize("scenario", SCENARIOS)

@@ -41,11 +41,12 @@ def test_topics_counts_times_and_schemas(demo_log):
     path, summary = demo_log
     log = read_log(path)
     assert log.complete
-    assert set(log.topics) == {"/orbit", "/truth", "/css", "/model4", "/tf"}
+    assert set(log.topics) == {"/orbit", "/truth", "/css", "/model4", "/tf", "/timing"}
     epoch_ns = 1527811200 * 10**9
     for name, topic in log.topics.items():
-        assert len(topic.messages) == 61, name
-        assert topic.log_times == [epoch_ns + k * 10**9 for k in range(61)], name
+        first = 1 if name == "/timing" else 0         # /timing: one message a step, none at t = 0
+        assert len(topic.messages) == 61 - first, name
+        assert topic.log_times == [epoch_ns + k * 10**9 for k in range(first, 61)], name
         validator = jsonschema.Draft202012Validator(topic.schema)
         for message in topic.messages[::10]:
             validator.validate(message)
@@ -78,7 +79,8 @@ def test_same_seed_same_messages_other_seed_other_noise(tmp_path):
         from cosim.runtime.master import run
         run(sc, path, say=lambda line: None)
         log = read_log(path)
-        return {t: topic.messages for t, topic in log.topics.items()}
+        # /timing is the wall clock's, the one topic a seed does not fix
+        return {t: topic.messages for t, topic in log.topics.items() if t != "/timing"}
     a, b, c = messages(5, "a.mcap"), messages(5, "b.mcap"), messages(6, "c.mcap")
     assert a == b
     assert a["/orbit"] == c["/orbit"] and a["/css"] != c["/css"] and a["/truth"] != c["/truth"]

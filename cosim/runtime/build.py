@@ -297,6 +297,24 @@ def _rewrite_model_description(fmu_path, edit):
     tmp.replace(fmu_path)
 
 
+def _add_bytecode(members):
+    """Add beside every module of the FMU's resources its bytecode for this Python
+    (``__pycache__/NAME.<cache tag>.pyc``, checked against the source's hash rather than its
+    time): an instance then imports the package without compiling it (about 0.1-0.3 s of every
+    run's start-up), wherever it was extracted. Another Python ignores them and compiles."""
+    import py_compile
+
+    with tempfile.TemporaryDirectory(prefix="albedo_cosim_pyc_") as tmp:
+        for name in [n for n in members if n.startswith("resources/") and n.endswith(".py")]:
+            source, pyc = Path(tmp) / "module.py", Path(tmp) / "module.pyc"
+            source.write_bytes(members[name])
+            py_compile.compile(str(source), cfile=str(pyc), dfile=name, doraise=True,
+                               invalidation_mode=py_compile.PycInvalidationMode.CHECKED_HASH)
+            folder, _, file = name.rpartition("/")
+            members[f"{folder}/__pycache__/{file[:-3]}.{sys.implementation.cache_tag}.pyc"] = \
+                pyc.read_bytes()
+
+
 def _set_units(fmu_name, variables, strict=True):
     """Give the type element of every (variable element, its Real/Float64 element or None) of
     ``variables`` the unit the variable's description starts with; return the units used.
@@ -372,6 +390,7 @@ def complete_model_description(fmu_path, strict_units=True):
         if f"binaries/linux64/{identifier}.so" not in members:
             raise BuildError(f"{fmu_path.name}: pythonfmu wrote no binaries/linux64/{identifier}.so")
         _run_without_python_host(root, members, identifier, 2)
+        _add_bytecode(members)
         scalars = root.find("ModelVariables").findall("ScalarVariable")
         _insert_unit_definitions(root, _set_units(fmu_path.name,
                                                   [(v, v.find("Real")) for v in scalars],
@@ -400,6 +419,7 @@ def complete_model_description3(fmu_path):
             raise BuildError(f"{fmu_path.name}: pythonfmu3 wrote no "
                              f"binaries/x86_64-linux/{identifier}.so")
         _run_without_python_host(root, members, identifier, 3)
+        _add_bytecode(members)
         floats = root.find("ModelVariables").findall("Float64")
         _insert_unit_definitions(root, _set_units(fmu_path.name, [(v, v) for v in floats]))
 

@@ -60,6 +60,41 @@ def log(path, say=print):
     return 0
 
 
+def timing(path, say=print):
+    """Print the /timing table of the MCAP log at ``path``: per instance (and ``master``, the rest
+    of each step) the mean, p50 and p99 of its per-step wall time [ms], its total [s] and its
+    share of the stepping loop (the sum of all of them); returns the exit status."""
+    import numpy as np
+
+    from .mcapread import read_log
+
+    data = read_log(path)
+    topic = data.topics.get("/timing")
+    if topic is None or not topic.messages:
+        raise ValueError(f"{path} has no /timing messages (topics: "
+                         f"{', '.join(sorted(data.topics)) or 'none'}); logs of albedo-cosim "
+                         "0.x runs before /timing was added do not have them")
+    names = [k for k in topic.messages[0] if k != "time"]
+    table = {n: np.array([m[n] for m in topic.messages], dtype=float) for n in names}
+    loop = sum(float(v.sum()) for v in table.values())
+    end = data.metadata.get("albedo-cosim-end", {})
+    extra = ""
+    if "wall_s" in end:
+        wall = float(end["wall_s"])
+        extra = f"; the whole run {wall:.3f} s, set-up and close {wall - loop:.3f} s"
+    say(f"{path}: {len(topic.messages)} steps, stepping loop {loop:.3f} s wall{extra}")
+    say(f"{'instance':16s} {'mean ms':>9s} {'p50 ms':>9s} {'p99 ms':>9s} {'total s':>9s} "
+        f"{'share':>7s}")
+    for n in names:
+        v = table[n]
+        say(f"{n:16s} {v.mean() * 1e3:9.4f} {np.percentile(v, 50) * 1e3:9.4f} "
+            f"{np.percentile(v, 99) * 1e3:9.4f} {v.sum():9.3f} {v.sum() / loop:7.1%}")
+    fmus = sum(float(table[n].sum()) for n in names if n != "master")
+    say(f"{'doStep, all':16s} {fmus / len(topic.messages) * 1e3:9.4f} {'':9s} {'':9s} "
+        f"{fmus:9.3f} {fmus / loop:7.1%}")
+    return 0
+
+
 def _metadata_text(key, value):
     if key == "scenario":
         return f"{len(value.splitlines())} lines of TOML"

@@ -344,10 +344,10 @@ class Master:
             paths, params, wiring = self._set_up()
             if output is not None:
                 log = McapLog(os.dup(output.open()))
-                record = self._log_layout(log, wiring, t0_ns, h_ns)
+                record, timing = self._log_layout(log, wiring, t0_ns, h_ns)
                 log.metadata("albedo-cosim", self._metadata(paths, params, wiring))
             else:
-                record = None
+                record = timing = None
             self._initialise(params, wiring)
             if record:
                 record(0, wiring["values"])
@@ -355,7 +355,7 @@ class Master:
                                  self.notes)
             if stop["asked"]:                   # a signal during the set-up: the log holds t = 0
                 raise KeyboardInterrupt
-            self._step_all(wiring, record, summary, stop)
+            self._step_all(wiring, record, summary, stop, timing)
             return summary
         except FmuError as exc:
             done = summary.steps if summary else 0
@@ -377,7 +377,7 @@ class Master:
         finally:
             self.close()
             if log is not None:
-                self._log_end(log, summary, end, steps, h)
+                self._log_end(log, summary, end, steps, h, started)
                 log.finish()
             if output is not None:
                 self._settle(output, summary, end, steps)
@@ -437,8 +437,21 @@ class Master:
             row.extend(buf[i] for i in picks)
         return row
 
+    #: whether a log gets the /timing topic (the benchmark of its cost turns it off)
+    timing = True
+
+    def _timing_layout(self, log, wiring, t0_ns, h_ns):
+        """The /timing topic; returns timing(k, seconds, wall) that writes step k's message:
+        ``seconds`` the instances' doStep times in execution order, ``wall`` the step's [s]."""
+        write, h = log.add_timing(wiring["order"]), self.scenario.step_size
+
+        def timing(k, seconds, wall):
+            write(t0_ns + k * h_ns, k * h, seconds, wall - sum(seconds))
+        return timing
+
     def _log_layout(self, log, wiring, t0_ns, h_ns):
-        """Topics and /tf channels of the log; returns record(k, values) that writes step k."""
+        """Topics and /tf channels of the log; returns (record(k, values) that writes step k,
+        timing(k, seconds, wall) that writes its /timing message, or None)."""
         sc, order, index = self.scenario, wiring["order"], wiring["index"]
         groups = {n: log.add_instance(n, self.instances[n].model_description) for n in order}
         layout = {}
@@ -480,7 +493,7 @@ class Master:
             for frame, inst, picks in tf:
                 buf = values[inst]
                 log.write_tf(t_ns, frame, quaternion_of([buf[i] for i in picks]))
-        return record
+        return record, (self._timing_layout(log, wiring, t0_ns, h_ns) if self.timing else None)
 
     def _metadata(self, paths, params, wiring):
         sc, order = self.scenario, wiring["order"]
@@ -511,45 +524,61 @@ class Master:
             self.instances[n].exit_initialization()
             values[n] = list(readers[n]())
 
-    def _step_all(self, wiring, record, summary, stop):
-        """The stepping loop: at step k every instance advances from k h to (k + 1) h."""
+    def _step_all(self, wiring, record, summary, stop, timing=None):
+        """The stepping loop: at step k every instance advances from k h to (k + 1) h. With
+        ``timing``, each step's doStep times and wall time go to it (the wall time of step k runs
+        from the end of step k - 1, so that it holds the /timing message of the step before)."""
         steps = self.scenario.steps
-        values, advance = wiring["values"], self.advance
+        values, advance, clock = wiring["values"], self.advance, time.perf_counter
+        seconds = [0.0] * len(wiring["order"]) if timing else None
         report_every = max(1, steps // 200)
-        loop_start = time.perf_counter()
-        for k in range(steps):
-            advance(wiring, k)
-            if record:
-                record(k + 1, values)
-            summary.steps = k + 1
-            if self.progress is not None and (k + 1) % report_every == 0:
-                self.progress(k + 1, steps)
-            if stop["asked"]:
-                raise KeyboardInterrupt
-        summary.loop_seconds = time.perf_counter() - loop_start
+        loop_start = before = clock()
+        try:
+            for k in range(steps):
+                advance(wiring, k, seconds)
+                if record:
+                    record(k + 1, values)
+                summary.steps = k + 1
+                if self.progress is not None and (k + 1) % report_every == 0:
+                    self.progress(k + 1, steps)
+                if timing:
+                    now = clock()
+                    timing(k + 1, seconds, now - before)
+                    before = now
+                if stop["asked"]:
+                    raise KeyboardInterrupt
+        finally:
+            summary.loop_seconds = clock() - loop_start
 
-    def advance(self, wiring, k):
+    def advance(self, wiring, k, seconds=None):
         """Communication step ``k``: every instance advances from t = k h to (k + 1) h, each
         with its inputs from its sources' outputs at that moment (Gauss-Seidel) or at the start of
-        the step (Jacobi); ``wiring["values"]`` then holds every instance's outputs at (k + 1) h."""
+        the step (Jacobi); ``wiring["values"]`` then holds every instance's outputs at (k + 1) h.
+        ``seconds`` (a list, one per instance in execution order) receives each doStep's wall
+        time [s]."""
         h = self.scenario.step_size
         t = k * h
         order, values = wiring["order"], wiring["values"]
         readers, writers, gather = wiring["readers"], wiring["writers"], self._gather
-        instances = self.instances
-        if self.stepping == "jacobi":
+        instances, clock = self.instances, time.perf_counter
+        jacobi = self.stepping == "jacobi"
+        if jacobi:
             for n in writers:
                 writers[n](gather(wiring, n))
-            for n in order:
+        for i, n in enumerate(order):
+            if n in writers and not jacobi:
+                writers[n](gather(wiring, n))
+            if seconds is None:
                 instances[n].step(t, h)
+            else:
+                start = clock()
+                instances[n].step(t, h)
+                seconds[i] = clock() - start
+            if not jacobi:
+                values[n] = readers[n]()[:]
+        if jacobi:
             for n in order:
                 values[n] = readers[n]()[:]
-            return
-        for n in order:
-            if n in writers:
-                writers[n](gather(wiring, n))
-            instances[n].step(t, h)
-            values[n] = readers[n]()[:]
 
     # --- a host that steps the system itself (the system FMU) --------------------------------------
     def start(self):
@@ -570,15 +599,19 @@ class Master:
             self.instances[n].close()
 
     @staticmethod
-    def _log_end(log, summary, end, steps, h):
-        """Where and why the run stopped, as the log's last metadata record."""
+    def _log_end(log, summary, end, steps, h, started):
+        """Where and why the run stopped, as the log's last metadata record, with the wall time
+        [s] from the start of the run and of the stepping loop."""
         done = summary.steps if summary else 0
         status, why = end if end else (("completed", "stop time reached")
                                        if summary and done == steps else
                                        ("failed", "an error in the master"))
         log.metadata("albedo-cosim-end", {"status": status, "reason": why, "steps": str(done),
                                           "planned_steps": str(steps),
-                                          "end_time_s": repr(done * h)})
+                                          "end_time_s": repr(done * h),
+                                          "wall_s": repr(time.perf_counter() - started),
+                                          "loop_wall_s": repr(summary.loop_seconds if summary
+                                                              else 0.0)})
 
 
 def check(scenario, fmi_version=2):

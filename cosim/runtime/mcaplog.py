@@ -6,6 +6,11 @@
   property per output, its description starting with the unit in brackets.
 - ``/tf``: ``foxglove.FrameTransform`` messages (JSON) for the frames named in the scenario's
   ``[log] tf`` (``B`` the truth body frame, ``B_est`` the estimate), each relative to ``N``.
+- ``/timing``: one JSON message a step (log time: the end of the step), each instance's fmi2DoStep
+  (fmi3DoStep) wall time [s] under its instance name and ``master`` [s] for the rest of the step
+  (setting inputs, reading outputs, the log record, this message of the step before), so that
+  the values of a message add up to the step's wall time. ``albedo-cosim inspect --timing LOG``
+  summarises it.
 - Log and publish times are UTC nanoseconds since the Unix epoch: epoch + k h, from the step index.
 - A metadata record ``albedo-cosim`` holds the scenario text, the package versions, the seeds and
   what the master decided (execution order, delayed connections, map fall-backs).
@@ -137,7 +142,7 @@ class McapLog:
         self.writer.start(profile="", library="albedo-cosim")
         self.channels = {}
         self.messages = 0
-        self._tf_channel = None
+        self._tf_channel = self._timing_channel = None
         self._finished = False
 
     def add_instance(self, name, model_description):
@@ -156,6 +161,28 @@ class McapLog:
                                                 data=json.dumps(FRAME_TRANSFORM_SCHEMA).encode())
         self._tf_channel = self.writer.register_channel(topic="/tf", message_encoding="json",
                                                         schema_id=schema_id)
+
+    def add_timing(self, names):
+        """The ``/timing`` topic for the instances ``names`` (in execution order)."""
+        props = {"time": {"type": "number", "description": "[s] simulation time at the end of the step"}}
+        for name in names:
+            props[name] = {"type": "number", "description": f"[s] wall time of {name}'s doStep"}
+        props["master"] = {"type": "number", "description": "[s] wall time of the rest of the step"}
+        schema = {"title": "albedo_cosim.StepTiming", "type": "object", "properties": props,
+                  "required": list(props)}
+        schema_id = self.writer.register_schema(name=schema["title"], encoding="jsonschema",
+                                                data=json.dumps(schema).encode())
+        self._timing_channel = self.writer.register_channel(topic="/timing", message_encoding="json",
+                                                            schema_id=schema_id)
+        keys = ["time", *names, "master"]
+        add, dumps, channel = self.writer.add_message, _dumps, self._timing_channel
+
+        def write_timing(log_time_ns, t, seconds, master):
+            """One /timing message: ``seconds`` the instances' doStep times, in ``names`` order."""
+            add(channel, log_time=log_time_ns, publish_time=log_time_ns,
+                data=dumps(dict(zip(keys, (t, *seconds, master)))))
+            self.messages += 1
+        return write_timing
 
     def write(self, name, log_time_ns, payload):
         """One message on ``/<name>``; ``payload`` is a dict (JSON-serialisable)."""

@@ -36,6 +36,10 @@ MAX_STEPS = 100_000_000
 TLE_MAX_AGE_DAYS = 30.0
 
 _NAME = r"[A-Za-z_][A-Za-z0-9_]*"
+#: instance names the log gives a meaning of its own: its topics /tf and /timing, /timing's
+#: ``master`` field
+RESERVED_NAMES = {"tf": "/tf topic", "timing": "/timing topic", "master": "/timing field of the "
+                  "master's own time"}
 _SIGNAL = rf"^\s*{_NAME}\.{_NAME}(\[[0-9]+(,[0-9]+)?\])?\s*$"
 _CONNECTION = rf"^\s*{_NAME}\.{_NAME}\s*->\s*{_NAME}\.{_NAME}\s*$"
 
@@ -344,6 +348,10 @@ def _cross_checks(data, source, origins):
             fail(what, f"{what} names instance {inst!r}, which the scenario does not have"
                  f"{suggest(inst, names)}; instances: {', '.join(names)}")
 
+    for name in names:
+        if name in RESERVED_NAMES:
+            fail(name, f"instances.{name}: {name!r} is the name of the log's {RESERVED_NAMES[name]}; "
+                 "give the instance another name")
     for i, text in enumerate(data.get("connections", [])):
         for end in text.split("->"):
             known(end.strip().split(".")[0], f"connections (item {i + 1}) {text.strip()!r}")
