@@ -159,9 +159,10 @@ def _cmd_run(args):
         return 2
     progress.done()
     print(f"{sc.name}: {summary.steps} steps of {sc.step_size:g} s; wrote {summary.path}")
-    from .analysis.evaluate import summary_lines
+    from .analysis.evaluate import SUMMARY_MODELS, summary_lines
     from .runtime.mcapread import read_log
-    for line in summary_lines(read_log(summary.path)):
+    log = read_log(summary.path, keep=lambda topic, schema: schema.split(".")[-1] in SUMMARY_MODELS)
+    for line in summary_lines(log):
         print(line)
     print(f"({summary.seconds:.1f} s, {summary.loop_seconds / max(1, summary.steps) * 1e3:.2f} "
           f"ms/step after {summary.seconds - summary.loop_seconds:.1f} s of set-up)", file=sys.stderr)

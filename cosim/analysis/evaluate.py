@@ -21,6 +21,48 @@ import numpy as np
 from fmus.estimators.attitude_filter import _rotation_gain, attitude_error
 
 
+def _dcm_many(sigma):
+    """(n, 3, 3) DCMs of the (n, 3) MRPs (:func:`fmus.common.attitude.mrp_to_dcm` row by row)."""
+    s2 = np.einsum("ij,ij->i", sigma, sigma)
+    x, y, z = sigma.T
+    zero = np.zeros_like(x)
+    st = np.stack([zero, -z, y, z, zero, -x, -y, x, zero], axis=1).reshape(-1, 3, 3)
+    return np.eye(3) + (8.0 * st @ st - 4.0 * (1.0 - s2)[:, None, None] * st) / \
+        ((1.0 + s2) ** 2)[:, None, None]
+
+
+def _quat_many(d):
+    """(n, 4) quaternions (x, y, z, w), w >= 0, of (n, 3, 3) DCMs by Shepperd's method
+    (:func:`fmus.common.attitude.dcm_to_quat` row by row)."""
+    c = d.reshape(-1, 9).T
+    c00, c01, c02, c10, c11, c12, c20, c21, c22 = c
+    tr = c00 + c11 + c22
+    b2 = np.stack([(1 + 2 * c00 - tr) / 4, (1 + 2 * c11 - tr) / 4, (1 + 2 * c22 - tr) / 4,
+                   (1 + tr) / 4], axis=1)
+    pick = np.argmax(b2, axis=1)        # the first of equal largest, as max(range(4)) takes
+    big = np.sqrt(b2[np.arange(len(pick)), pick])
+    f = 4 * big
+    a01, s01 = c01 + c10, c01 - c10
+    a02, s20 = c20 + c02, c20 - c02
+    a12, s12 = c12 + c21, c12 - c21
+    choices = [np.stack([big, a01 / f, a02 / f, s12 / f], axis=1),
+               np.stack([a01 / f, big, a12 / f, s20 / f], axis=1),
+               np.stack([a02 / f, a12 / f, big, s01 / f], axis=1),
+               np.stack([s12 / f, s20 / f, s01 / f, big], axis=1)]
+    q = np.choose(pick[:, None], choices)
+    return np.where(q[:, 3:] >= 0.0, q, -q)
+
+
+def attitude_error_many(sigma_est, sigma_true):
+    """(angles (n,) [rad], rotation vectors (n, 3) [rad] in B) of (n, 3) estimates relative to
+    (n, 3) truths: :func:`fmus.estimators.attitude_filter.attitude_error` row by row, equal to
+    it to rounding (tests/test_timing.py: 1e-12)."""
+    q = _quat_many(_dcm_many(sigma_est) @ np.transpose(_dcm_many(sigma_true), (0, 2, 1)))
+    angle = 2.0 * np.arctan2(np.linalg.norm(q[:, :3], axis=1), q[:, 3])
+    scale = np.where(angle > 1e-12, angle / np.maximum(1e-300, np.sin(angle / 2.0)), 2.0)
+    return angle, q[:, :3] * scale[:, None]
+
+
 def _window(data, until):
     t = data["time"]
     return (t > 0.0) & (t <= until + 1e-9)
@@ -47,19 +89,18 @@ def attitude_errors(log, estimate="filter", truth="truth", css="css", until=1000
     est = log.instance(estimate)
     tru = log.instance(truth)
     sun = log.instance(css)["sHat_B"] if css else None
-    keep = (tru["time"] >= 0.0) & (tru["time"] <= until + 1e-9)
-    angles, along, across = [], [], []
-    for k in np.flatnonzero(keep):
-        angle, vec = attitude_error(est["sigma_BN_est"][k], tru["sigma_BN"][k])
-        angles.append(math.degrees(angle))
-        if sun is not None:
-            part = abs(float(vec @ sun[k]))
-            along.append(math.degrees(part))
-            across.append(math.degrees(math.sqrt(max(0.0, angle * angle - part * part))))
-    a = np.array(angles)
+    keep = np.flatnonzero((tru["time"] >= 0.0) & (tru["time"] <= until + 1e-9))
+    angle, vec = attitude_error_many(np.asarray(est["sigma_BN_est"], dtype=float)[keep],
+                                     np.asarray(tru["sigma_BN"], dtype=float)[keep])
+    along = across = ()
+    if sun is not None and keep.size:
+        part = np.abs(np.einsum("ij,ij->i", vec, np.asarray(sun, dtype=float)[keep]))
+        along = np.degrees(part)
+        across = np.degrees(np.sqrt(np.maximum(0.0, angle * angle - part * part)))
+    a = np.degrees(angle)
     out = {"mean_deg": float(a.mean()), "rms_deg": float(math.sqrt(np.mean(a ** 2))),
            "max_deg": float(a.max()), "final_deg": float(a[-1]), "series_deg": a}
-    if along:
+    if len(along):
         out["sun_line_mean_deg"] = float(np.mean(along))
         out["other_mean_deg"] = float(np.mean(across))
     return out
@@ -105,6 +146,10 @@ def consistency(log, estimate="filter", truth="truth", css="css", until=None):
     inside = float(np.mean(np.abs(along[lit]) <= 3.0 * std[lit])) if lit.any() else float("nan")
     return {"nees": np.array(nees), "sun_line_deg": along, "sun_line_std_deg": std,
             "sun_line_inside_3sigma": inside}
+
+
+#: the models whose topics :func:`summary_lines` reads (the rest of a log need not be decoded)
+SUMMARY_MODELS = ("AttitudeTruth", "CssAlbedo", "AttitudeFilter", "ArAlbedoEstimator")
 
 
 def summary_lines(log, until=None):

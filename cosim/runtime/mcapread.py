@@ -3,6 +3,8 @@ their records are read in order until the data ends) and damaged files (every re
 recovered and ``LogData.damage`` says which bytes, and which log times, were lost)."""
 
 import json
+import struct
+import zlib
 from dataclasses import dataclass, field
 from io import BytesIO
 
@@ -11,6 +13,11 @@ from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
 from mcap.records import Channel, Chunk, DataEnd, Footer, Message, Metadata, Schema
 from mcap.stream_reader import breakup_chunk
+
+try:                                    # the same numbers as json.loads, several times faster
+    from orjson import loads as _loads
+except ImportError:
+    _loads = json.loads
 
 
 @dataclass
@@ -91,6 +98,48 @@ _RECORDS = {Opcode.SCHEMA: Schema, Opcode.CHANNEL: Channel, Opcode.MESSAGE: Mess
             Opcode.FOOTER: Footer}
 
 
+_HEADER = struct.Struct("<BQ")                  # a record's opcode and length
+_MESSAGE = struct.Struct("<HIQ")                # a message's channel id, sequence, log time
+
+
+class ChunkCrcError(ValueError):
+    """A chunk whose uncompressed bytes do not match its CRC."""
+
+
+def _chunk_records(chunk):
+    """(schemas and channels, [(channel id, log time, data)]) of a chunk, its CRC checked: the
+    messages read straight from the chunk's bytes (mcap's reader builds an object per field of
+    each, which took as long as decoding their JSON). Compressions other than zstd and none go
+    through mcap's own reader."""
+    if chunk.compression == "zstd":
+        import zstandard
+        data = zstandard.decompress(chunk.data, chunk.uncompressed_size)
+    elif chunk.compression == "":
+        data = chunk.data
+    else:
+        records = breakup_chunk(chunk, validate_crc=True)
+        return ([r for r in records if not isinstance(r, Message)],
+                [(r.channel_id, r.log_time, r.data) for r in records if isinstance(r, Message)])
+    if chunk.uncompressed_crc != 0 and zlib.crc32(data) != chunk.uncompressed_crc:
+        raise ChunkCrcError(f"crc validation failed, expected {chunk.uncompressed_crc}, "
+                            f"calculated {zlib.crc32(data)}")
+    others, messages = [], []
+    pos, n = 0, len(data)
+    header, message = _HEADER.unpack_from, _MESSAGE.unpack_from
+    while pos < n:
+        op, length = header(data, pos)
+        body, end = pos + 9, pos + 9 + length
+        if end > n:
+            raise ChunkCrcError(f"a record of {length} bytes runs past the chunk's end")
+        if op == Opcode.MESSAGE:
+            channel_id, _, log_time = message(data, body)
+            messages.append((channel_id, log_time, data[body + 22:end]))
+        elif op in (Opcode.CHANNEL, Opcode.SCHEMA):
+            others.append(_RECORDS[op].read(ReadDataStream(BytesIO(data[body:end]))))
+        pos = end
+    return others, messages
+
+
 def _plausible(data, pos):
     """True if a chunk, metadata or data-end record starts at ``pos`` (its lengths add up): where
     reading resumes after damaged bytes."""
@@ -168,7 +217,7 @@ class _Scan:
         stream = ReadDataStream(BytesIO(self.data[pos + 9:end]))
         try:
             record = cls.read(stream, end - pos - 9) if cls is Message else cls.read(stream)
-            inner = breakup_chunk(record, validate_crc=True) if cls is Chunk else [record]
+            inner, messages = _chunk_records(record) if cls is Chunk else ([record], ())
         except Exception as exc:                  # a damaged record: its bytes are lost
             what = type(exc).__name__
             if op == Opcode.CHUNK:
@@ -179,6 +228,7 @@ class _Scan:
                 self.damage.append(f"bytes {pos}..{end}: a {Opcode(op).name.lower()} record is "
                                    f"damaged ({what}: {exc})")
             return
+        self.messages.extend(messages)
         for r in inner:
             if isinstance(r, Schema):
                 self.schemas[r.id] = r
@@ -199,10 +249,12 @@ def _utc(ns):
     return datetime.fromtimestamp(ns // 10**9, timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
 
 
-def read_log(path):
+def read_log(path, keep=None):
     """Read every message and metadata record of ``path`` (see :class:`LogData`): a complete log,
     the log of a run that was killed (no summary: read until the data ends), or a damaged file,
-    from which every readable chunk is recovered and ``damage`` says where the rest was."""
+    from which every readable chunk is recovered and ``damage`` says where the rest was.
+    ``keep(topic, schema name)``, if given, says which topics to decode; the others are left
+    out of ``LogData.topics``."""
     try:
         with open(path, "rb") as f:
             data = f.read()
@@ -214,20 +266,25 @@ def read_log(path):
         return LogData(str(path), False, {}, {}, "no MCAP magic at the start: not an MCAP file")
     scan = _Scan(data)
     scan.run()
-    topics, lost = {}, 0
+    topics, lost, skipped = {}, 0, set()
     for channel_id, log_time, payload in scan.messages:
         channel = scan.channels.get(channel_id)
         if channel is None:
             lost += 1
             continue
+        if channel_id in skipped:
+            continue
         topic = topics.get(channel.topic)
         if topic is None:
             schema = scan.schemas.get(channel.schema_id)
+            if keep is not None and not keep(channel.topic, schema.name if schema else ""):
+                skipped.add(channel_id)
+                continue
             topic = topics[channel.topic] = TopicData(
                 channel.topic, schema.name if schema else "",
                 json.loads(schema.data) if schema and schema.data else {})
         topic.log_times.append(log_time)
-        topic.messages.append(json.loads(payload))
+        topic.messages.append(_loads(payload))
     if lost:
         scan.damage.append(f"{lost} messages of channels whose definition was in a damaged part")
     for topic in topics.values():                 # log-time order (a chunk's own order is kept)

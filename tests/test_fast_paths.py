@@ -1,0 +1,110 @@
+"""The faster paths of issue 24 give the numbers of the paths they replace: the log reader's own
+chunk parsing and orjson against mcap's reader and json, the vectorised attitude error against
+the per-sample one, and the bytecode the FMUs carry against their sources."""
+
+import importlib.util
+import json
+import math
+import zipfile
+
+import numpy as np
+import pytest
+
+from cosim.analysis.evaluate import attitude_error_many
+from cosim.runtime import mcapread
+from cosim.runtime.mcaplog import McapLog
+from fmus.common.attitude import random_mrp
+from fmus.estimators.attitude_filter import attitude_error
+
+
+def _slow_chunk_records(chunk):
+    records = mcapread.breakup_chunk(chunk, validate_crc=True)
+    return ([r for r in records if not isinstance(r, mcapread.Message)],
+            [(r.channel_id, r.log_time, r.data) for r in records if isinstance(r, mcapread.Message)])
+
+
+def test_the_reader_gives_what_mcaps_reader_and_json_give(tmp_path, monkeypatch):
+    rng = np.random.default_rng(4)
+    path = tmp_path / "x.mcap"
+    with McapLog(str(path), chunk_size=4096) as log:          # many chunks
+        from fmpy.model_description import ModelDescription, ScalarVariable
+        md = ModelDescription()
+        md.modelName = "M"
+        for i in range(3):
+            v = ScalarVariable(f"x[{i + 1}]", i)
+            v.causality, v.type, v.description = "output", "Real", "[m] x"
+            md.modelVariables.append(v)
+        groups = log.add_instance("a", md)
+        timing = log.add_timing(["a"])
+        for k in range(500):
+            values = (rng.standard_normal(3) * 10.0 ** rng.integers(-300, 300, 3)).tolist()
+            log.write("a", k, {"time": k * 0.1, "x": values})
+            timing(k, k * 0.1, [rng.random() * 1e-3], rng.random() * 1e-4)
+    assert [key for key, _ in groups] == ["x"]
+    fast = mcapread.read_log(path)
+    monkeypatch.setattr(mcapread, "_chunk_records", _slow_chunk_records)
+    monkeypatch.setattr(mcapread, "_loads", json.loads)
+    slow = mcapread.read_log(path)
+    assert fast.complete and slow.complete
+    assert set(fast.topics) == set(slow.topics) == {"/a", "/timing"}
+    for name in slow.topics:
+        assert fast.topics[name].log_times == slow.topics[name].log_times, name
+        # bit for bit: the texts of the floats
+        assert json.dumps(fast.topics[name].messages) == json.dumps(slow.topics[name].messages)
+    only = mcapread.read_log(path, keep=lambda topic, schema: topic == "/timing")
+    assert set(only.topics) == {"/timing"}
+
+
+def test_a_damaged_chunk_is_still_found_and_skipped(tmp_path):
+    path = tmp_path / "x.mcap"
+    with McapLog(str(path), chunk_size=2048) as log:
+        write = log.add_timing(["a"])
+        for k in range(400):
+            write(k, float(k), [1e-4], 2e-5)
+    data = bytearray(path.read_bytes())
+    middle = len(data) // 2
+    data[middle:middle + 50] = bytes(b ^ 0x5A for b in data[middle:middle + 50])
+    (tmp_path / "d.mcap").write_bytes(bytes(data))
+    damaged = mcapread.read_log(tmp_path / "d.mcap")
+    assert damaged.damage and 0 < len(damaged.topics["/timing"].messages) < 400, damaged.damage
+
+
+def test_the_vectorised_attitude_error_is_the_per_sample_one():
+    rng = np.random.default_rng(5)
+    est = [random_mrp(rng) for _ in range(300)]
+    true = [random_mrp(rng) for _ in range(300)]
+    # every branch of Shepperd's method, a zero error, errors near 180 deg, shadow sets
+    true[:4] = [np.array(v) for v in ([0.9, 0.0, 0.0], [0.0, 0.9, 0.0], [0.0, 0.0, 0.9],
+                                      [0.1, 0.0, 0.0])]
+    est[:4] = [np.zeros(3)] * 4
+    est[4], true[4] = np.array([0.2, -0.1, 0.3]), np.array([0.2, -0.1, 0.3])
+    est[5], true[5] = np.zeros(3), np.array([0.0, 0.0, 0.999])
+    s = np.array([0.3, 0.4, -0.5])
+    est[6], true[6] = s, -s / (s @ s)
+    angle, vec = attitude_error_many(np.array(est), np.array(true))
+    for k in range(len(est)):
+        a, v = attitude_error(est[k], true[k])
+        assert abs(angle[k] - a) <= 1e-12 and np.abs(vec[k] - v).max() <= 1e-12, (k, angle[k], a,
+                                                                                 vec[k], v)
+    assert abs(angle[4]) <= 1e-12 and abs(angle[6]) <= 1e-7 and angle[5] > math.radians(179)
+
+
+@pytest.fixture(scope="module")
+def orbit_fmu(tmp_path_factory):
+    from cosim.runtime.build import build_fmu
+    return build_fmu("OrbitEnvironment", tmp_path_factory.mktemp("fmu"))
+
+
+def test_every_module_of_an_fmu_carries_bytecode_checked_against_its_source(orbit_fmu):
+    tag = importlib.util.cache_from_source("m.py").split(".")[-2]        # e.g. cpython-311
+    with zipfile.ZipFile(orbit_fmu) as z:
+        names = set(z.namelist())
+        sources = [n for n in names if n.startswith("resources/") and n.endswith(".py")]
+        assert len(sources) > 40, len(sources)
+        for name in sources:
+            folder, _, file = name.rpartition("/")
+            pyc = z.read(f"{folder}/__pycache__/{file[:-3]}.{tag}.pyc")
+            assert pyc[:4] == importlib.util.MAGIC_NUMBER, name
+            flags = int.from_bytes(pyc[4:8], "little")
+            assert flags == 0b11, (name, flags)             # hash-based, checked
+            assert pyc[8:16] == importlib.util.source_hash(z.read(name)), name
