@@ -6,6 +6,7 @@ import importlib.util
 import json
 import math
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -108,3 +109,59 @@ def test_every_module_of_an_fmu_carries_bytecode_checked_against_its_source(orbi
             flags = int.from_bytes(pyc[4:8], "little")
             assert flags == 0b11, (name, flags)             # hash-based, checked
             assert pyc[8:16] == importlib.util.source_hash(z.read(name)), name
+
+
+def test_the_lean_writer_writes_the_file_mcaps_writer_writes(tmp_path):
+    rng = np.random.default_rng(6)
+    rows = [(int(rng.integers(0, 3)), int(t), rng.standard_normal(int(rng.integers(1, 60))).tolist())
+            for t in np.sort(rng.integers(0, 10**12, 3000))]
+    rows[100] = (rows[100][0], rows[50][1] - 7, rows[100][2])     # a log time out of order
+    files = []
+    for lean in (True, False):
+        path = tmp_path / f"{lean}.mcap"
+        with McapLog(str(path), chunk_size=8192) as log:
+            assert log.writer._lean                # mcap's internals as this writer knows them
+            log.writer._lean = lean
+            writers = [log.add_timing([f"i{n}"]) for n in range(3)]
+            for channel, t, values in rows:
+                writers[channel](t, t * 1e-9, values[:1], values[-1])
+            log.metadata("m", {"a": "b"})
+        files.append(path.read_bytes())
+    assert files[0] == files[1], (len(files[0]), len(files[1]))
+    log = mcapread.read_log(tmp_path / "True.mcap")
+    assert log.complete and sum(len(t.messages) for t in log.topics.values()) == 3000
+
+
+def test_fmus_of_a_marked_folder_share_one_extraction_kept_between_runs(orbit_fmu, tmp_path):
+    import os
+    import shutil
+
+    from cosim.runtime.fmi import SHARED_EXTRACTION_MARK, FmuInstance
+
+    plain = FmuInstance(orbit_fmu, "plain")
+    folder = plain._dir
+    plain.close()
+    assert not os.path.exists(folder)                 # an FMU elsewhere: extracted, then removed
+    cached = tmp_path / "cache"
+    cached.mkdir()
+    (cached / SHARED_EXTRACTION_MARK).touch()
+    fmu = Path(shutil.copy(orbit_fmu, cached / "OrbitEnvironment.fmu"))
+    a, b = FmuInstance(fmu, "a"), FmuInstance(fmu, "b")
+    try:
+        assert Path(a._dir) == Path(b._dir) == fmu.with_suffix(".unpacked")
+        a.initialize(0.0, 10.0)
+        a.step(0.0, 1.0)
+    finally:
+        a.close()
+        b.close()
+    unpacked = fmu.with_suffix(".unpacked")
+    assert (unpacked / "modelDescription.xml").is_file()          # kept for the next run
+    marker = unpacked / "resources" / "marker"
+    marker.write_text("x")
+    os.utime(fmu, ns=(1, 1))                          # another FMU file: extracted afresh
+    c = FmuInstance(fmu, "c")
+    c.close()
+    assert not marker.exists() and (unpacked / "modelDescription.xml").is_file()
+    assert sorted(p.name for p in cached.iterdir()) == [SHARED_EXTRACTION_MARK,
+                                                        "OrbitEnvironment.fmu",
+                                                        "OrbitEnvironment.unpacked"]

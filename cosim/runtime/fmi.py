@@ -61,6 +61,50 @@ def safe_extract(fmu_path, target):
     return target
 
 
+#: a file in a folder of FMUs that are never rewritten in place (the project's FMU cache,
+#: :mod:`cosim.runtime.fmucache`): their instances share one extraction, kept between runs
+SHARED_EXTRACTION_MARK = ".albedo-cosim-shared-extraction"
+
+
+def _stamp(path):
+    st = os.stat(path)
+    return f"{st.st_size} {st.st_mtime_ns}\n"
+
+
+def shared_extraction(fmu_path):
+    """The folder ``<fmu>.unpacked`` holding the FMU extracted (made once, atomically, and reused
+    while the FMU's size and time are the same) when the FMU lies in a folder marked with
+    :data:`SHARED_EXTRACTION_MARK`; None otherwise. Extracting the five FMUs and removing them
+    took 0.25-0.5 s of every run's start-up."""
+    fmu_path = Path(fmu_path)
+    if not (fmu_path.parent / SHARED_EXTRACTION_MARK).is_file():
+        return None
+    target, stamp = fmu_path.with_suffix(".unpacked"), _stamp(fmu_path)
+    try:
+        if (target / ".stamp").read_text() == stamp:
+            return target
+    except OSError:
+        pass
+    tmp = Path(tempfile.mkdtemp(dir=fmu_path.parent, prefix=f".{fmu_path.stem}.unpacking."))
+    try:
+        safe_extract(fmu_path, tmp)
+        (tmp / ".stamp").write_text(stamp)
+        if target.exists():           # an older FMU's (or another process just made it)
+            old = target.with_name(f".{target.name}.old.{os.getpid()}")
+            try:
+                target.rename(old)
+                shutil.rmtree(old, ignore_errors=True)
+            except OSError:
+                pass
+        tmp.rename(target)
+    except OSError:
+        if not ((target / ".stamp").is_file() and (target / ".stamp").read_text() == stamp):
+            raise
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return target
+
+
 class NotAnFmuError(ValueError):
     """A file named as an FMU is not one (not a zip archive, or no modelDescription.xml)."""
 
@@ -119,7 +163,7 @@ class FmuInstance:
             raise ValueError(f"instance '{name}': {self.path} is not a co-simulation FMU")
         self.model_description = self._view(md)
         self.variables = {v.name: v for v in self.model_description.modelVariables}
-        self._dir = tempfile.mkdtemp(prefix=f"albedo_cosim_{name}_")
+        self._dir, self._owned = None, True
         self._fmu = None
         # life-cycle state: instantiated, initializing, running, error, fatal. After fatal no FMI
         # function may be called at all (pythonfmu's freeInstance then crashes the process).
@@ -127,7 +171,12 @@ class FmuInstance:
         if logging_on:      # the FMU's errors reach _on_log: the project's FMUs need not print them
             os.environ["ALBEDO_COSIM_FMU_STDERR"] = "0"
         try:
-            safe_extract(self.path, self._dir)
+            self._dir = shared_extraction(self.path)
+            if self._dir is None:
+                self._dir = tempfile.mkdtemp(prefix=f"albedo_cosim_{name}_")
+                safe_extract(self.path, self._dir)
+            else:
+                self._owned = False
             self._instantiate(md, logging_on)
             self.state = "instantiated"
         except BaseException:
@@ -319,7 +368,7 @@ class FmuInstance:
             # pythonfmu put this FMU's resources first on sys.path; a copy of pythonfmu lies there
             resources = os.path.join(self._dir, "resources")
             sys.path[:] = [p for p in sys.path if os.path.normpath(p) != os.path.normpath(resources)]
-            if os.path.isdir(self._dir):
+            if self._owned and os.path.isdir(self._dir):
                 shutil.rmtree(self._dir, ignore_errors=True)
         self._dir = None
 

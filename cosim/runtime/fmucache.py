@@ -68,12 +68,27 @@ def project_fmu(model, constellation=None, albedo_map=None, fmi_version=2):
     folder = cache_root() / _key(constellation, albedo_map, fmi_version)
     target = folder / f"{model}.fmu"
     if target.is_file():
+        _mark_shared(folder)
         return target
     folder.mkdir(parents=True, exist_ok=True)
+    _mark_shared(folder)
     with tempfile.TemporaryDirectory(dir=folder, prefix=".build_") as tmp:
         built = build_fmu(model, tmp, constellation, albedo_map, fmi_version)
         shutil.move(str(built), str(target))          # atomic within the folder
     return target
+
+
+def _mark_shared(folder):
+    """Mark the folder: its FMUs are never rewritten in place, so that their instances share
+    one extraction (``NAME.unpacked`` beside each, :func:`cosim.runtime.fmi.shared_extraction`)."""
+    from .fmi import SHARED_EXTRACTION_MARK
+
+    mark = folder / SHARED_EXTRACTION_MARK
+    if not mark.is_file():
+        try:
+            mark.touch()
+        except OSError:                 # a read-only cache: every instance extracts its own
+            pass
 
 
 def is_project_fmu(name):

@@ -22,7 +22,10 @@ killed keeps everything but its last chunk; :meth:`McapLog.finish` writes the su
 import json
 import math
 import os
+import struct
 
+from mcap.opcode import Opcode
+from mcap.records import MessageIndex
 from mcap.writer import CompressionType, Writer
 
 from .validate import unit_of
@@ -95,6 +98,52 @@ def quaternion_of(values):
     return [2 * s1 / (1 + ss), 2 * s2 / (1 + ss), 2 * s3 / (1 + ss), (1 - ss) / (1 + ss)]
 
 
+_MESSAGE_HEAD = struct.Struct("<BQHIQQ")   # opcode, length, channel, sequence, log and publish time
+
+
+class _LeanWriter(Writer):
+    """mcap's Writer with a leaner :meth:`add_message`: the message record packed in one struct
+    call into the open chunk, and the chunk's message index and the file's statistics kept as
+    the Writer keeps them (the file is byte for byte the Writer's: tests/test_fast_paths.py).
+    The Writer builds an object per message and writes each field apart, which took 13-25 us a
+    message, most of the log's cost a step. Needs mcap's Writer internals as of mcap 1.x; where
+    they differ, the Writer's own method is used."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._lean = all(hasattr(self, name) for name in (
+            "_Writer__statistics", "_Writer__chunk_builder", "_Writer__maybe_finalize_chunk")) \
+            and self._Writer__chunk_builder is not None \
+            and hasattr(self._Writer__chunk_builder, "record_writer")
+
+    def add_message(self, channel_id, log_time, data, publish_time, sequence=0):
+        if not self._lean:
+            return super().add_message(channel_id, log_time, data, publish_time, sequence)
+        stats = self._Writer__statistics
+        if stats.message_count == 0 or log_time < stats.message_start_time:
+            stats.message_start_time = log_time
+        if log_time > stats.message_end_time:
+            stats.message_end_time = log_time
+        stats.channel_message_counts[channel_id] += 1
+        stats.message_count += 1
+        chunk = self._Writer__chunk_builder
+        if chunk.num_messages == 0 or log_time < chunk.message_start_time:
+            chunk.message_start_time = log_time
+        if log_time > chunk.message_end_time:
+            chunk.message_end_time = log_time
+        index = chunk.message_indices.get(channel_id)
+        if index is None:
+            index = chunk.message_indices[channel_id] = MessageIndex(channel_id=channel_id,
+                                                                     records=[])
+        buffer = chunk.record_writer._buffer
+        index.records.append((log_time, buffer.tell()))
+        chunk.num_messages += 1
+        buffer.write(_MESSAGE_HEAD.pack(Opcode.MESSAGE, 22 + len(data), channel_id, sequence,
+                                        log_time, publish_time))
+        buffer.write(data)
+        self._Writer__maybe_finalize_chunk()
+
+
 class _WriteThrough:
     """A file the mcap Writer writes to, passing every write straight to the OS (no buffer that a
     killed process could lose). The Writer wraps raw files in a buffer of its own, so it is given
@@ -138,7 +187,7 @@ class McapLog:
         self.path = path
         # each chunk goes to the OS as soon as the writer emits it
         self._file = _WriteThrough(path)
-        self.writer = Writer(self._file, chunk_size=chunk_size, compression=compression)
+        self.writer = _LeanWriter(self._file, chunk_size=chunk_size, compression=compression)
         self.writer.start(profile="", library="albedo-cosim")
         self.channels = {}
         self.messages = 0
