@@ -1,16 +1,22 @@
 """The whole run as the user waits for it, against Basilisk's albedo module alone.
 
     ALBEDO_COSIM_DATA=../shared/data/albedo python benchmarks/bench_user_run.py [--stop-time 6000]
+        [--baseline ../main]
 
 Times ``albedo-cosim run paper-attitude-ar --stop-time S`` as a subprocess from start to exit
-(interpreter start, FMU instantiation, the CERES map read, every step, the MCAP log), with the FMUs
-already in the cache (a first run after a change also builds them: that time is printed apart),
-and Basilisk's albedo module alone for the same 24 photodiodes over the same number of 1-s steps
-(measured over 300 steps and scaled), in the same run of this script. Target: >= 10x.
+(interpreter start, FMU instantiation, the CERES map read, every step, the MCAP log, the summary
+read back), with the FMUs already in the cache (a first run after a change also builds them: that
+time is printed apart), and Basilisk's albedo module alone for the same 24 photodiodes over the
+same number of 1-s steps (measured over 300 steps and scaled), in the same run of this script.
+Also the start-up (the same command with ``--stop-time 1``, best of 3) and the in-process step
+(the run's own ms/step line). ``--baseline DIR``: the same for another checkout with its own
+``.venv`` (e.g. main), its runs alternating with these. The children run without
+PYTHONDONTWRITEBYTECODE (a user's default: Python keeps its bytecode). Target: >= 20x.
 """
 
 import argparse
 import os
+import re
 import subprocess
 import sys
 import tempfile
@@ -23,38 +29,70 @@ sys.path.insert(0, str(HERE))
 from bench_master import basilisk_step       # noqa: E402
 
 
-def user_run(stop_time, out):
-    command = [sys.executable, "-m", "cosim.cli", "run", "paper-attitude-ar", "--out", str(out),
+def user_run(python, stop_time, out, cwd=None):
+    """(seconds from start to exit, the run's own ms per step) of one run."""
+    command = [str(python), "-m", "cosim.cli", "run", "paper-attitude-ar", "--out", str(out),
                "--force", "--stop-time", str(stop_time)]
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     t0 = time.perf_counter()
-    done = subprocess.run(command, capture_output=True, text=True)
+    done = subprocess.run(command, capture_output=True, text=True, cwd=cwd, env=env)
     seconds = time.perf_counter() - t0
     if done.returncode != 0:
         raise SystemExit(f"the run failed: {done.stderr}")
-    return seconds
+    step = re.search(r"([0-9.]+) ms/step", done.stderr)
+    return seconds, float(step.group(1)) if step else float("nan")
+
+
+def measure(checkouts, stop_time, repeats):
+    """{label: {"first", "runs", "steps", "startups"}}, the checkouts' runs alternating."""
+    rows = {label: {"runs": [], "steps": [], "startups": []} for label in checkouts}
+    with tempfile.TemporaryDirectory() as folder:
+        out = Path(folder) / "run.mcap"
+        for label, (python, cwd) in checkouts.items():
+            rows[label]["first"] = user_run(python, 10.0, out, cwd)[0]   # fills the FMU cache
+        for _ in range(repeats):
+            for label, (python, cwd) in checkouts.items():
+                seconds, step = user_run(python, stop_time, out, cwd)
+                rows[label]["runs"].append(seconds)
+                rows[label]["steps"].append(step)
+        for _ in range(3):
+            for label, (python, cwd) in checkouts.items():
+                rows[label]["startups"].append(user_run(python, 1.0, out, cwd)[0])
+    return rows
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--stop-time", type=float, default=6000.0)
+    parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument("--baseline", type=Path, help="another checkout with its .venv")
     args = parser.parse_args()
     if not os.environ.get("ALBEDO_COSIM_DATA"):
         raise SystemExit("set ALBEDO_COSIM_DATA to the folder of the CERES maps")
-    with tempfile.TemporaryDirectory() as folder:
-        out = Path(folder) / "run.mcap"
-        first = user_run(10.0, out)             # builds the FMUs into the cache if needed
-        ours = [user_run(args.stop_time, out) for _ in range(2)]
+    checkouts = {"this checkout": (sys.executable, None)}
+    if args.baseline:
+        checkouts[f"baseline {args.baseline}"] = (args.baseline.resolve() / ".venv" / "bin" / "python",
+                                                  args.baseline.resolve())
+    rows = measure(checkouts, args.stop_time, args.repeats)
     basilisk = basilisk_step()
     steps = int(args.stop_time)
-    print(f"first short run (FMU cache filled if it was empty): {first:.1f} s")
-    print(f"albedo-cosim run paper-attitude-ar --stop-time {args.stop_time:g}: "
-          f"{min(ours):.1f} s (runs: {', '.join(f'{s:.1f}' for s in ours)})")
+    for label, row in rows.items():
+        best = min(row["runs"])
+        print(f"{label}:")
+        print(f"  first short run (FMU cache filled if it was empty): {row['first']:.1f} s")
+        print(f"  albedo-cosim run paper-attitude-ar --stop-time {args.stop_time:g}: {best:.2f} s "
+              f"(runs: {', '.join(f'{s:.2f}' for s in row['runs'])})")
+        print(f"  in-process step (the run's own line): {min(row['steps']):.3f} ms "
+              f"(runs: {', '.join(f'{s:.3f}' for s in row['steps'])})")
+        print(f"  start-up, --stop-time 1 from start to exit: {min(row['startups']):.2f} s "
+              f"(runs: {', '.join(f'{s:.2f}' for s in row['startups'])})")
+        if basilisk is not None:
+            print(f"  ratio: {basilisk * steps / best:.1f}x Basilisk (target >= 20x)")
     if basilisk is None:
         print("Basilisk or the CERES data not at hand: no comparison")
         return
     print(f"Basilisk's albedo module alone, 24 photodiodes, {steps} steps: {basilisk * steps:.1f} s "
           f"({basilisk * 1e3:.2f} ms/step)")
-    print(f"ratio: {basilisk * steps / min(ours):.1f}x (target >= 10x)")
 
 
 if __name__ == "__main__":

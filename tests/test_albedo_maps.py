@@ -274,7 +274,7 @@ def _no_parse(path):
 def test_a_map_is_parsed_once_then_read_from_its_binary_copy(tmp_path, monkeypatch):
     name = "Earth_ALB_2018_CERES_Clear_1x1.csv"
     first = AlbedoMap.from_file(name)
-    cached = catalog.cache_dir() / "parsed" / f"{catalog.CATALOG[name][0]}.npy"
+    cached = catalog.cache_dir() / "parsed" / f"{catalog.CATALOG[name][0]}.npz"
     assert cached.is_file()
     monkeypatch.setattr(maps, "_parse_csv", _no_parse)
     second = AlbedoMap.from_file(name)
@@ -293,11 +293,11 @@ def test_a_map_is_parsed_once_then_read_from_its_binary_copy(tmp_path, monkeypat
 def test_a_broken_or_unwritable_binary_copy_only_means_parsing_again(tmp_path, monkeypatch):
     name = "earthReflectivityMean_1p25x1.dat"
     first = AlbedoMap.from_file(name)
-    cached = catalog.cache_dir() / "parsed" / f"{catalog.CATALOG[name][0]}.npy"
+    cached = catalog.cache_dir() / "parsed" / f"{catalog.CATALOG[name][0]}.npz"
     cached.write_bytes(b"\x93NUMPY broken")
     again = AlbedoMap.from_file(name)
     assert np.array_equal(again.albedo, first.albedo, equal_nan=True)
-    assert np.load(cached).shape == (288, 180)                     # written anew
+    assert np.load(cached)["grid"].shape == (288, 180)             # written anew
     blocker = tmp_path / "a_file"
     blocker.write_text("")
     monkeypatch.setenv("XDG_DATA_HOME", str(blocker / "xdg"))      # no folder can be made there

@@ -165,3 +165,41 @@ def test_fmus_of_a_marked_folder_share_one_extraction_kept_between_runs(orbit_fm
     assert sorted(p.name for p in cached.iterdir()) == [SHARED_EXTRACTION_MARK,
                                                         "OrbitEnvironment.fmu",
                                                         "OrbitEnvironment.unpacked"]
+
+
+def test_arrays_are_computed_once_then_read_and_a_bad_file_computed_again(tmp_path):
+    from fmus.common.arraycache import cached_arrays
+
+    calls = []
+
+    def compute():
+        calls.append(1)
+        return {"a": np.arange(6.0).reshape(2, 3), "b": np.array([[1, 2, 3]])}
+
+    path = tmp_path / "c" / "x.npz"
+    first = cached_arrays(path, compute)
+    again = cached_arrays(path, compute)
+    assert len(calls) == 1 and all(np.array_equal(first[k], again[k]) for k in first)
+    cached_arrays(path, compute, valid=lambda arrays: False)       # refused: computed again
+    path.write_bytes(b"PK broken")
+    assert np.array_equal(cached_arrays(path, compute)["a"], first["a"]) and len(calls) == 3
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    assert np.array_equal(cached_arrays(blocker / "x.npz", compute)["b"], first["b"])
+    assert len(calls) == 4
+
+
+def test_the_igrf_synthesis_read_from_disk_is_the_one_built(tmp_path, monkeypatch):
+    from fmus.orbit_env import igrf
+
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path))
+    igrf._synthesis_matrix.cache_clear()
+    built = igrf.Igrf()
+    assert list((tmp_path / "albedo-cosim" / "igrf").glob("synthesis-*.npz"))
+    igrf._synthesis_matrix.cache_clear()
+    monkeypatch.setattr(igrf, "_build_synthesis", lambda *a: (_ for _ in ()).throw(
+        AssertionError("built again")))
+    read = igrf.Igrf()
+    igrf._synthesis_matrix.cache_clear()
+    assert np.array_equal(read._synthesis, built._synthesis)
+    assert np.array_equal(read._exps, built._exps) and read._exps.dtype == built._exps.dtype

@@ -12,7 +12,7 @@ ones Basilisk distributes (``supportData/AlbedoData``, ISC licence; the data are
 and TES products); ``ALBEDO_COSIM_DATA_URL`` replaces the download base address (a mirror, or a
 ``file://`` folder).
 
-A text map (CSV or TOMS) is parsed once: :func:`parsed_grid` keeps the parsed grid as a ``.npy``
+A text map (CSV or TOMS) is parsed once: :func:`parsed_grid` keeps the parsed grid as a ``.npz``
 file named by the text file's SHA-256 in ``parsed/`` under the cache folder, and a later read of the
 same content (any path) loads that instead (about 0.5 ms against 40-70 ms for the 1x1 CSV). A
 cache that cannot be written or read is passed over: the file is parsed as before.
@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..common.arraycache import cached_arrays, user_folder
 from ..common.errors import ConfigError
 
 ENV_FOLDER = "ALBEDO_COSIM_DATA"
@@ -74,9 +75,7 @@ class MissingMapError(DataError):
 
 def cache_dir():
     """The user's cache folder for albedo maps (not created here)."""
-    base = os.environ.get("XDG_DATA_HOME") or os.path.join(os.path.expanduser("~"), ".local",
-                                                           "share")
-    return Path(base) / "albedo-cosim" / "albedo"
+    return user_folder("albedo")
 
 
 def sha256(path):
@@ -93,29 +92,17 @@ def parsed_grid(path, parse):
     as they are and nothing is cached for them."""
     path = Path(path)
     try:
-        cached = cache_dir() / "parsed" / f"{sha256(path)}.npy"
+        cached = cache_dir() / "parsed" / f"{sha256(path)}.npz"
     except OSError:
         return parse(path)            # unreadable: the parser says so
-    try:
-        grid = np.load(cached, allow_pickle=False)
-        if grid.ndim == 2 and grid.dtype == np.float64 and grid.size:
-            return grid
-    except (OSError, ValueError, EOFError):
-        pass
-    grid = parse(path)
-    try:
-        cached.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=cached.parent, prefix=f".{cached.stem}.", suffix=".npy")
-        try:
-            with os.fdopen(fd, "wb") as out:
-                np.save(out, np.ascontiguousarray(grid, dtype=np.float64), allow_pickle=False)
-            os.replace(tmp, cached)
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-    except OSError:
-        pass                          # a read-only cache: parsed again next time
-    return grid
+
+    def read(arrays):
+        grid = arrays.get("grid")
+        return grid is not None and grid.ndim == 2 and grid.dtype == np.float64 and grid.size > 0
+
+    return cached_arrays(cached, lambda: {"grid": np.ascontiguousarray(parse(path),
+                                                                        dtype=np.float64)},
+                         read)["grid"]
 
 
 def _check(path, name):

@@ -16,14 +16,17 @@ At each point the cost is the 560 monomials x^i y^j z^k (i + j + k <= 13), and t
 products, with no trigonometric function. The monomial coefficients are built exactly once.
 """
 
+import hashlib
 import math
 import os
 from functools import lru_cache
+from pathlib import Path
 
 import numpy as np
 from numpy.polynomial import legendre as npleg
 from numpy.polynomial import polynomial as nppoly
 
+from ..common.arraycache import cached_arrays, user_folder
 from ..common.constants import NANOTESLA, R_IGRF
 from ..common.errors import ConfigError, StepError
 from ..common.utc import julian_day_number
@@ -94,12 +97,43 @@ def _harmonic_polynomials(n, m):
     return cos_part, sin_part
 
 
+def _source_digest():
+    """SHA-256 of this module's source, read at import (an FMU's extraction folder may be gone
+    later); None if it cannot be read."""
+    try:
+        return hashlib.sha256(Path(__file__).read_bytes()).hexdigest()
+    except OSError:
+        return None
+
+
+_SOURCE_DIGEST = _source_digest()
+
+
 @lru_cache(maxsize=4)
 def _synthesis_matrix(n_max, terms):
-    """(4 M, 2 K) map from [g; h] to the monomial coefficients of [-grad_x, -grad_y, -grad_z, (2n+1) H].
+    """(4 M, 2 K) map from [g; h] to the monomial coefficients of [-grad_x, -grad_y, -grad_z, (2n+1) H],
+    and the monomials' exponents (M, 3).
 
-    ``terms``: tuple of (n, m) in coefficient order. Built once per process (cached).
+    ``terms``: tuple of (n, m) in coefficient order. Built once per process, and kept on disk
+    (:mod:`fmus.common.arraycache`) under a digest of ``n_max``, ``terms`` and this module's
+    source: building it took 0.08-0.15 s of every run's start-up.
     """
+    if _SOURCE_DIGEST is None:
+        matrix, monomials = _build_synthesis(n_max, terms)
+        return matrix, [tuple(e) for e in monomials.tolist()]
+    digest = hashlib.sha256(repr((n_max, terms, _SOURCE_DIGEST)).encode())
+    path = user_folder("igrf") / f"synthesis-{digest.hexdigest()[:20]}.npz"
+
+    def valid(arrays):
+        return {"matrix", "monomials"} <= set(arrays) and arrays["matrix"].shape[1] == 2 * len(terms)
+
+    arrays = cached_arrays(path, lambda: dict(zip(("matrix", "monomials"),
+                                                   _build_synthesis(n_max, terms))), valid)
+    return arrays["matrix"], [tuple(e) for e in arrays["monomials"].tolist()]
+
+
+def _build_synthesis(n_max, terms):
+    """(the synthesis matrix, the monomials (M, 3)) of :func:`_synthesis_matrix`."""
     monos = _monomials(n_max)
     index = {e: i for i, e in enumerate(monos)}
     n_mono, k = len(monos), len(terms)
@@ -117,7 +151,7 @@ def _synthesis_matrix(n_max, terms):
                     out[1, index[(i, j - 1, l)], c] -= j * value
                 if l:
                     out[2, index[(i, j, l - 1)], c] -= l * value
-    return out.reshape(4 * n_mono, 2 * k), monos
+    return out.reshape(4 * n_mono, 2 * k), np.array(monos, dtype=np.int64).reshape(-1, 3)
 
 
 class Igrf:
