@@ -263,15 +263,22 @@ def _cmd_plot(args):
     return 0
 
 
-def _cmd_export_ssp(args):
+def _export_target(args):
+    """(scenario with the command's overrides, its checked OutputFile) of an export command."""
     from .runtime.outputs import OutputFile
     from .runtime.scenario import apply_overrides, load
-    from .runtime.ssp import export_ssp
     from .runtime.validate import input_files
 
     sc = apply_overrides(load(args.scenario, seed=args.seed, stop_time=args.stop_time), args.set)
     out = OutputFile(args.out, force=args.force, inputs=input_files(sc))
     out.check()
+    return sc, out
+
+
+def _cmd_export_ssp(args):
+    from .runtime.ssp import export_ssp
+
+    sc, out = _export_target(args)
     export_ssp(sc, out, say=lambda line: print(line, file=sys.stderr))
     print(f"wrote {out.final} ({len(sc.instances)} components, "
           f"{out.final.stat().st_size / 1024:.0f} KiB)")
@@ -279,16 +286,12 @@ def _cmd_export_ssp(args):
 
 
 def _cmd_export_fmu(args):
-    from .runtime.outputs import OutputError, OutputFile
-    from .runtime.scenario import apply_overrides, load
+    from .runtime.outputs import OutputError
     from .runtime.system_fmu import export_fmu
-    from .runtime.validate import input_files
 
     if not args.out.endswith(".fmu"):
         raise OutputError(f"--out {args.out} must end in .fmu")
-    sc = apply_overrides(load(args.scenario, seed=args.seed, stop_time=args.stop_time), args.set)
-    out = OutputFile(args.out, force=args.force, inputs=input_files(sc))
-    out.check()
+    sc, out = _export_target(args)
     export_fmu(sc, out, say=lambda line: print(line, file=sys.stderr))
     print(f"wrote {out.final} ({len(sc.instances)} instances: {', '.join(sc.instances)}; "
           f"{out.final.stat().st_size / 1024:.0f} KiB)")
