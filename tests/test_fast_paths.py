@@ -162,9 +162,11 @@ def test_fmus_of_a_marked_folder_share_one_extraction_kept_between_runs(orbit_fm
     c = FmuInstance(fmu, "c")
     c.close()
     assert not marker.exists() and (unpacked / "modelDescription.xml").is_file()
-    assert sorted(p.name for p in cached.iterdir()) == [SHARED_EXTRACTION_MARK,
-                                                        "OrbitEnvironment.fmu",
-                                                        "OrbitEnvironment.unpacked"]
+    names = sorted(p.name for p in cached.iterdir())
+    # the old extraction is set aside (a run elsewhere may still be using it), never removed
+    assert [n for n in names if not n.startswith(".OrbitEnvironment.unpacked.old.")] == \
+        [SHARED_EXTRACTION_MARK, "OrbitEnvironment.fmu", "OrbitEnvironment.unpacked"], names
+    assert (cached / next(n for n in names if ".old." in n) / "x" / "resources" / "marker").is_file()
 
 
 def test_arrays_are_computed_once_then_read_and_a_bad_file_computed_again(tmp_path):

@@ -80,29 +80,36 @@ def shared_extraction(fmu_path):
     if not (fmu_path.parent / SHARED_EXTRACTION_MARK).is_file():
         return None
     target, stamp = fmu_path.with_suffix(".unpacked"), _stamp(fmu_path)
-    try:
-        if (target / ".stamp").read_text() == stamp:
-            return target
-    except OSError:
-        pass
+    if _stamped(target, stamp):
+        return target
     tmp = Path(tempfile.mkdtemp(dir=fmu_path.parent, prefix=f".{fmu_path.stem}.unpacking."))
     try:
         safe_extract(fmu_path, tmp)
         (tmp / ".stamp").write_text(stamp)
-        if target.exists():           # an older FMU's (or another process just made it)
-            old = target.with_name(f".{target.name}.old.{os.getpid()}")
+        if _stamped(target, stamp):   # another process (a second worker) made it meanwhile
+            return target
+        if target.exists():           # an older FMU's: set aside, never removed (a run may use it)
             try:
-                target.rename(old)
-                shutil.rmtree(old, ignore_errors=True)
+                target.rename(Path(tempfile.mkdtemp(dir=fmu_path.parent,
+                                                    prefix=f".{target.name}.old.")) / "x")
             except OSError:
                 pass
-        tmp.rename(target)
-    except OSError:
-        if not ((target / ".stamp").is_file() and (target / ".stamp").read_text() == stamp):
-            raise
+        try:
+            tmp.rename(target)
+        except OSError:
+            if not _stamped(target, stamp):
+                raise
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return target
+
+
+def _stamped(folder, stamp):
+    """True if ``folder`` is an extraction of the FMU file whose stamp is ``stamp``."""
+    try:
+        return (folder / ".stamp").read_text() == stamp
+    except OSError:
+        return False
 
 
 class NotAnFmuError(ValueError):
