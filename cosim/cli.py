@@ -159,9 +159,10 @@ def _cmd_run(args):
         return 2
     progress.done()
     print(f"{sc.name}: {summary.steps} steps of {sc.step_size:g} s; wrote {summary.path}")
-    from .analysis.evaluate import summary_lines
+    from .analysis.evaluate import SUMMARY_MODELS, summary_lines
     from .runtime.mcapread import read_log
-    for line in summary_lines(read_log(summary.path)):
+    log = read_log(summary.path, keep=lambda topic, schema: schema.split(".")[-1] in SUMMARY_MODELS)
+    for line in summary_lines(log):
         print(line)
     print(f"({summary.seconds:.1f} s, {summary.loop_seconds / max(1, summary.steps) * 1e3:.2f} "
           f"ms/step after {summary.seconds - summary.loop_seconds:.1f} s of set-up)", file=sys.stderr)
@@ -208,6 +209,8 @@ def _cmd_inspect(args):
     from .runtime import inspection
 
     target = Path(args.file)
+    if args.timing:
+        return inspection.timing(target)
     if target.suffix == ".fmu" or (target.is_file() and inspection.is_fmu(target)):
         return inspection.fmu(target)
     if target.suffix == ".toml" or (not target.exists() and not target.suffix):
@@ -479,6 +482,9 @@ def _add_inspect(sub):
                        "an FMU or a scenario (parameters with units, defaults, allowed values)")
     p.add_argument("file", metavar="FILE", help="an .mcap log, an .fmu file, or a scenario "
                    "(a .toml file or a built-in name)")
+    p.add_argument("--timing", action="store_true", help="of a log: each instance's doStep wall "
+                   "time and the master's (mean, p50, p99 per step) and their share of the "
+                   "stepping loop, from its /timing topic")
     p.set_defaults(func=_cmd_inspect)
 
 

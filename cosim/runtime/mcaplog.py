@@ -6,6 +6,11 @@
   property per output, its description starting with the unit in brackets.
 - ``/tf``: ``foxglove.FrameTransform`` messages (JSON) for the frames named in the scenario's
   ``[log] tf`` (``B`` the truth body frame, ``B_est`` the estimate), each relative to ``N``.
+- ``/timing``: one JSON message a step (log time: the end of the step), each instance's fmi2DoStep
+  (fmi3DoStep) wall time [s] under its instance name and ``master`` [s] for the rest of the step
+  (setting inputs, reading outputs, the log record, this message of the step before), so that
+  the values of a message add up to the step's wall time. ``albedo-cosim inspect --timing LOG``
+  summarises it.
 - Log and publish times are UTC nanoseconds since the Unix epoch: epoch + k h, from the step index.
 - A metadata record ``albedo-cosim`` holds the scenario text, the package versions, the seeds and
   what the master decided (execution order, delayed connections, map fall-backs).
@@ -17,7 +22,10 @@ killed keeps everything but its last chunk; :meth:`McapLog.finish` writes the su
 import json
 import math
 import os
+import struct
 
+from mcap.opcode import Opcode
+from mcap.records import MessageIndex
 from mcap.writer import CompressionType, Writer
 
 from .validate import unit_of
@@ -90,6 +98,52 @@ def quaternion_of(values):
     return [2 * s1 / (1 + ss), 2 * s2 / (1 + ss), 2 * s3 / (1 + ss), (1 - ss) / (1 + ss)]
 
 
+_MESSAGE_HEAD = struct.Struct("<BQHIQQ")   # opcode, length, channel, sequence, log and publish time
+
+
+class _LeanWriter(Writer):
+    """mcap's Writer with a leaner :meth:`add_message`: the message record packed in one struct
+    call into the open chunk, and the chunk's message index and the file's statistics kept as
+    the Writer keeps them (the file is byte for byte the Writer's: tests/test_fast_paths.py).
+    The Writer builds an object per message and writes each field apart, which took 13-25 us a
+    message, most of the log's cost a step. Needs mcap's Writer internals as of mcap 1.x; where
+    they differ, the Writer's own method is used."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._lean = all(hasattr(self, name) for name in (
+            "_Writer__statistics", "_Writer__chunk_builder", "_Writer__maybe_finalize_chunk")) \
+            and self._Writer__chunk_builder is not None \
+            and hasattr(self._Writer__chunk_builder, "record_writer")
+
+    def add_message(self, channel_id, log_time, data, publish_time, sequence=0):
+        if not self._lean:
+            return super().add_message(channel_id, log_time, data, publish_time, sequence)
+        stats = self._Writer__statistics
+        if stats.message_count == 0 or log_time < stats.message_start_time:
+            stats.message_start_time = log_time
+        if log_time > stats.message_end_time:
+            stats.message_end_time = log_time
+        stats.channel_message_counts[channel_id] += 1
+        stats.message_count += 1
+        chunk = self._Writer__chunk_builder
+        if chunk.num_messages == 0 or log_time < chunk.message_start_time:
+            chunk.message_start_time = log_time
+        if log_time > chunk.message_end_time:
+            chunk.message_end_time = log_time
+        index = chunk.message_indices.get(channel_id)
+        if index is None:
+            index = chunk.message_indices[channel_id] = MessageIndex(channel_id=channel_id,
+                                                                     records=[])
+        buffer = chunk.record_writer._buffer
+        index.records.append((log_time, buffer.tell()))
+        chunk.num_messages += 1
+        buffer.write(_MESSAGE_HEAD.pack(Opcode.MESSAGE, 22 + len(data), channel_id, sequence,
+                                        log_time, publish_time))
+        buffer.write(data)
+        self._Writer__maybe_finalize_chunk()
+
+
 class _WriteThrough:
     """A file the mcap Writer writes to, passing every write straight to the OS (no buffer that a
     killed process could lose). The Writer wraps raw files in a buffer of its own, so it is given
@@ -133,11 +187,11 @@ class McapLog:
         self.path = path
         # each chunk goes to the OS as soon as the writer emits it
         self._file = _WriteThrough(path)
-        self.writer = Writer(self._file, chunk_size=chunk_size, compression=compression)
+        self.writer = _LeanWriter(self._file, chunk_size=chunk_size, compression=compression)
         self.writer.start(profile="", library="albedo-cosim")
         self.channels = {}
         self.messages = 0
-        self._tf_channel = None
+        self._tf_channel = self._timing_channel = None
         self._finished = False
 
     def add_instance(self, name, model_description):
@@ -156,6 +210,28 @@ class McapLog:
                                                 data=json.dumps(FRAME_TRANSFORM_SCHEMA).encode())
         self._tf_channel = self.writer.register_channel(topic="/tf", message_encoding="json",
                                                         schema_id=schema_id)
+
+    def add_timing(self, names):
+        """The ``/timing`` topic for the instances ``names`` (in execution order)."""
+        props = {"time": {"type": "number", "description": "[s] simulation time at the end of the step"}}
+        for name in names:
+            props[name] = {"type": "number", "description": f"[s] wall time of {name}'s doStep"}
+        props["master"] = {"type": "number", "description": "[s] wall time of the rest of the step"}
+        schema = {"title": "albedo_cosim.StepTiming", "type": "object", "properties": props,
+                  "required": list(props)}
+        schema_id = self.writer.register_schema(name=schema["title"], encoding="jsonschema",
+                                                data=json.dumps(schema).encode())
+        self._timing_channel = self.writer.register_channel(topic="/timing", message_encoding="json",
+                                                            schema_id=schema_id)
+        keys = ["time", *names, "master"]
+        add, dumps, channel = self.writer.add_message, _dumps, self._timing_channel
+
+        def write_timing(log_time_ns, t, seconds, master):
+            """One /timing message: ``seconds`` the instances' doStep times, in ``names`` order."""
+            add(channel, log_time=log_time_ns, publish_time=log_time_ns,
+                data=dumps(dict(zip(keys, (t, *seconds, master)))))
+            self.messages += 1
+        return write_timing
 
     def write(self, name, log_time_ns, payload):
         """One message on ``/<name>``; ``payload`` is a dict (JSON-serialisable)."""

@@ -11,15 +11,22 @@ Every file found or fetched is checked against its pinned SHA-256 before use. Th
 ones Basilisk distributes (``supportData/AlbedoData``, ISC licence; the data are NASA's CERES, TOMS
 and TES products); ``ALBEDO_COSIM_DATA_URL`` replaces the download base address (a mirror, or a
 ``file://`` folder).
+
+A text map (CSV or TOMS) is parsed once: :func:`parsed_grid` keeps the parsed grid as a ``.npz``
+file named by the text file's SHA-256 in ``parsed/`` under the cache folder, and a later read of the
+same content (any path) loads that instead (about 0.5 ms against 40-70 ms for the 1x1 CSV). A
+cache that cannot be written or read is passed over: the file is parsed as before.
 """
 
 import hashlib
 import os
 import shutil
 import tempfile
-import urllib.request
 from pathlib import Path
 
+import numpy as np
+
+from ..common.arraycache import cached_arrays, user_folder
 from ..common.errors import ConfigError
 
 ENV_FOLDER = "ALBEDO_COSIM_DATA"
@@ -68,9 +75,7 @@ class MissingMapError(DataError):
 
 def cache_dir():
     """The user's cache folder for albedo maps (not created here)."""
-    base = os.environ.get("XDG_DATA_HOME") or os.path.join(os.path.expanduser("~"), ".local",
-                                                           "share")
-    return Path(base) / "albedo-cosim" / "albedo"
+    return user_folder("albedo")
 
 
 def sha256(path):
@@ -79,6 +84,25 @@ def sha256(path):
         for block in iter(lambda: f.read(1 << 20), b""):
             digest.update(block)
     return digest.hexdigest()
+
+
+def parsed_grid(path, parse):
+    """The 2-D float array ``parse(path)`` gives for the file ``path``, from the cache when a file
+    of the same SHA-256 was parsed before (see the module's text). Errors of ``parse`` are raised
+    as they are and nothing is cached for them."""
+    path = Path(path)
+    try:
+        cached = cache_dir() / "parsed" / f"{sha256(path)}.npz"
+    except OSError:
+        return parse(path)            # unreadable: the parser says so
+
+    def read(arrays):
+        grid = arrays.get("grid")
+        return grid is not None and grid.ndim == 2 and grid.dtype == np.float64 and grid.size > 0
+
+    return cached_arrays(cached, lambda: {"grid": np.ascontiguousarray(parse(path),
+                                                                        dtype=np.float64)},
+                         read)["grid"]
 
 
 def _check(path, name):
@@ -142,6 +166,8 @@ def fetch(name, base_url=None, timeout=60.0):
             raise
     if found is not None:
         return found
+    import urllib.request
+
     url = (base_url or os.environ.get(ENV_URL) or DEFAULT_URL).rstrip("/") + "/" + name
     target = cache_dir()
     target.mkdir(parents=True, exist_ok=True)
