@@ -10,8 +10,12 @@
 - A metadata record ``albedo-cosim`` holds the scenario text, the package versions, the seeds and
   what the master decided (execution order, delayed connections, map fall-backs).
 
+- ``/scene`` and ``/<filter>/attitude_error``: the review scene (:mod:`cosim.runtime.scene`).
+- Attachments ``albedo-cosim-checkpoint``: the run's checkpoints (:mod:`cosim.runtime.checkpoint`).
+
 Chunks are small (64 KiB by default) and written straight to an unbuffered file, so a run that is
-killed keeps everything but its last chunk; :meth:`McapLog.finish` writes the summary.
+killed keeps everything but its last chunk; :meth:`McapLog.flush` finishes a chunk early (before a
+checkpoint); :meth:`McapLog.finish` writes the summary.
 """
 
 import json
@@ -136,6 +140,7 @@ class McapLog:
         self.writer = Writer(self._file, chunk_size=chunk_size, compression=compression)
         self.writer.start(profile="", library="albedo-cosim")
         self.channels = {}
+        self.topics = {}                # topic -> channel id, for the topics of add_channel
         self.messages = 0
         self._tf_channel = None
         self._finished = False
@@ -156,6 +161,43 @@ class McapLog:
                                                 data=json.dumps(FRAME_TRANSFORM_SCHEMA).encode())
         self._tf_channel = self.writer.register_channel(topic="/tf", message_encoding="json",
                                                         schema_id=schema_id)
+
+    def add_channel(self, topic, schema_name, schema):
+        """A JSON topic of its own (not an instance's): ``schema`` is its JSON Schema."""
+        schema_id = self.writer.register_schema(name=schema_name, encoding="jsonschema",
+                                                data=json.dumps(schema).encode())
+        self.topics[topic] = self.writer.register_channel(topic=topic, message_encoding="json",
+                                                          schema_id=schema_id)
+
+    def write_topic(self, topic, log_time_ns, payload):
+        """One message on a topic of :meth:`add_channel`."""
+        self.writer.add_message(self.topics[topic], log_time=log_time_ns,
+                                publish_time=log_time_ns, data=_dumps(payload))
+        self.messages += 1
+
+    def channel_ids(self):
+        """{topic: channel id} of every topic registered so far."""
+        out = {f"/{name}": channel for name, (channel, _) in self.channels.items()}
+        if self._tf_channel is not None:
+            out["/tf"] = self._tf_channel
+        out.update(self.topics)
+        return out
+
+    def write_raw(self, channel_id, log_time_ns, data):
+        """One message whose bytes are given (copied from another log, unchanged)."""
+        self.writer.add_message(channel_id, log_time=log_time_ns, publish_time=log_time_ns,
+                                data=data)
+        self.messages += 1
+
+    def flush(self):
+        """Finish the chunk in progress and pass it to the OS: a process killed after this keeps
+        every message written so far (Writer.flush, in mcap 1.6)."""
+        self.writer.flush()
+
+    def attach(self, name, log_time_ns, media_type, data):
+        """An MCAP attachment record (outside the chunks), written to the OS at once."""
+        self.writer.add_attachment(create_time=log_time_ns, log_time=log_time_ns, name=name,
+                                   media_type=media_type, data=data)
 
     def write(self, name, log_time_ns, payload):
         """One message on ``/<name>``; ``payload`` is a dict (JSON-serialisable)."""

@@ -9,7 +9,7 @@ from io import BytesIO
 import numpy as np
 from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
-from mcap.records import Channel, Chunk, DataEnd, Footer, Message, Metadata, Schema
+from mcap.records import Attachment, Channel, Chunk, DataEnd, Footer, Message, Metadata, Schema
 from mcap.stream_reader import breakup_chunk
 
 
@@ -30,6 +30,7 @@ class LogData:
     metadata: dict                      # name -> {key: value}
     problem: str = ""                   # why reading stopped early, for an incomplete file
     damage: list = field(default_factory=list)      # where a damaged file lost what, one line each
+    attachments: list = field(default_factory=list)  # mcap Attachment records (checkpoints ...)
 
     def instance(self, name):
         """Signals of ``/<name>`` as numpy arrays: {'log_time_ns': ..., 'time': ..., key: ...}
@@ -88,7 +89,7 @@ _MAGIC = b"\x89MCAP0\r\n"
 #: opcode -> the mcap record class read from a record's body (the others are skipped)
 _RECORDS = {Opcode.SCHEMA: Schema, Opcode.CHANNEL: Channel, Opcode.MESSAGE: Message,
             Opcode.CHUNK: Chunk, Opcode.METADATA: Metadata, Opcode.DATA_END: DataEnd,
-            Opcode.FOOTER: Footer}
+            Opcode.FOOTER: Footer, Opcode.ATTACHMENT: Attachment}
 
 
 def _plausible(data, pos):
@@ -131,6 +132,7 @@ class _Scan:
         self.data = data
         self.schemas, self.channels, self.metadata = {}, {}, {}
         self.messages = []                    # (channel id, log time, data)
+        self.attachments = []                 # Attachment records, in file order
         self.damage = []                      # one line each
         self.footer = self.data_end = False
         self.tail = ""                        # a record torn off at the end (a run killed)
@@ -188,6 +190,8 @@ class _Scan:
                 self.messages.append((r.channel_id, r.log_time, r.data))
             elif isinstance(r, Metadata):
                 self.metadata[r.name] = dict(r.metadata)
+            elif isinstance(r, Attachment):
+                self.attachments.append(r)
             elif isinstance(r, DataEnd):
                 self.data_end = True
             elif isinstance(r, Footer):
@@ -199,10 +203,12 @@ def _utc(ns):
     return datetime.fromtimestamp(ns // 10**9, timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
 
 
-def read_log(path):
-    """Read every message and metadata record of ``path`` (see :class:`LogData`): a complete log,
-    the log of a run that was killed (no summary: read until the data ends), or a damaged file,
-    from which every readable chunk is recovered and ``damage`` says where the rest was."""
+def scan_log(path):
+    """Every readable record of the MCAP file ``path``, undecoded: an object with ``schemas`` and
+    ``channels`` ({id: record}), ``messages`` [(channel id, log time [ns], bytes)] in file order,
+    ``metadata`` {name: {key: value}}, ``attachments`` [Attachment], ``damage`` (one line per part
+    lost), ``footer`` and ``data_end`` (a complete file); None if the file is no MCAP file.
+    ValueError for a folder or a missing file."""
     try:
         with open(path, "rb") as f:
             data = f.read()
@@ -211,9 +217,19 @@ def read_log(path):
     except FileNotFoundError:
         raise ValueError(f"{path}: no such file") from None
     if not data.startswith(_MAGIC):
-        return LogData(str(path), False, {}, {}, "no MCAP magic at the start: not an MCAP file")
+        return None
     scan = _Scan(data)
     scan.run()
+    return scan
+
+
+def read_log(path):
+    """Read every message and metadata record of ``path`` (see :class:`LogData`): a complete log,
+    the log of a run that was killed (no summary: read until the data ends), or a damaged file,
+    from which every readable chunk is recovered and ``damage`` says where the rest was."""
+    scan = scan_log(path)
+    if scan is None:
+        return LogData(str(path), False, {}, {}, "no MCAP magic at the start: not an MCAP file")
     topics, lost = {}, 0
     for channel_id, log_time, payload in scan.messages:
         channel = scan.channels.get(channel_id)
@@ -240,4 +256,5 @@ def read_log(path):
                                             if len(scan.damage) > 3 else "")
     if not complete and not problem:
         problem = f"no summary: the run did not finish ({scan.tail or 'no end record'})"
-    return LogData(str(path), complete, topics, scan.metadata, problem, scan.damage)
+    return LogData(str(path), complete, topics, scan.metadata, problem, scan.damage,
+                   scan.attachments)
