@@ -186,6 +186,17 @@ def _first_error(exc):
     return str(exc).split("\n")[0]
 
 
+def _cmd_layout(args):
+    from .runtime.layout import write_layout
+    from .runtime.outputs import OutputFile
+
+    out = OutputFile(args.out, force=args.force)
+    out.check()
+    path = write_layout(out)
+    print(f"wrote {path} (in Foxglove: Layouts, Import from file; then open a run's .mcap)")
+    return 0
+
+
 def _cmd_scenarios(args):
     import re
     import textwrap
@@ -339,6 +350,7 @@ def make_parser():
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     _add_build(sub)
     _add_run(sub)
+    _add_layout(sub)
     _add_export_ssp(sub)
     _add_export_fmu(sub)
     _add_montecarlo(sub)
@@ -397,6 +409,14 @@ def _add_run(sub):
     p.add_argument("--force", action="store_true", help=FORCE)
     _add_fmi_version(p, "run")
     p.set_defaults(func=_cmd_run)
+
+
+def _add_layout(sub):
+    p = sub.add_parser("layout", help="write the Foxglove layout for reviewing a run (3D scene in "
+                       "B and B_est, error against 3 sigma, currents, albedo)")
+    p.add_argument("--out", required=True, metavar="FILE.json", help="the layout file to write")
+    p.add_argument("--force", action="store_true", help=FORCE)
+    p.set_defaults(func=_cmd_layout)
 
 
 def _add_export_ssp(sub):

@@ -49,9 +49,10 @@ def log(path, say=print):
     if times:
         start, end = min(times), max(times)
         say(f"time span: {_utc(start)} .. {_utc(end)} ({(end - start) / 1e9:g} s)")
-    say(f"{'topic':16s} {'messages':>9s}  schema")
+    width = max([16] + [len(name) for name in data.topics])
+    say(f"{'topic':{width}s} {'messages':>9s}  schema")
     for name, topic in sorted(data.topics.items()):
-        say(f"{name:16s} {len(topic.messages):9d}  {topic.schema_name} "
+        say(f"{name:{width}s} {len(topic.messages):9d}  {topic.schema_name} "
             f"({len(topic.schema.get('properties', {}))} fields)")
     for name, record in data.metadata.items():
         say(f"metadata {name}:")

@@ -25,6 +25,7 @@ from fmus.common.utc import UtcEpoch
 
 from .fmi import FmuError, open_instance
 from .mcaplog import McapLog, quaternion_of
+from . import scene
 from .outputs import OutputFile
 from .scenario import ScenarioError, suggest
 from .stopping import NAMES, stop_flag
@@ -402,6 +403,7 @@ class Master:
         sc = self.scenario
         paths = {name: resolve_fmu(sc, spec.fmu, self.fmi_version)
                  for name, spec in sc.instances.items()}
+        self.fmu_paths = paths
         # every check against the model descriptions before any FMU is instantiated
         params = preflight(self, paths)
         for name, path in paths.items():
@@ -461,6 +463,7 @@ class Master:
                     raise ScenarioError(f"log.tf.{frame} = {source}: needs a quaternion (4) "
                                         f"or MRP (3) output, found {len(picks)} components")
                 tf.append((frame, inst, picks))
+        scene_step = scene.layout(log, sc, wiring, self.fmu_paths, self.note)
         h = sc.step_size
 
         def record(k, values):
@@ -480,6 +483,8 @@ class Master:
             for frame, inst, picks in tf:
                 buf = values[inst]
                 log.write_tf(t_ns, frame, quaternion_of([buf[i] for i in picks]))
+            if scene_step is not None:
+                scene_step(t_ns, t, values)
         return record
 
     def _metadata(self, paths, params, wiring):

@@ -29,6 +29,8 @@ A scenario is TOML::
 
     [log]
     tf = { B = "truth.q_BN", B_est = "filter.sigma_BN_est" }   # quaternion (4) or MRP (3) outputs
+    scene = { filter = "filter" }          # the instances of /scene (default: orbit, truth, css,
+                                           # ar, filter where they exist); scene = false: none
 
     [[faults]]                             # a fault on an output, as its readers receive it
     signal = "css.I[3]"                    # INSTANCE.OUTPUT
@@ -103,6 +105,7 @@ class Scenario:
     allow_embedded_map: bool = False
     build: dict = field(default_factory=dict)
     tf: dict = field(default_factory=dict)
+    scene: object = None                            # [log] scene: None, False or {role: inst}
     shared: dict = field(default_factory=dict)      # name -> {"value": v, "to": [(inst, param)]}
     overridden: set = field(default_factory=set)    # (instance, param) set by --set
     faults: list = field(default_factory=list)      # the [[faults]] tables, checked
@@ -196,6 +199,7 @@ def load(scenario, seed=None, stop_time=None, step_size=None):
                   allow_embedded_map=data.get("allow_embedded_map", False),
                   build=dict(data.get("build", {})),
                   tf={k: v.strip() for k, v in data.get("log", {}).get("tf", {}).items()},
+                  scene=data.get("log", {}).get("scene"),
                   shared=shared, faults=[dict(f) for f in data.get("faults", [])], source=source)
     for name, inst in instances.items():
         for param in inst.parameters:

@@ -114,13 +114,24 @@ SCHEMA = {
                     "to": {"type": "array", "minItems": 1,
                            "x-what": "a non-empty array of \"instance.param\" strings",
                            "items": _string("an \"instance.param\" string", pattern=_SIGNAL)}}}},
-        "log": {"type": "object", "additionalProperties": False, "x-what": "a table with tf",
+        "log": {"type": "object", "additionalProperties": False,
+                "x-what": "a table with tf and scene",
                 "properties": {
                     "tf": {"type": "object", "x-what": "a table frame = \"instance.output\"",
                            "propertyNames": {"pattern": f"^{_NAME}$", "x-what": "a frame name"},
                            "additionalProperties": _string(
                                "an \"instance.output\" string naming a quaternion (4) or MRP "
-                               "(3) output", pattern=_SIGNAL)}}},
+                               "(3) output", pattern=_SIGNAL)},
+                    "scene": {
+                        "x-what": "false (no /scene) or a table of the instances the review "
+                                  "scene reads: orbit, truth, css, ar, filter = \"instance\" "
+                                  "(\"\" leaves that part out)",
+                        "anyOf": [{"const": False},
+                                  {"type": "object", "additionalProperties": False,
+                                   "properties": {role: _string(
+                                       f"the instance of the scene's {role} (an instance name, "
+                                       "or \"\" to leave it out)", pattern=f"^({_NAME})?$")
+                                       for role in ("orbit", "truth", "css", "ar", "filter")}}]}}},
         "faults": {
             "type": "array", "x-what": "an array of [[faults]] tables",
             "items": {
@@ -355,6 +366,10 @@ def _cross_checks(data, source, origins):
                      "epoch_utc once, at the top of the scenario")
     for frame, signal in data.get("log", {}).get("tf", {}).items():
         known(signal.strip().split(".")[0], f"log.tf.{frame} = {signal!r}")
+    scene = data.get("log", {}).get("scene")
+    for role, inst in (scene.items() if isinstance(scene, dict) else ()):
+        if inst:
+            known(inst, f"log.scene.{role} = {inst!r}")
     for i, fault in enumerate(data.get("faults", [])):
         label = f"faults (item {i + 1})"
         known(fault["signal"].strip().split(".")[0], f"{label}.signal {fault['signal']!r}")
@@ -505,7 +520,8 @@ def _outputs(described, inst):
 
 
 def _check_log_signals(sc, described):
-    """[log] tf sources and [[faults]] signals name outputs of the right size."""
+    """[log] tf sources, [log] scene instances and [[faults]] signals name outputs of the right
+    size."""
     for frame, source in sc.tf.items():
         inst, var = source.strip().split(".", 1)
         n = len([v for v in _outputs(described, inst) if v.split("[")[0] == var])
@@ -514,6 +530,8 @@ def _check_log_signals(sc, described):
             raise ScenarioError(f"{sc.source}: log.tf.{frame} = {source}: needs a quaternion (4) "
                                 f"or MRP (3) output, found {n} components"
                                 f"{suggest(var, bases)}")
+    from .scene import roles
+    roles(sc, {name: list(_outputs(described, name)) for name in described})
     for i, fault in enumerate(getattr(sc, "faults", []) or []):
         inst, var = fault["signal"].strip().split(".", 1)
         outputs = _outputs(described, inst)
