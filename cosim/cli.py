@@ -129,7 +129,8 @@ class _Progress:
 
 
 def _cmd_run(args):
-    from .runtime import master, scenario, stopping
+    from .runtime import master, scenario
+    from .runtime.checkpoint import Checkpoints, auto_every, every_steps
     from .runtime.outputs import OutputFile
     from .runtime.validate import input_files
 
@@ -137,24 +138,53 @@ def _cmd_run(args):
     scenario.apply_overrides(sc, args.set)
     out = OutputFile(args.out, force=args.force, inputs=input_files(sc))
     out.check()                             # refused before any work: nothing written
+    every = (auto_every(sc.stop_time, sc.step_size) if args.checkpoint_every is None
+             else args.checkpoint_every)
+    hook = Checkpoints(every) if every > 0 else None
+    if hook is not None:                    # a whole number of steps, or refused now
+        every_steps(every, sc.step_size, "--checkpoint-every" if args.checkpoint_every
+                    is not None else f"the default checkpoint interval ({every:g} s)")
+    return _stepped("run", sc, out, lambda progress: master.run(
+        sc, out, progress=progress, fmi_version=args.fmi_version, checkpoints=hook))
+
+
+def _cmd_resume(args):
+    from .runtime.outputs import OutputFile
+    from .runtime.resume import choose, resume, scenario_of
+    from .runtime.validate import input_files
+
+    checkpoint, _ = choose(args.log, args.at)
+    sc = scenario_of(checkpoint, args.stop_time)       # refusals before any work
+    out = OutputFile(args.out, force=args.force,
+                     inputs=[(args.log, "the log resumed")] + input_files(sc))
+    out.check()
+    return _stepped("resume", sc, out, lambda progress: resume(
+        args.log, out, args.at, args.stop_time, progress=progress)[0])
+
+
+def _stepped(command, sc, out, start):
+    """Run ``start(progress)`` (a run of ``sc`` logging to ``out``) and report as ``run`` does:
+    the exit status, where the log is, the summary lines."""
+    from .runtime import master, stopping
+
     progress = _Progress()
     try:
-        summary = master.run(sc, out, progress=progress, fmi_version=args.fmi_version)
+        summary = start(progress)
     except master.Interrupted as exc:
         progress.done()
         done = exc.summary.steps if exc.summary else 0
-        print(f"albedo-cosim run: interrupted ({stopping.NAMES.get(exc.signum, 'a signal')}) "
+        print(f"albedo-cosim {command}: interrupted ({stopping.NAMES.get(exc.signum, 'a signal')}) "
               f"after {done} steps; {_kept(out, done * sc.step_size)}", file=sys.stderr)
         return stopping.exit_status(exc)
     except master.RunError as exc:
         progress.done()
         if exc.step is not None:            # it stepped: the log up to the failure is kept
-            print(f"albedo-cosim run: error: {exc}\n{_kept(out, exc.step * sc.step_size)}",
+            print(f"albedo-cosim {command}: error: {exc}\n{_kept(out, exc.step * sc.step_size)}",
                   file=sys.stderr)
             return 1
         # refused at initialisation (a parameter the model does not accept): one line, the
         # model's own reason; nothing was written
-        print(f"albedo-cosim run: error: instance '{exc.instance}' refused to initialise: "
+        print(f"albedo-cosim {command}: error: instance '{exc.instance}' refused to initialise: "
               f"{_first_error(exc)} (nothing written)", file=sys.stderr)
         return 2
     progress.done()
@@ -163,7 +193,8 @@ def _cmd_run(args):
     from .runtime.mcapread import read_log
     for line in summary_lines(read_log(summary.path)):
         print(line)
-    print(f"({summary.seconds:.1f} s, {summary.loop_seconds / max(1, summary.steps) * 1e3:.2f} "
+    stepped = max(1, summary.steps - summary.first)     # a resumed run: from its checkpoint
+    print(f"({summary.seconds:.1f} s, {summary.loop_seconds / stepped * 1e3:.2f} "
           f"ms/step after {summary.seconds - summary.loop_seconds:.1f} s of set-up)", file=sys.stderr)
     return 0
 
@@ -350,6 +381,7 @@ def make_parser():
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     _add_build(sub)
     _add_run(sub)
+    _add_resume(sub)
     _add_layout(sub)
     _add_export_ssp(sub)
     _add_export_fmu(sub)
@@ -406,9 +438,27 @@ def _add_run(sub):
     p = sub.add_parser("run", help="run a scenario and log every signal to MCAP")
     _add_scenario_options(p, "this run")
     p.add_argument("--out", required=True, metavar="FILE.mcap", help="the MCAP file to write")
+    p.add_argument("--checkpoint-every", type=_number("--checkpoint-every"), metavar="S",
+                   help="store every FMU's state and the master's in the log every S simulated "
+                   "seconds (a whole number of steps; 0: none), for 'albedo-cosim resume'; "
+                   "default: every 600 s in runs of an hour or more, none in shorter ones")
     p.add_argument("--force", action="store_true", help=FORCE)
     _add_fmi_version(p, "run")
     p.set_defaults(func=_cmd_run)
+
+
+def _add_resume(sub):
+    p = sub.add_parser("resume", help="continue a run from a checkpoint of its log (also of a log "
+                       "cut short by SIGKILL), writing the whole run from t = 0 to a new log")
+    p.add_argument("log", metavar="LOG.mcap", help="the log of a run made with --checkpoint-every")
+    p.add_argument("--out", required=True, metavar="NEW.mcap", help="the MCAP file to write")
+    p.add_argument("--at", type=_number("--at"), metavar="T",
+                   help="resume from the last checkpoint at or before t = T s (default: the last "
+                   "in the log)")
+    p.add_argument("--stop-time", type=_number("--stop-time"), metavar="S",
+                   help="the continued run's stop time [s] (default: the run's)")
+    p.add_argument("--force", action="store_true", help=FORCE)
+    p.set_defaults(func=_cmd_resume)
 
 
 def _add_layout(sub):

@@ -1,4 +1,5 @@
-"""Reviewing a run: /scene and the attitude error read by Foxglove's own libraries, the layout."""
+"""Reviewing a run: /scene and the attitude error read by Foxglove's own libraries, the layout;
+checkpoints in the log and resume, bit for bit, also after SIGKILL."""
 
 import fcntl
 import hashlib
@@ -6,8 +7,11 @@ import json
 import math
 import os
 import shutil
+import signal
 import subprocess
 import sys
+import time
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +25,9 @@ CHECKER = HERE / "node" / "foxglove_check.mjs"
 #: Foxglove's libraries, pinned: the MCAP reader, its decompressors, the published schemas
 NODE_PACKAGES = ("@mcap/core@2.2.2", "@mcap/support@1.1.0", "@foxglove/schemas@2.1.0",
                  "ajv@8.20.0")
-STOP = 300
+#: short runs (300 s, a checkpoint every 50 s): the issue's 2000-s case, resumed at 1000 s and
+#: after a SIGKILL 4 s in, is benchmarks/check_resume.py (docs/benchmarks.md)
+STOP, EVERY = 300, 50
 
 
 @pytest.fixture(autouse=True)
@@ -273,3 +279,127 @@ def test_layout_is_shipped_and_reads_the_logged_topics(tmp_path, review_log):
         value = log.topics[topic].messages[-1][name]
         if index:
             assert 0 <= int(index.rstrip("]")) < len(value), path
+
+
+# --- checkpoints and resume --------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def checkpointed(tmp_path_factory):
+    """paper-attitude-ar for 300 s with a checkpoint every 50 s (review_log: the same without)."""
+    path = tmp_path_factory.mktemp("checkpointed") / "cp.mcap"
+    cli("run", "paper-attitude-ar", "--stop-time", STOP, "--checkpoint-every", EVERY, "--out", path)
+    return path
+
+
+def test_checkpoints_change_no_message(checkpointed, review_log):
+    a, b = raw_topics(checkpointed), raw_topics(review_log)
+    assert a.keys() == b.keys() and all(a[t] == b[t] for t in a)
+    log = read_log(checkpointed)
+    times = [(x.log_time - log.topics["/filter"].log_times[0]) / 1e9 for x in log.attachments]
+    assert times == [float(EVERY * i) for i in range(1, STOP // EVERY + 1)], times
+    assert read_log(review_log).attachments == []
+    shown = cli("inspect", checkpointed).stdout
+    assert f"checkpoints: {STOP // EVERY} (t = {EVERY} .. {STOP} s;" in shown, shown
+
+
+def test_resume_at_150_equals_the_uninterrupted_run(checkpointed, review_log, tmp_path):
+    new = tmp_path / "resumed.mcap"
+    proc = cli("resume", checkpointed, "--at", 170, "--out", new)      # the last at or before
+    assert "from its checkpoint at t = 150 s (step 150)" in proc.stderr, proc.stderr
+    a, b = raw_topics(review_log), raw_topics(new)
+    assert len(b["/filter"]) == STOP + 1
+    assert b["/filter"] == a["/filter"]                      # bit for bit, every message
+    assert a.keys() == b.keys() and all(a[t] == b[t] for t in a)
+    log = read_log(new)
+    assert log.complete and log.metadata["albedo-cosim-resume"]["checkpoint_time_s"] == "150.0"
+    assert len(log.attachments) == STOP // EVERY             # copied up to 150, then written
+    proc = cli("resume", checkpointed, "--at", 150, "--out", new, check=False)
+    assert proc.returncode == 2 and "--force" in proc.stderr, proc.stderr     # the output rule
+
+
+def test_resume_after_sigkill_equals_the_uninterrupted_run(review_log, tmp_path, foxglove):
+    """Killed (SIGKILL) as soon as its first checkpoint is in the file: the log without a summary
+    is read by Foxglove's stream reader, and resumed without --at it gives the whole run."""
+    out = tmp_path / "killed.mcap"
+    partial = out.with_name("killed.partial.mcap")
+    proc = subprocess.Popen([sys.executable, "-m", "cosim.cli", "run", "paper-attitude-ar",
+                             "--stop-time", str(STOP), "--checkpoint-every", str(EVERY),
+                             "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    t0 = time.time()
+    while proc.poll() is None and time.time() - t0 < 300:
+        if partial.exists() and b"albedo-cosim-checkpoint" in partial.read_bytes():
+            break
+        time.sleep(0.01)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.communicate()
+    assert not out.exists() and partial.exists(), "the run finished before it was killed"
+    killed = read_log(partial)
+    steps = len(killed.topics["/filter"].messages)
+    assert not killed.complete and killed.attachments and steps < STOP + 1, steps
+    seen = foxglove(partial)
+    assert not seen["indexed"] and seen["topics"]["/scene"]["count"] == steps, seen["topics"]
+    assert seen["scene_errors"] == [] and len(seen["attachments"]) == len(killed.attachments)
+    new = tmp_path / "after_kill.mcap"
+    proc = cli("resume", partial, "--out", new)
+    last = (killed.attachments[-1].log_time - killed.topics["/filter"].log_times[0]) / 1e9
+    assert f"checkpoint at t = {last:g} s" in proc.stderr, proc.stderr
+    a, b = raw_topics(review_log), raw_topics(new)
+    assert b["/filter"] == a["/filter"] and all(a[t] == b[t] for t in a)
+    print(f"killed after {steps} steps; resumed from t = {last:g} s")
+
+
+def test_resume_refuses_what_differs(tmp_path):
+    """A changed scenario file, a changed FMU, no checkpoint before --at, no checkpoint at all:
+    exit 2, one line, nothing written."""
+    from cosim.runtime.master import resolve_fmu
+    from cosim.runtime.scenario import load
+
+    sc = load("demo")
+    fmu = tmp_path / "Orbit.fmu"
+    shutil.copyfile(resolve_fmu(sc, "OrbitEnvironment"), fmu)
+    text = (Path(__file__).parents[1] / "cosim" / "scenarios" / "demo.toml").read_text()
+    scenario = tmp_path / "mine.toml"
+    scenario.write_text(text.replace('fmu = "OrbitEnvironment"', 'fmu = "Orbit.fmu"'))
+    log = tmp_path / "run.mcap"
+    cli("run", scenario, "--stop-time", 20, "--checkpoint-every", 5, "--out", log)
+
+    def refused(*args, words):
+        new = tmp_path / "new.mcap"
+        proc = cli("resume", log, "--out", new, *args, check=False)
+        assert proc.returncode == 2, proc.stderr
+        assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+        assert words in proc.stderr, proc.stderr
+        assert not new.exists() and not new.with_name("new.partial.mcap").exists()
+
+    refused("--at", 3, words="no checkpoint at or before t = 3 s")
+    refused("--stop-time", 10, words="end before the checkpoint's t = 20 s")
+    scenario.write_text(scenario.read_text().replace("seed = 1", "seed = 2"))
+    refused("--at", 10, words="changed since it wrote the checkpoint")
+    scenario.write_text(text.replace('fmu = "OrbitEnvironment"', 'fmu = "Orbit.fmu"'))
+    with zipfile.ZipFile(fmu, "a") as z:
+        z.writestr("resources/note.txt", "another build")
+    refused("--at", 10, words="instance 'orbit': its FMU")
+    plain = tmp_path / "plain.mcap"
+    cli("run", "demo", "--stop-time", 3, "--out", plain)
+    proc = cli("resume", plain, "--out", tmp_path / "p2.mcap", check=False)
+    assert proc.returncode == 2 and "holds no readable checkpoint" in proc.stderr
+    proc = cli("run", "demo", "--stop-time", 10, "--checkpoint-every", 2.5, "--out",
+               tmp_path / "x.mcap", check=False)
+    assert proc.returncode == 2 and "whole number" in proc.stderr and \
+        not (tmp_path / "x.mcap").exists()
+
+
+def test_resume_to_a_later_stop_time_equals_the_longer_run(tmp_path):
+    short, longer, new = tmp_path / "short.mcap", tmp_path / "long.mcap", tmp_path / "new.mcap"
+    cli("run", "demo", "--stop-time", 30, "--checkpoint-every", 10, "--out", short)
+    cli("run", "demo", "--stop-time", 50, "--out", longer)
+    cli("resume", short, "--stop-time", 50, "--out", new)
+    a, b = raw_topics(longer), raw_topics(new)
+    assert len(b["/truth"]) == 51 and all(a[t] == b[t] for t in a)
+
+
+def test_default_checkpoint_interval():
+    from cosim.runtime.checkpoint import auto_every
+
+    assert auto_every(1000.0, 1.0) == 0.0
+    assert auto_every(3600.0, 1.0) == 600.0
+    assert auto_every(18000.0, 0.7) == pytest.approx(857 * 0.7)   # the nearest whole number of steps

@@ -54,11 +54,25 @@ def log(path, say=print):
     for name, topic in sorted(data.topics.items()):
         say(f"{name:{width}s} {len(topic.messages):9d}  {topic.schema_name} "
             f"({len(topic.schema.get('properties', {}))} fields)")
+    _checkpoints(data, say)
     for name, record in data.metadata.items():
         say(f"metadata {name}:")
         for key, value in record.items():
             say(f"  {key}: {_metadata_text(key, value)}")
     return 0
+
+
+def _checkpoints(data, say):
+    """One line on the log's checkpoints (MCAP attachments), if it has any."""
+    from .checkpoint import NAME
+
+    times = [a.log_time for a in data.attachments if a.name == NAME]
+    if not times:
+        return
+    first = [t for topic in data.topics.values() for t in topic.log_times[:1]]
+    t0 = min(first) if first else min(times)
+    say(f"checkpoints: {len(times)} (t = {(min(times) - t0) / 1e9:g} .. {(max(times) - t0) / 1e9:g}"
+        " s; 'albedo-cosim resume' continues from them)")
 
 
 def _metadata_text(key, value):

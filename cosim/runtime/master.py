@@ -61,6 +61,7 @@ class RunSummary:
     seconds: float = 0.0            # the whole run, set-up included
     loop_seconds: float = 0.0       # the stepping loop alone
     interrupted: bool = False
+    first: int = 0                  # the step it started from (resumed: its checkpoint's)
 
 
 def package_versions():
@@ -161,11 +162,16 @@ class Master:
     """Runs one scenario. ``Master(scenario, log_path=None, progress=None, say=None)``.
 
     ``progress(k, steps)`` is called now and then; ``say(line)`` receives the master's notes
-    (execution order, delays, fall-backs), by default on stderr.
+    (execution order, delays, fall-backs), by default on stderr. ``checkpoints``: an object that
+    stores and restores the run's state (:mod:`cosim.runtime.checkpoint`): its ``prepare(master,
+    paths, params, wiring)`` runs after the set-up, before the log is opened (a refusal leaves
+    nothing written), ``begin(master, log, wiring)`` after the initialisation (returning the step
+    to start from: 0, or a checkpoint's, whose log it has copied), ``after_step(k, wiring)`` after
+    step k is logged.
     """
 
     def __init__(self, scenario, log_path=None, progress=None, say=None, instance_factory=None,
-                 stepping="gauss-seidel", fmi_version=2):
+                 stepping="gauss-seidel", fmi_version=2, checkpoints=None):
         if stepping not in ("gauss-seidel", "jacobi"):
             raise ScenarioError(f"stepping={stepping!r}: choose 'gauss-seidel' or 'jacobi'")
         # jacobi: every instance steps on the outputs all instances had at the start of the step
@@ -182,6 +188,7 @@ class Master:
         self.log_path = log_path
         self.progress = progress
         self.say = say or (lambda line: print(line, file=sys.stderr))
+        self.checkpoints = checkpoints
         self.notes = []
         self.instances = {}
         self.shared = {}
@@ -343,6 +350,8 @@ class Master:
             self.note(line)
         try:
             paths, params, wiring = self._set_up()
+            if self.checkpoints is not None:
+                self.checkpoints.prepare(self, paths, params, wiring)
             if output is not None:
                 log = McapLog(os.dup(output.open()))
                 record = self._log_layout(log, wiring, t0_ns, h_ns)
@@ -350,10 +359,11 @@ class Master:
             else:
                 record = None
             self._initialise(params, wiring)
-            if record:
+            first = self.checkpoints.begin(self, log, wiring) if self.checkpoints else 0
+            if record and not first:
                 record(0, wiring["values"])
-            summary = RunSummary(str(self.log_path), 0, steps, wiring["order"], wiring["delayed"],
-                                 self.notes)
+            summary = RunSummary(str(self.log_path), first, steps, wiring["order"],
+                                 wiring["delayed"], self.notes, first=first)
             if stop["asked"]:                   # a signal during the set-up: the log holds t = 0
                 raise KeyboardInterrupt
             self._step_all(wiring, record, summary, stop)
@@ -517,15 +527,19 @@ class Master:
             values[n] = list(readers[n]())
 
     def _step_all(self, wiring, record, summary, stop):
-        """The stepping loop: at step k every instance advances from k h to (k + 1) h."""
+        """The stepping loop: at step k every instance advances from k h to (k + 1) h, from
+        ``summary.steps`` (0, or the step of the checkpoint a run resumes from) on."""
         steps = self.scenario.steps
         values, advance = wiring["values"], self.advance
+        checkpoint = self.checkpoints.after_step if self.checkpoints else None
         report_every = max(1, steps // 200)
         loop_start = time.perf_counter()
-        for k in range(steps):
+        for k in range(summary.steps, steps):
             advance(wiring, k)
             if record:
                 record(k + 1, values)
+            if checkpoint is not None:
+                checkpoint(k + 1, wiring)
             summary.steps = k + 1
             if self.progress is not None and (k + 1) % report_every == 0:
                 self.progress(k + 1, steps)
@@ -598,10 +612,13 @@ def check(scenario, fmi_version=2):
     return notes
 
 
-def run(scenario, out=None, progress=None, say=None, stepping="gauss-seidel", fmi_version=2):
+def run(scenario, out=None, progress=None, say=None, stepping="gauss-seidel", fmi_version=2,
+        checkpoints=None):
     """Run a loaded scenario, logging to ``out`` (an .mcap path, or None); returns RunSummary.
-    ``fmi_version``: the project FMUs as FMI 2.0 (default) or FMI 3.0 FMUs."""
-    return Master(scenario, out, progress, say, stepping=stepping, fmi_version=fmi_version).run()
+    ``fmi_version``: the project FMUs as FMI 2.0 (default) or FMI 3.0 FMUs; ``checkpoints``: see
+    :class:`Master` (e.g. :class:`cosim.runtime.checkpoint.Checkpoints`)."""
+    return Master(scenario, out, progress, say, stepping=stepping, fmi_version=fmi_version,
+                  checkpoints=checkpoints).run()
 
 
 __all__ = ["Master", "RunError", "RunSummary", "Interrupted", "check", "run"]

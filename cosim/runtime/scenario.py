@@ -112,6 +112,7 @@ class Scenario:
     source: str = ""                                # how messages name the file
     origins: dict = field(default_factory=dict)     # (instance, param) -> where its value came from
     notes: list = field(default_factory=list)       # what loading decided, for the run's notes
+    overrides: list = field(default_factory=list)   # the --set texts applied, in order
 
     def origin(self, instance, param):
         """Where the value of ``instance.param`` came from, for a message: the file and key, or
@@ -152,10 +153,12 @@ def parse_connection(text, path):
     return Connection(ends[0][0], ends[0][1], ends[1][0], ends[1][1], f"{parts[0]} -> {parts[1]}")
 
 
-def load(scenario, seed=None, stop_time=None, step_size=None):
+def load(scenario, seed=None, stop_time=None, step_size=None, text=None):
     """Load a scenario from a path or a built-in name; ``seed``, ``stop_time`` [s] and
     ``step_size`` [s] (the command line's) override the file's. Everything is checked against the
-    schema of :mod:`cosim.runtime.validate` first; a ScenarioError names what is wrong."""
+    schema of :mod:`cosim.runtime.validate` first; a ScenarioError names what is wrong. ``text``:
+    the scenario's TOML as given (a run's log keeps it), read as if it were the file ``scenario``
+    (whose folder relative paths start from), which then need not exist."""
     from .validate import check_data
 
     builtin = builtin_scenarios()
@@ -163,6 +166,8 @@ def load(scenario, seed=None, stop_time=None, step_size=None):
     if str(scenario) in builtin:
         path = builtin[str(scenario)]
         source = f"built-in scenario {scenario}"
+    elif text is not None:
+        source = str(path)
     elif not path.is_file():
         raise ScenarioError(f"unknown scenario {scenario!r}: neither a file nor a built-in "
                             f"scenario{suggest(scenario, builtin)}; built-in: "
@@ -170,7 +175,7 @@ def load(scenario, seed=None, stop_time=None, step_size=None):
     else:
         source = str(path)
     try:
-        text = path.read_text()
+        text = path.read_text() if text is None else text
     except (OSError, UnicodeDecodeError) as exc:
         raise ScenarioError(f"{source}: cannot be read ({exc})") from None
     try:
@@ -239,6 +244,7 @@ def apply_overrides(scenario, overrides):
     value_schema = SCHEMA["properties"]["shared"]["additionalProperties"]["properties"]["value"]
     for text in overrides or []:
         instance, param, value = parse_override(text)
+        scenario.overrides.append(text)
         check_value(value_schema, value, f"--set {text}")
         if instance == "shared" and "shared" not in scenario.instances:
             if param not in scenario.shared:

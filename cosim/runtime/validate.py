@@ -163,6 +163,9 @@ OPTIONS = {
     "--lon": _number("a longitude in degrees, -180 to 360", minimum=-180, maximum=360),
     "--alt-km": _number("an altitude in km, > 0 and <= 1000000", exclusiveMinimum=0,
                         maximum=1e6),
+    "--checkpoint-every": _number("a number of simulated seconds >= 0 (0: no checkpoints)",
+                                  minimum=0),
+    "--at": _number("a simulated time in seconds, >= 0", minimum=0),
 }
 
 
