@@ -110,6 +110,7 @@ def cli(*args):
 
 def check_log(path, sc):
     """'' if the log at ``path`` is the complete log of ``sc`` over 5 s, else what is wrong."""
+    from cosim.runtime import scene
     from cosim.runtime.mcapread import read_log
     from fmus.common.utc import UtcEpoch
 
@@ -117,6 +118,10 @@ def check_log(path, sc):
     if not log.complete or log.damage:
         return f"log not complete: {log.problem}"
     expected = {f"/{n}" for n in sc.instances} | ({"/tf"} if sc.tf else set())
+    # the review scene's topics, from the outputs each instance's topic holds
+    outputs = {t[1:]: list(log.topics[t].schema.get("properties", {})) for t in log.topics
+               if t[1:] in sc.instances}
+    expected |= scene.topics(sc, outputs)
     if set(log.topics) != expected:
         return f"topics {sorted(log.topics)} != {sorted(expected)}"
     t0 = UtcEpoch.parse(sc.epoch_utc).unix_ns()

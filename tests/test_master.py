@@ -41,7 +41,7 @@ def test_topics_counts_times_and_schemas(demo_log):
     path, summary = demo_log
     log = read_log(path)
     assert log.complete
-    assert set(log.topics) == {"/orbit", "/truth", "/css", "/model4", "/tf"}
+    assert set(log.topics) == {"/orbit", "/truth", "/css", "/model4", "/tf", "/scene"}
     epoch_ns = 1527811200 * 10**9
     for name, topic in log.topics.items():
         assert len(topic.messages) == 61, name

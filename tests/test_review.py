@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from conftest import ALBEDO_DATA
-from cosim.runtime.mcapread import read_log, scan_log
+from cosim.runtime.mcapread import raw_topics, read_log
 
 HERE = Path(__file__).resolve().parent
 CHECKER = HERE / "node" / "foxglove_check.mjs"
@@ -44,15 +44,6 @@ def cli(*args, check=True, env=None):
         raise AssertionError(f"albedo-cosim {' '.join(map(str, args))}: exit {proc.returncode}\n"
                              f"{proc.stderr[-3000:]}")
     return proc
-
-
-def raw_topics(path):
-    """{topic: [(log time, message bytes)]} of a log, as written."""
-    scan = scan_log(path)
-    out = {}
-    for cid, t, data in scan.messages:
-        out.setdefault(scan.channels[cid].topic, []).append((t, data))
-    return out
 
 
 # --- Foxglove's own reader and schemas ---------------------------------------------------------
@@ -403,3 +394,18 @@ def test_default_checkpoint_interval():
     assert auto_every(1000.0, 1.0) == 0.0
     assert auto_every(3600.0, 1.0) == 600.0
     assert auto_every(18000.0, 0.7) == pytest.approx(857 * 0.7)   # the nearest whole number of steps
+
+
+def test_resume_of_an_fmi3_run_equals_the_uninterrupted_run(tmp_path):
+    """The FMI 3.0 FMUs' states (fmi3GetFMUState + fmi3SerializeFMUState) resume as well."""
+    pytest.importorskip("pythonfmu3")
+    cp, plain, new = tmp_path / "cp.mcap", tmp_path / "plain.mcap", tmp_path / "new.mcap"
+    run = ("run", "paper-attitude-ar", "--fmi-version", 3, "--stop-time", 40)
+    cli(*run, "--checkpoint-every", 20, "--out", cp)
+    cli(*run, "--out", plain)
+    proc = cli("resume", cp, "--at", 25, "--out", new)
+    assert "checkpoint at t = 20 s" in proc.stderr, proc.stderr
+    a, b = raw_topics(plain), raw_topics(new)
+    assert len(b["/filter"]) == 41 and a.keys() == b.keys() and all(a[t] == b[t] for t in a)
+    versions = read_log(new).metadata["albedo-cosim"]["fmi_versions"]
+    assert '"filter": "3.0"' in versions, versions

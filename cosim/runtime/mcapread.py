@@ -223,6 +223,18 @@ def scan_log(path):
     return scan
 
 
+def raw_topics(path):
+    """{topic: [(log time [ns], message bytes)]} of the MCAP file ``path``, undecoded, as written
+    (for comparing logs bit for bit); {} for a file that is no MCAP file."""
+    scan = scan_log(path)
+    out = {}
+    for channel_id, log_time, payload in (scan.messages if scan is not None else ()):
+        channel = scan.channels.get(channel_id)
+        if channel is not None:
+            out.setdefault(channel.topic, []).append((log_time, payload))
+    return out
+
+
 def read_log(path):
     """Read every message and metadata record of ``path`` (see :class:`LogData`): a complete log,
     the log of a run that was killed (no summary: read until the data ends), or a damaged file,

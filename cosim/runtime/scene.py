@@ -132,6 +132,19 @@ def parts(found):
     return [p for p, needs in PARTS.items() if all(r in found for r in needs)]
 
 
+def topics(scenario, outputs):
+    """The topics the scene adds to a run of ``scenario`` (``outputs`` as for :func:`roles`):
+    ``/scene`` when any part of it is drawn, ``/<filter>/attitude_error`` with truth and filter.
+    (The cones need the constellation in the CssAlbedo FMU too, but the albedo arrow that needs
+    the same instance keeps ``/scene`` there without them.)"""
+    found = roles(scenario, outputs)
+    kinds = parts(found)
+    out = {"/scene"} if any(k != "attitude_error" for k in kinds) else set()
+    if "attitude_error" in kinds:
+        out.add(f"/{found['filter']}/attitude_error")
+    return out
+
+
 def constellation_of(fmu_path):
     """The constellation a CssAlbedo FMU was built with (its resources), or None."""
     from fmus.css_albedo.constellation import Constellation
@@ -444,5 +457,5 @@ class _SceneWriter:
                 "plus_3sigma_deg": three, "minus_3sigma_deg": [-x for x in three]}
 
 
-__all__ = ["ROLES", "PARTS", "SCENE_SCHEMA", "roles", "parts", "layout", "constellation_of",
+__all__ = ["ROLES", "PARTS", "SCENE_SCHEMA", "roles", "parts", "topics", "layout", "constellation_of",
            "used_photodiodes", "axis_errors", "cone", "arrow"]
