@@ -51,6 +51,7 @@ import tomllib
 import zipfile
 
 from fmus.common.attitude import mrp_rotate
+from fmus.estimators.attitude_filter import _rotation_gain
 
 from .scenario import ScenarioError
 
@@ -261,20 +262,33 @@ def used_photodiodes(constellation, sigma_est, sHat_N, currents, count):
 def axis_errors(sigma_est, sigma_true, P_diag, P_offdiag):
     """(error (3,) [rad] about each axis of B, angle [rad], 1-sigma (3,) [rad] about each axis) of
     the estimate against the truth, the sigma from the MRP covariance (diagonal, off-diagonal
-    (1,2), (1,3), (2,3))."""
-    import numpy as np
-
-    from ..analysis.evaluate import _rotation_gain, attitude_error
-
-    angle, vec = attitude_error(np.asarray(sigma_est, dtype=float),
-                                np.asarray(sigma_true, dtype=float))
-    P = np.diag(np.asarray(P_diag, dtype=float))
-    P[0, 1] = P[1, 0] = P_offdiag[0]
-    P[0, 2] = P[2, 0] = P_offdiag[1]
-    P[1, 2] = P[2, 1] = P_offdiag[2]
-    G = np.array(_rotation_gain(*map(float, sigma_est)))
-    var = np.einsum("ij,jk,ik->i", G, P, G)
-    return vec, angle, np.sqrt(np.maximum(var, 0.0))
+    (1,2), (1,3), (2,3)). Scalar arithmetic (it runs at every step): the error is the MRP of
+    [B_est B] (the MRP difference of the estimate and the truth, on its short rotation) as a
+    rotation vector, 4 atan(|s|) s / |s|."""
+    e1, e2, e3 = map(float, sigma_est)
+    t1, t2, t3 = map(float, sigma_true)
+    ee, tt = e1 * e1 + e2 * e2 + e3 * e3, t1 * t1 + t2 * t2 + t3 * t3
+    den = 1.0 + tt * ee + 2.0 * (t1 * e1 + t2 * e2 + t3 * e3)
+    a, b = (1.0 - tt) / den, (1.0 - ee) / den
+    c = 2.0 / den
+    s = (a * e1 - b * t1 + c * (e2 * t3 - e3 * t2), a * e2 - b * t2 + c * (e3 * t1 - e1 * t3),
+         a * e3 - b * t3 + c * (e1 * t2 - e2 * t1))
+    n2 = s[0] * s[0] + s[1] * s[1] + s[2] * s[2]
+    if n2 > 1.0:                        # the long way round: its shadow set
+        s = (-s[0] / n2, -s[1] / n2, -s[2] / n2)
+        n2 = 1.0 / n2
+    n = math.sqrt(n2)
+    angle = 4.0 * math.atan(n)
+    scale = angle / n if n > 1e-300 else 4.0
+    vec = (scale * s[0], scale * s[1], scale * s[2])
+    d1, d2, d3 = map(float, P_diag)
+    o12, o13, o23 = map(float, P_offdiag)
+    P = ((d1, o12, o13), (o12, d2, o23), (o13, o23, d3))
+    std = []
+    for g in _rotation_gain(e1, e2, e3):        # var_i = g_i P g_i^T
+        Pg = [P[r][0] * g[0] + P[r][1] * g[1] + P[r][2] * g[2] for r in range(3)]
+        std.append(math.sqrt(max(0.0, g[0] * Pg[0] + g[1] * Pg[1] + g[2] * Pg[2])))
+    return vec, angle, std
 
 
 # --- the log ---------------------------------------------------------------------------------
@@ -382,6 +396,8 @@ class _SceneWriter:
                      for n in normals]
         self.colours = {k: _colour(v) for k, v in COLOURS.items()}
         self.label_colours = {k: _colour(v, 0.95) for k, v in COLOURS.items()}
+        grey = (0.9, 0.9, 0.9)
+        self.label_on, self.label_off = _colour(grey, 0.9), _colour(grey, 0.5)
 
     def read(self, values, key):
         inst, where = self.sources[key]
@@ -438,7 +454,7 @@ class _SceneWriter:
         for shape, tag, imax, name, current, on in zip(self.cones, self.tags, self.i_max,
                                                        self.names, currents, used):
             cylinders.append(_recoloured(shape, current_colour(current / imax, on)))
-            label = _recoloured(tag, _colour((0.9, 0.9, 0.9), 0.9 if on else 0.5))
+            label = dict(tag, color=self.label_on if on else self.label_off)
             label["text"] = f"{name} {current:.3f} A" + (" used" if on else "")
             texts.append(label)
         if estimate:
