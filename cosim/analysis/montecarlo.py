@@ -115,6 +115,7 @@ def run_one(scenario_text, scenario_path, seed, overrides, stop_time, mcap_path=
     keep = mcap_path is not None
     if not keep:
         mcap_path = os.path.join(tempfile.mkdtemp(prefix="albedo_cosim_mc_"), "run.mcap")
+        sc.scene = False            # a log read for its metrics only: no review scene
     elif os.path.exists(mcap_path):
         os.unlink(mcap_path)
     try:

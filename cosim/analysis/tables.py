@@ -57,6 +57,8 @@ def _run(name, seed, overrides=(), stop_time=None, keep_dir=None, epoch=None, sc
     sc = apply_overrides(sc, list(overrides))
     if epoch is not None:
         sc.epoch_utc = epoch
+    if keep_dir is None:
+        sc.scene = False            # a log read for its numbers only: no review scene
     folder = keep_dir or tempfile.mkdtemp(prefix="albedo_cosim_paper_")
     path = os.path.join(folder, _log_name(sc.name, seed, list(overrides)))
     if os.path.exists(path):
