@@ -33,10 +33,11 @@ one block per instance, then each FMU's state), each with its SHA-256.
 
 Default (``--checkpoint-every`` not given): runs of :data:`AUTO_FROM_S` s (an hour) or longer
 store one every :data:`AUTO_EVERY_S` s; shorter runs none. Measured on paper-attitude-ar
-(``benchmarks/bench_checkpoint.py``): a checkpoint of its five FMUs takes about 3 ms and 7 kB, a
-step about 5-7 ms, so one every 600 steps costs about 0.1 % of the run, and a run killed outright
-loses at most 600 steps (a few seconds at these speeds, a minute at 100 ms a step); a run of less
-than an hour takes less than half a minute here and is simply run again.
+(``benchmarks/bench_checkpoint.py``, timed inside the run): a checkpoint of its five FMUs takes
+about 4.5 ms to write and 10.3 kB of the log, the digests at the set-up about 0.06 s; a step takes
+5-9 ms here, so one checkpoint every 600 steps costs about 0.1 % of the run, and a run killed
+outright loses at most 600 steps (a few seconds at these speeds, a minute at 100 ms a step); a
+run of less than an hour takes less than half a minute here and is simply run again.
 """
 
 import hashlib
