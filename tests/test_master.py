@@ -41,7 +41,7 @@ def test_topics_counts_times_and_schemas(demo_log):
     path, summary = demo_log
     log = read_log(path)
     assert log.complete
-    assert set(log.topics) == {"/orbit", "/truth", "/css", "/model4", "/tf", "/timing"}
+    assert set(log.topics) == {"/orbit", "/truth", "/css", "/model4", "/tf", "/timing", "/scene"}
     epoch_ns = 1527811200 * 10**9
     for name, topic in log.topics.items():
         first = 1 if name == "/timing" else 0         # /timing: one message a step, none at t = 0

@@ -49,10 +49,12 @@ def log(path, say=print):
     if times:
         start, end = min(times), max(times)
         say(f"time span: {_utc(start)} .. {_utc(end)} ({(end - start) / 1e9:g} s)")
-    say(f"{'topic':16s} {'messages':>9s}  schema")
+    width = max([16] + [len(name) for name in data.topics])
+    say(f"{'topic':{width}s} {'messages':>9s}  schema")
     for name, topic in sorted(data.topics.items()):
-        say(f"{name:16s} {len(topic.messages):9d}  {topic.schema_name} "
+        say(f"{name:{width}s} {len(topic.messages):9d}  {topic.schema_name} "
             f"({len(topic.schema.get('properties', {}))} fields)")
+    _checkpoints(data, say)
     for name, record in data.metadata.items():
         say(f"metadata {name}:")
         for key, value in record.items():
@@ -93,6 +95,19 @@ def timing(path, say=print):
     say(f"{'doStep, all':16s} {fmus / len(topic.messages) * 1e3:9.4f} {'':9s} {'':9s} "
         f"{fmus:9.3f} {fmus / loop:7.1%}")
     return 0
+
+
+def _checkpoints(data, say):
+    """One line on the log's checkpoints (MCAP attachments), if it has any."""
+    from .checkpoint import NAME
+
+    times = [a.log_time for a in data.attachments if a.name == NAME]
+    if not times:
+        return
+    first = [t for topic in data.topics.values() for t in topic.log_times[:1]]
+    t0 = min(first) if first else min(times)
+    say(f"checkpoints: {len(times)} (t = {(min(times) - t0) / 1e9:g} .. {(max(times) - t0) / 1e9:g}"
+        " s; 'albedo-cosim resume' continues from them)")
 
 
 def _metadata_text(key, value):

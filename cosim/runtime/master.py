@@ -25,6 +25,7 @@ from fmus.common.utc import UtcEpoch
 
 from .fmi import FmuError, open_instance
 from .mcaplog import McapLog, quaternion_of
+from . import scene
 from .outputs import OutputFile
 from .scenario import ScenarioError, suggest
 from .stopping import NAMES, stop_flag
@@ -60,6 +61,7 @@ class RunSummary:
     seconds: float = 0.0            # the whole run, set-up included
     loop_seconds: float = 0.0       # the stepping loop alone
     interrupted: bool = False
+    first: int = 0                  # the step it started from (resumed: its checkpoint's)
 
 
 def package_versions():
@@ -160,11 +162,16 @@ class Master:
     """Runs one scenario. ``Master(scenario, log_path=None, progress=None, say=None)``.
 
     ``progress(k, steps)`` is called now and then; ``say(line)`` receives the master's notes
-    (execution order, delays, fall-backs), by default on stderr.
+    (execution order, delays, fall-backs), by default on stderr. ``checkpoints``: an object that
+    stores and restores the run's state (:mod:`cosim.runtime.checkpoint`): its ``prepare(master,
+    paths, params, wiring)`` runs after the set-up, before the log is opened (a refusal leaves
+    nothing written), ``begin(master, log, wiring)`` after the initialisation (returning the step
+    to start from: 0, or a checkpoint's, whose log it has copied), ``after_step(k, wiring)`` after
+    step k is logged.
     """
 
     def __init__(self, scenario, log_path=None, progress=None, say=None, instance_factory=None,
-                 stepping="gauss-seidel", fmi_version=2):
+                 stepping="gauss-seidel", fmi_version=2, checkpoints=None):
         if stepping not in ("gauss-seidel", "jacobi"):
             raise ScenarioError(f"stepping={stepping!r}: choose 'gauss-seidel' or 'jacobi'")
         # jacobi: every instance steps on the outputs all instances had at the start of the step
@@ -181,6 +188,7 @@ class Master:
         self.log_path = log_path
         self.progress = progress
         self.say = say or (lambda line: print(line, file=sys.stderr))
+        self.checkpoints = checkpoints
         self.notes = []
         self.instances = {}
         self.shared = {}
@@ -342,6 +350,8 @@ class Master:
             self.note(line)
         try:
             paths, params, wiring = self._set_up()
+            if self.checkpoints is not None:
+                self.checkpoints.prepare(self, paths, params, wiring)
             if output is not None:
                 log = McapLog(os.dup(output.open()))
                 record, timing = self._log_layout(log, wiring, t0_ns, h_ns)
@@ -349,10 +359,11 @@ class Master:
             else:
                 record = timing = None
             self._initialise(params, wiring)
-            if record:
+            first = self.checkpoints.begin(self, log, wiring) if self.checkpoints else 0
+            if record and not first:
                 record(0, wiring["values"])
-            summary = RunSummary(str(self.log_path), 0, steps, wiring["order"], wiring["delayed"],
-                                 self.notes)
+            summary = RunSummary(str(self.log_path), first, steps, wiring["order"],
+                                 wiring["delayed"], self.notes, first=first)
             if stop["asked"]:                   # a signal during the set-up: the log holds t = 0
                 raise KeyboardInterrupt
             self._step_all(wiring, record, summary, stop, timing)
@@ -402,6 +413,7 @@ class Master:
         sc = self.scenario
         paths = {name: resolve_fmu(sc, spec.fmu, self.fmi_version)
                  for name, spec in sc.instances.items()}
+        self.fmu_paths = paths
         # every check against the model descriptions before any FMU is instantiated
         params = preflight(self, paths)
         for name, path in paths.items():
@@ -474,6 +486,7 @@ class Master:
                     raise ScenarioError(f"log.tf.{frame} = {source}: needs a quaternion (4) "
                                         f"or MRP (3) output, found {len(picks)} components")
                 tf.append((frame, inst, picks))
+        scene_step = scene.layout(log, sc, wiring, self.fmu_paths, self.note)
         h = sc.step_size
 
         def record(k, values):
@@ -493,6 +506,8 @@ class Master:
             for frame, inst, picks in tf:
                 buf = values[inst]
                 log.write_tf(t_ns, frame, quaternion_of([buf[i] for i in picks]))
+            if scene_step is not None:
+                scene_step(t_ns, t, values)
         return record, (self._timing_layout(log, wiring, t0_ns, h_ns) if self.timing else None)
 
     def _metadata(self, paths, params, wiring):
@@ -525,26 +540,31 @@ class Master:
             values[n] = list(readers[n]())
 
     def _step_all(self, wiring, record, summary, stop, timing=None):
-        """The stepping loop: at step k every instance advances from k h to (k + 1) h. With
+        """The stepping loop: at step k every instance advances from k h to (k + 1) h, from
+        ``summary.steps`` (0, or the step of the checkpoint a run resumes from) on. With
         ``timing``, each step's doStep times and wall time go to it (the wall time of step k runs
-        from the end of step k - 1, so that it holds the /timing message of the step before)."""
+        from the end of step k - 1, so that it holds the /timing message and any checkpoint of the
+        step before)."""
         steps = self.scenario.steps
         values, advance, clock = wiring["values"], self.advance, time.perf_counter
+        checkpoint = self.checkpoints.after_step if self.checkpoints else None
         seconds = [0.0] * len(wiring["order"]) if timing else None
         report_every = max(1, steps // 200)
         loop_start = before = clock()
         try:
-            for k in range(steps):
+            for k in range(summary.steps, steps):
                 advance(wiring, k, seconds)
                 if record:
                     record(k + 1, values)
-                summary.steps = k + 1
-                if self.progress is not None and (k + 1) % report_every == 0:
-                    self.progress(k + 1, steps)
                 if timing:
                     now = clock()
                     timing(k + 1, seconds, now - before)
                     before = now
+                if checkpoint is not None:            # after the step's last message
+                    checkpoint(k + 1, wiring)
+                summary.steps = k + 1
+                if self.progress is not None and (k + 1) % report_every == 0:
+                    self.progress(k + 1, steps)
                 if stop["asked"]:
                     raise KeyboardInterrupt
         finally:
@@ -626,10 +646,13 @@ def check(scenario, fmi_version=2):
     return notes
 
 
-def run(scenario, out=None, progress=None, say=None, stepping="gauss-seidel", fmi_version=2):
+def run(scenario, out=None, progress=None, say=None, stepping="gauss-seidel", fmi_version=2,
+        checkpoints=None):
     """Run a loaded scenario, logging to ``out`` (an .mcap path, or None); returns RunSummary.
-    ``fmi_version``: the project FMUs as FMI 2.0 (default) or FMI 3.0 FMUs."""
-    return Master(scenario, out, progress, say, stepping=stepping, fmi_version=fmi_version).run()
+    ``fmi_version``: the project FMUs as FMI 2.0 (default) or FMI 3.0 FMUs; ``checkpoints``: see
+    :class:`Master` (e.g. :class:`cosim.runtime.checkpoint.Checkpoints`)."""
+    return Master(scenario, out, progress, say, stepping=stepping, fmi_version=fmi_version,
+                  checkpoints=checkpoints).run()
 
 
 __all__ = ["Master", "RunError", "RunSummary", "Interrupted", "check", "run"]

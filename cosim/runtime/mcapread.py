@@ -11,7 +11,7 @@ from io import BytesIO
 import numpy as np
 from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
-from mcap.records import Channel, Chunk, DataEnd, Footer, Message, Metadata, Schema
+from mcap.records import Attachment, Channel, Chunk, DataEnd, Footer, Message, Metadata, Schema
 from mcap.stream_reader import breakup_chunk
 
 try:                                    # the same numbers as json.loads, several times faster
@@ -37,6 +37,7 @@ class LogData:
     metadata: dict                      # name -> {key: value}
     problem: str = ""                   # why reading stopped early, for an incomplete file
     damage: list = field(default_factory=list)      # where a damaged file lost what, one line each
+    attachments: list = field(default_factory=list)  # mcap Attachment records (checkpoints ...)
 
     def instance(self, name):
         """Signals of ``/<name>`` as numpy arrays: {'log_time_ns': ..., 'time': ..., key: ...}
@@ -95,7 +96,7 @@ _MAGIC = b"\x89MCAP0\r\n"
 #: opcode -> the mcap record class read from a record's body (the others are skipped)
 _RECORDS = {Opcode.SCHEMA: Schema, Opcode.CHANNEL: Channel, Opcode.MESSAGE: Message,
             Opcode.CHUNK: Chunk, Opcode.METADATA: Metadata, Opcode.DATA_END: DataEnd,
-            Opcode.FOOTER: Footer}
+            Opcode.FOOTER: Footer, Opcode.ATTACHMENT: Attachment}
 
 
 _HEADER = struct.Struct("<BQ")                  # a record's opcode and length
@@ -180,6 +181,7 @@ class _Scan:
         self.data = data
         self.schemas, self.channels, self.metadata = {}, {}, {}
         self.messages = []                    # (channel id, log time, data)
+        self.attachments = []                 # Attachment records, in file order
         self.damage = []                      # one line each
         self.footer = self.data_end = False
         self.tail = ""                        # a record torn off at the end (a run killed)
@@ -238,6 +240,8 @@ class _Scan:
                 self.messages.append((r.channel_id, r.log_time, r.data))
             elif isinstance(r, Metadata):
                 self.metadata[r.name] = dict(r.metadata)
+            elif isinstance(r, Attachment):
+                self.attachments.append(r)
             elif isinstance(r, DataEnd):
                 self.data_end = True
             elif isinstance(r, Footer):
@@ -249,12 +253,12 @@ def _utc(ns):
     return datetime.fromtimestamp(ns // 10**9, timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
 
 
-def read_log(path, keep=None):
-    """Read every message and metadata record of ``path`` (see :class:`LogData`): a complete log,
-    the log of a run that was killed (no summary: read until the data ends), or a damaged file,
-    from which every readable chunk is recovered and ``damage`` says where the rest was.
-    ``keep(topic, schema name)``, if given, says which topics to decode; the others are left
-    out of ``LogData.topics``."""
+def scan_log(path):
+    """Every readable record of the MCAP file ``path``, undecoded: an object with ``schemas`` and
+    ``channels`` ({id: record}), ``messages`` [(channel id, log time [ns], bytes)] in file order,
+    ``metadata`` {name: {key: value}}, ``attachments`` [Attachment], ``damage`` (one line per part
+    lost), ``footer`` and ``data_end`` (a complete file); None if the file is no MCAP file.
+    ValueError for a folder or a missing file."""
     try:
         with open(path, "rb") as f:
             data = f.read()
@@ -263,9 +267,43 @@ def read_log(path, keep=None):
     except FileNotFoundError:
         raise ValueError(f"{path}: no such file") from None
     if not data.startswith(_MAGIC):
-        return LogData(str(path), False, {}, {}, "no MCAP magic at the start: not an MCAP file")
+        return None
     scan = _Scan(data)
     scan.run()
+    return scan
+
+
+def raw_topics(path):
+    """{topic: [(log time [ns], message bytes)]} of the MCAP file ``path``, undecoded, as written
+    (for comparing logs bit for bit); {} for a file that is no MCAP file."""
+    scan = scan_log(path)
+    out = {}
+    for channel_id, log_time, payload in (scan.messages if scan is not None else ()):
+        channel = scan.channels.get(channel_id)
+        if channel is not None:
+            out.setdefault(channel.topic, []).append((log_time, payload))
+    return out
+
+
+#: topics that hold wall-clock times: different in every run of the same scenario and seed
+WALL_CLOCK_TOPICS = frozenset({"/timing"})
+
+
+def run_topics(path):
+    """:func:`raw_topics` of ``path`` without :data:`WALL_CLOCK_TOPICS`: what two runs of the same
+    scenario and seed (or a run and its resumed copy) must have bit for bit."""
+    return {t: m for t, m in raw_topics(path).items() if t not in WALL_CLOCK_TOPICS}
+
+
+def read_log(path, keep=None):
+    """Read every message and metadata record of ``path`` (see :class:`LogData`): a complete log,
+    the log of a run that was killed (no summary: read until the data ends), or a damaged file,
+    from which every readable chunk is recovered and ``damage`` says where the rest was.
+    ``keep(topic, schema name)``, if given, says which topics to decode; the others are left
+    out of ``LogData.topics``."""
+    scan = scan_log(path)
+    if scan is None:
+        return LogData(str(path), False, {}, {}, "no MCAP magic at the start: not an MCAP file")
     topics, lost, skipped = {}, 0, set()
     for channel_id, log_time, payload in scan.messages:
         channel = scan.channels.get(channel_id)
@@ -297,4 +335,5 @@ def read_log(path, keep=None):
                                             if len(scan.damage) > 3 else "")
     if not complete and not problem:
         problem = f"no summary: the run did not finish ({scan.tail or 'no end record'})"
-    return LogData(str(path), complete, topics, scan.metadata, problem, scan.damage)
+    return LogData(str(path), complete, topics, scan.metadata, problem, scan.damage,
+                   scan.attachments)

@@ -118,13 +118,24 @@ SCHEMA = {
                     "to": {"type": "array", "minItems": 1,
                            "x-what": "a non-empty array of \"instance.param\" strings",
                            "items": _string("an \"instance.param\" string", pattern=_SIGNAL)}}}},
-        "log": {"type": "object", "additionalProperties": False, "x-what": "a table with tf",
+        "log": {"type": "object", "additionalProperties": False,
+                "x-what": "a table with tf and scene",
                 "properties": {
                     "tf": {"type": "object", "x-what": "a table frame = \"instance.output\"",
                            "propertyNames": {"pattern": f"^{_NAME}$", "x-what": "a frame name"},
                            "additionalProperties": _string(
                                "an \"instance.output\" string naming a quaternion (4) or MRP "
-                               "(3) output", pattern=_SIGNAL)}}},
+                               "(3) output", pattern=_SIGNAL)},
+                    "scene": {
+                        "x-what": "false (no /scene) or a table of the instances the review "
+                                  "scene reads: orbit, truth, css, ar, filter = \"instance\" "
+                                  "(\"\" leaves that part out)",
+                        "anyOf": [{"const": False},
+                                  {"type": "object", "additionalProperties": False,
+                                   "properties": {role: _string(
+                                       f"the instance of the scene's {role} (an instance name, "
+                                       "or \"\" to leave it out)", pattern=f"^({_NAME})?$")
+                                       for role in ("orbit", "truth", "css", "ar", "filter")}}]}}},
         "faults": {
             "type": "array", "x-what": "an array of [[faults]] tables",
             "items": {
@@ -156,6 +167,9 @@ OPTIONS = {
     "--lon": _number("a longitude in degrees, -180 to 360", minimum=-180, maximum=360),
     "--alt-km": _number("an altitude in km, > 0 and <= 1000000", exclusiveMinimum=0,
                         maximum=1e6),
+    "--checkpoint-every": _number("a number of simulated seconds >= 0 (0: no checkpoints)",
+                                  minimum=0),
+    "--at": _number("a simulated time in seconds, >= 0", minimum=0),
 }
 
 
@@ -323,12 +337,8 @@ def check_data(data, source, origins=None):
     return data
 
 
-def _cross_checks(data, source, origins):
-    """What one key's schema cannot say: relations between keys."""
-    def fail(key, text):
-        origin = origins.get(key)
-        raise ScenarioError(f"{source}: {origin}: {text}" if origin else f"{source}: {text}")
-
+def _check_steps(data, origins, fail):
+    """The stop time, a whole number of steps of at most MAX_STEPS."""
     step = data.get("step_size", 1.0)
     stop = data.get("stop_time", 600.0)
     steps = stop / step
@@ -340,6 +350,15 @@ def _cross_checks(data, source, origins):
         key = "stop_time" if "stop_time" in origins else "step_size"
         fail(key, f"stop time {stop:g} s is not a whole number of steps of {step:g} s "
              "(step_size)")
+
+
+def _cross_checks(data, source, origins):
+    """What one key's schema cannot say: relations between keys."""
+    def fail(key, text):
+        origin = origins.get(key)
+        raise ScenarioError(f"{source}: {origin}: {text}" if origin else f"{source}: {text}")
+
+    _check_steps(data, origins, fail)
     instances = data.get("instances", {})
     names = list(instances)
 
@@ -363,6 +382,10 @@ def _cross_checks(data, source, origins):
                      "epoch_utc once, at the top of the scenario")
     for frame, signal in data.get("log", {}).get("tf", {}).items():
         known(signal.strip().split(".")[0], f"log.tf.{frame} = {signal!r}")
+    scene = data.get("log", {}).get("scene")
+    for role, inst in (scene.items() if isinstance(scene, dict) else ()):
+        if inst:
+            known(inst, f"log.scene.{role} = {inst!r}")
     for i, fault in enumerate(data.get("faults", [])):
         label = f"faults (item {i + 1})"
         known(fault["signal"].strip().split(".")[0], f"{label}.signal {fault['signal']!r}")
@@ -513,7 +536,8 @@ def _outputs(described, inst):
 
 
 def _check_log_signals(sc, described):
-    """[log] tf sources and [[faults]] signals name outputs of the right size."""
+    """[log] tf sources, [log] scene instances and [[faults]] signals name outputs of the right
+    size."""
     for frame, source in sc.tf.items():
         inst, var = source.strip().split(".", 1)
         n = len([v for v in _outputs(described, inst) if v.split("[")[0] == var])
@@ -522,6 +546,8 @@ def _check_log_signals(sc, described):
             raise ScenarioError(f"{sc.source}: log.tf.{frame} = {source}: needs a quaternion (4) "
                                 f"or MRP (3) output, found {n} components"
                                 f"{suggest(var, bases)}")
+    from .scene import roles
+    roles(sc, {name: list(_outputs(described, name)) for name in described})
     for i, fault in enumerate(getattr(sc, "faults", []) or []):
         inst, var = fault["signal"].strip().split(".", 1)
         outputs = _outputs(described, inst)
