@@ -91,50 +91,64 @@ def test_onboard_model_agrees_with_the_independent_albedo_integral():
     assert worst_coarse < 3e-3, worst_coarse
 
 
+def _albedo_model(onboard):
+    """The filter's measurement model with the albedo in it, a state with the scale at 1.2."""
+    from fmus.estimators.albedo_measurement import PhotodiodesWithAlbedo
+    from fmus.estimators.parts import AlbedoScale, FilterState, Layout, NominalPhotodiodes
+    layout = Layout()
+    photodiodes = layout.add(NominalPhotodiodes(C))
+    scale = layout.add(AlbedoScale(0.3, 0.012))
+    state = FilterState(layout.size)
+    state.extra[:] = 1.2
+    state.P = np.eye(layout.size) * 1e-10
+    return PhotodiodesWithAlbedo(layout.size, C, photodiodes, scale, onboard, 0.02, 0.126, 90.4), \
+        state
+
+
+def _albedo_sample(r, s_N, gmst, currents):
+    from fmus.estimators.measurements import Sample
+    sample = Sample()
+    sample.s_N, sample.factor = tuple(s_N), 1.0
+    sample.currents = np.asarray(currents, dtype=float)
+    sample.geometry = (tuple(r), tuple(SUN), gmst)
+    return sample
+
+
 def test_no_albedo_on_the_night_side_and_the_photodiodes_say_nothing_there():
     """Over the night side the onboard albedo is 0 and the dark photodiodes give no row: the
     attitude information can only come from the sun-lit photodiodes."""
-    model = OnboardAlbedo(C, onboard_map("lookup", 3.0))
+    onboard = OnboardAlbedo(C, onboard_map("lookup", 3.0))
     rng = np.random.default_rng(2)
     r, sigma = _position(rng, 150.0), _attitude(rng)
-    I_alb, W = model.currents(sigma, r, SUN, 0.4)
+    I_alb, W = onboard.currents(sigma, r, SUN, 0.4)
     assert np.all(I_alb == 0.0) and np.all(W == 0.0), I_alb
     s_N = (1.0, 0.0, 0.0)
     s_B = mrp_to_dcm(sigma) @ np.array(s_N)
     lit = C.normals_B @ s_B >= C.cos_fov
     currents = [0.8 * c if ok else 0.0 for c, ok in zip(C.normals_B @ s_B, lit)]
-    G = af._rotation_gain(*sigma)
-    e, rows, var, used, nan = af.photodiode_albedo_rows(
-        C, tuple(sigma), G, s_N, 1.0, currents, I_alb, W, 1.0, 0.02, np.zeros(len(C)), 0.0)
+    model, state = _albedo_model(onboard)
+    state.sigma = np.asarray(sigma)
+    e, rows, var, used = model.rows(state, _albedo_sample(r, s_N, 0.4, currents))
     assert set(used.tolist()) == set(np.flatnonzero(lit).tolist()), (used, lit)
-    assert np.all(rows[:, 3] == 0.0)                   # nothing on the scale either
+    assert np.all(rows[:, model.scale.offset] == 0.0)       # nothing on the scale either
 
 
 def test_albedo_rows_are_the_derivative_of_the_clipped_reading():
-    """The filter's rows (sigma and scale) against central differences of the clipped mean."""
-    model = OnboardAlbedo(C, onboard_map("lookup", 3.0))
+    """The model's analytic rows (rotation and scale) against the central differences of its
+    clipped mean (the finite-difference fallback), and its noise as the fallback states it."""
+    from fmus.estimators.measurements import MeasurementModel
+    onboard = OnboardAlbedo(C, onboard_map("lookup", 3.0))
     rng = np.random.default_rng(5)
     r, sigma, s_N = _position(rng, 30.0), _attitude(rng), (1.0, 0.0, 0.0)
-    currents = np.full(len(C), 0.05)
-
-    def h(sig, scale):
-        I_alb, W = model.currents(sig, r, SUN, 0.2)
-        G = af._rotation_gain(*sig)
-        e, rows, var, used, _ = af.photodiode_albedo_rows(
-            C, tuple(sig), G, s_N, 1.0, currents, I_alb, W, scale, 0.02, np.zeros(len(C)), 0.0)
-        return currents[used] - e, rows, used
-
-    mean, rows, used = h(sigma, 1.2)
-    for j in range(3):
-        d = np.zeros(3)
-        d[j] = 1e-6
-        up, _, u1 = h(sigma + d, 1.2)
-        down, _, u2 = h(sigma - d, 1.2)
-        assert np.array_equal(u1, used) and np.array_equal(u2, used)
-        fd = (up - down) / 2e-6
-        assert np.allclose(rows[:, j], fd, rtol=1e-4, atol=1e-6), (j, rows[:, j], fd)
-    fd_scale = (h(sigma, 1.2 + 1e-6)[0] - h(sigma, 1.2 - 1e-6)[0]) / 2e-6
-    assert np.allclose(rows[:, 3], fd_scale, rtol=1e-4, atol=1e-8)
+    model, state = _albedo_model(onboard)
+    state.sigma = np.asarray(sigma)
+    sample = _albedo_sample(r, s_N, 0.2, np.full(len(C), 0.05))
+    e, H, R, used = model.rows(state, sample)
+    e_fd, H_fd, R_fd, used_fd = MeasurementModel.rows(model, state, sample)
+    assert np.array_equal(used, used_fd) and used.size >= 6
+    assert np.allclose(e, e_fd, atol=1e-12) and np.allclose(R, R_fd)
+    assert np.allclose(H, H_fd, rtol=1e-4, atol=1e-6), np.abs(H - H_fd).max()
+    assert np.abs(H[:, model.scale.offset]).max() > 1e-3       # the scale column is there
 
 
 def test_configuration_errors_name_the_input():
@@ -143,6 +157,9 @@ def test_configuration_errors_name_the_input():
                               onboard=OnboardAlbedo(C, onboard_map("constant", 10.0)))
     with pytest.raises(ConfigError, match="albedo_iterations=0 must be an integer from 1 to 20"):
         af.AttitudeFilterCore(C, albedo_iterations=0)
+    with pytest.raises(ConfigError, match="albedo_in_model=true with sensors='tam'"):
+        af.AttitudeFilterCore(C, sensors="tam", onboard=OnboardAlbedo(C, onboard_map("constant",
+                                                                                     10.0)))
     with pytest.raises(OnboardAlbedoError, match="onboard_map_file"):
         onboard_map("map")
     with pytest.raises(OnboardAlbedoError, match="onboard_albedo='table'"):
@@ -251,8 +268,9 @@ def test_mekf_with_the_albedo_nees_within_its_95_percent_bounds_over_12_seeds():
 def test_sun_alone_leaves_the_rotation_about_the_sun_line_unseen(method):
     """CSS alone, no albedo, a tumbling spacecraft, exact gyro and noise-free currents: nothing
     measures the rotation about the (inertial) sun line, so its variance must not fall below its
-    start plus the gyro's noise. The MEKF keeps it; the EKF on MRPs loses most of it (its
-    Jacobians at successive estimates make that rotation look observable)."""
+    start plus the gyro's noise. Both filters keep it (measured after 600 s: EKF on MRPs 1.08 x
+    its start, MEKF 1.20 x). With the second-order transition matrix the EKF on MRPs fell to
+    0.47 x: that approximation, not the MRPs, gave it information no measurement had."""
     from fmus.common.attitude import mrp_compose_tuple, mrp_of_rotation_vector
     from fmus.estimators.css_model import direct_currents
     s_N = (0.6, 0.0, 0.8)
@@ -274,10 +292,7 @@ def test_sun_alone_leaves_the_rotation_about_the_sun_line_unseen(method):
         flt.step(1.0, omega, (0.0,) * 3, (0.0,) * 3, s_N, (0.0,) * 3, 1.0, AU,
                  currents=direct_currents(C, s_B.tolist(), 1.0), albedo_currents=[0.0] * len(C))
     ratio = along_var() / start
-    if method == "mekf":
-        assert ratio > 0.95, ratio         # measured 1.07: the gyro noise only adds
-    else:
-        assert ratio < 0.8, ratio          # measured 0.47: the EKF's spurious information
+    assert ratio > 0.95, ratio             # the gyro noise only adds
 
 
 def test_an_iterated_update_counts_each_sample_once():

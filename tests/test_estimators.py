@@ -1,4 +1,5 @@
-"""The estimators function by function against independent derivations, then as a whole."""
+"""The attitude filters part by part against independent derivations (finite differences, scipy),
+then assembled and run as a whole with seeded noise and consistency checks (NEES)."""
 
 import math
 
@@ -10,12 +11,14 @@ from fmus.common import attitude as att
 from fmus.common.errors import ConfigError
 from fmus.css_albedo.constellation import Constellation
 from fmus.estimators import attitude_filter as af
-from fmus.estimators.ar import (AlbedoEstimatorCore, CompanionKalman, RecursiveLeastSquares,
-                                aic_order, ar_fit, sees_sunlit_ground)
+from fmus.estimators import kalman, measurements as ms, propagation as pg, rotation as rot
 from fmus.estimators.css_model import SunFromCss, predicted_vector, vector_and_jacobian
+from fmus.estimators.parts import FilterState, NominalPhotodiodes
+from fmus.estimators.single_frame import wahba_svd
 
 C = Constellation.default()
 rng = np.random.default_rng(21)
+RATE = np.array([0.05, -0.03, 0.02])           # the paper scenario's initial body rate [rad/s]
 
 
 def _fd(func, x, h=1e-7):
@@ -28,92 +31,158 @@ def _fd(func, x, h=1e-7):
     return np.column_stack(cols)
 
 
-@pytest.mark.parametrize("i", range(5))
-def test_rotated_vector_jacobian_against_finite_differences(i):
-    sigma = att.random_mrp(rng) * 0.9
-    v = rng.standard_normal(3)
-    numeric = _fd(lambda s: att.mrp_to_dcm(s) @ v, sigma)
-    assert np.abs(af.rotated_jacobian(sigma, v) - numeric).max() < 1e-6 * np.abs(numeric).max()
+# --- rotation algebra --------------------------------------------------------------------------
+@pytest.mark.parametrize("i", range(4))
+def test_mrp_composition_jacobians_against_finite_differences(i):
+    gen = np.random.default_rng(40 + i)
+    a, b = att.random_mrp(gen) * 0.95, att.random_mrp(gen) * 0.05
+    c, Ja, Jb = rot.mrp_compose_jacobians(tuple(a), tuple(b))
+    assert np.allclose(att.mrp_to_dcm(c), att.mrp_to_dcm(b) @ att.mrp_to_dcm(a), atol=1e-12)
+    fa = _fd(lambda x: rot.mrp_compose_jacobians(tuple(x), tuple(b))[0], a)
+    fb = _fd(lambda x: rot.mrp_compose_jacobians(tuple(a), tuple(x))[0], b)
+    assert np.abs(np.array(Ja) - fa).max() < 1e-7 and np.abs(np.array(Jb) - fb).max() < 1e-7
 
 
-@pytest.mark.parametrize("i", range(5))
-def test_kinematics_jacobian_against_finite_differences(i):
-    sigma, omega = att.random_mrp(rng) * 0.9, rng.standard_normal(3) * 0.1
-    numeric = _fd(lambda s: 0.25 * att.mrp_kinematics(s) @ omega, sigma)
-    assert np.abs(af.kinematics_jacobian(sigma, omega) - numeric).max() < 1e-8
+@pytest.mark.parametrize("angle", [0.0, 2e-4, 0.06, 1.0, 3.0])
+def test_mrp_of_rotation_vector_and_its_jacobian(angle):
+    axis = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
+    phi = angle * axis
+    m, J = rot.mrp_of_rotation_vector_jacobian(*phi)
+    assert np.allclose(m, att.mrp_of_rotation_vector(*phi), atol=1e-15)
+    numeric = _fd(lambda p: att.mrp_of_rotation_vector(*p), phi, 1e-6)
+    assert np.abs(np.array(J) - numeric).max() < 1e-8, (J, numeric)
 
 
-def test_css_model_jacobian_against_finite_differences_away_from_fov_edges():
-    s = np.array([0.3, -0.5, 0.8])
-    s /= np.linalg.norm(s)
-    y, M = vector_and_jacobian(C, s, 0.97)
-    assert np.allclose(y, predicted_vector(C, s, 0.97))
-    assert np.allclose(M, _fd(lambda v: predicted_vector(C, v, 0.97), s, 1e-6), atol=1e-6)
-
-
-@pytest.mark.parametrize("i", range(5))
-def test_css_measurement_jacobian_in_sigma_against_finite_differences(i):
-    """The filter's CSS row block H = k M [s x] G against finite differences of
-    h(sigma) = y([BN(sigma)] sHat_N), at attitudes where no photodiode is at its fov edge."""
-    gen = np.random.default_rng(100 + i)
-    while True:
-        sigma = att.random_mrp(gen) * 0.9
-        s_N = gen.standard_normal(3)
-        s_N /= np.linalg.norm(s_N)
-        cosines = C.normals_B @ (att.mrp_to_dcm(sigma) @ s_N)
-        if np.min(np.abs(cosines - np.maximum(C.cos_fov, 0.0))) > 1e-3:
-            break
-    h, H = af.css_measurement(C, sigma, s_N, 0.9)
-    assert np.allclose(h, predicted_vector(C, att.mrp_to_dcm(sigma) @ s_N, 0.9))
-    numeric = _fd(lambda s: predicted_vector(C, att.mrp_to_dcm(s) @ s_N, 0.9), sigma, 1e-7)
-    assert np.abs(H - numeric).max() < 1e-5 * max(1.0, np.abs(numeric).max()), (H, numeric)
-
-
-def test_propagation_of_the_mrp_matches_the_exact_constant_rate_rotation():
-    sigma = np.array([0.2, -0.1, 0.4])
-    omega = np.array([0.05, -0.03, 0.02])
-    s, P = af.propagate(sigma, np.zeros(3), np.eye(6) * 1e-6, omega, omega, 1.0, 0.0, 0.0)
-    assert np.allclose(s, att.mrp_advance(sigma, omega, 1.0), atol=1e-9)
-    # the state transition of the covariance: d(sigma_1)/d(sigma_0) by finite differences
-    def flow(s0):
-        return af.propagate(s0, np.zeros(3), np.eye(6), omega, omega, 1.0, 0.0, 0.0)[0]
-    numeric = _fd(flow, sigma, 1e-6)
-    _, P1 = af.propagate(sigma, np.zeros(3), np.diag([1.0, 1.0, 1.0, 0.0, 0.0, 0.0]), omega,
-                         omega, 1.0, 0.0, 0.0)
-    # Phi from the Jacobian at the start of the step: the flow's own Jacobian to 0.1 % in 1 s
-    assert np.allclose(P1[:3, :3], numeric @ numeric.T, rtol=1e-3, atol=1e-4)
-
-
-def test_propagation_across_the_shadow_set_boundary_maps_the_covariance():
-    """A step that carries |sigma| over 1 returns the shadow set, and P mapped with it: P1 equals
-    F P0 F^T with F the finite-difference Jacobian of the (switched) flow."""
-    sigma = np.array([0.0, 0.0, 0.99])                # 178 deg about z
-    omega = np.array([0.01, -0.02, 0.06])             # turning further about z: |sigma| passes 1
-    def flow(s0):
-        return af.propagate(s0, np.zeros(3), np.eye(6), omega, omega, 1.0, 0.0, 0.0)[0]
-    s1 = flow(sigma)
-    assert np.linalg.norm(s1) < 1.0 and s1[2] < 0, s1            # the shadow set
-    assert af.attitude_error(s1, att.mrp_advance(sigma, omega, 1.0))[0] < 1e-9
-    numeric = _fd(flow, sigma, 1e-6)
-    _, P1 = af.propagate(sigma, np.zeros(3), np.diag([1.0, 1.0, 1.0, 0.0, 0.0, 0.0]), omega,
-                         omega, 1.0, 0.0, 0.0)
-    assert np.allclose(P1[:3, :3], numeric @ numeric.T, rtol=2e-3, atol=1e-4), (P1[:3, :3],
-                                                                                numeric @ numeric.T)
+def test_right_jacobian_is_the_derivative_of_the_rotation_vector():
+    """R(phi + d) = Exp(-J_r(phi) d)... : the DCM of phi + d against J_r's body-frame rotation."""
+    phi = np.array([0.04, -0.05, 0.02])
+    Jr = np.array(rot.so3_right_jacobian(*phi))
+    d = np.array([1e-6, -2e-6, 0.5e-6])
+    R = att.mrp_to_dcm(att.mrp_of_rotation_vector(*phi))
+    R_d = att.mrp_to_dcm(att.mrp_of_rotation_vector(*(phi + d)))
+    turned = rot.rotation_vector_between(att.dcm_to_mrp(R), att.dcm_to_mrp(R_d))
+    assert np.allclose(turned, Jr @ d, atol=1e-12), (turned, Jr @ d)
 
 
 def test_shadow_switch_keeps_the_attitude_and_maps_the_covariance():
     sigma = np.array([0.7, -0.6, 0.5])                    # |sigma| > 1
-    P = np.diag([1e-4, 2e-4, 3e-4, 1e-6, 1e-6, 1e-6])
+    P = np.diag([1e-4, 2e-4, 3e-4, 1e-6, 1e-6, 1e-6, 4e-6])
     P[0, 3] = P[3, 0] = 1e-6
-    s, Q = af.shadow_switch(sigma, P)
+    P[1, 6] = P[6, 1] = 2e-6
+    s, Q = rot.shadow_switch(sigma, P)
     assert np.linalg.norm(s) < 1 and np.allclose(att.mrp_to_dcm(s), att.mrp_to_dcm(sigma))
     J = _fd(lambda v: -v / (v @ v), sigma)
     assert np.allclose(Q[:3, :3], J @ P[:3, :3] @ J.T, rtol=1e-6)
-    assert np.allclose(Q[:3, 3:], J @ P[:3, 3:], rtol=1e-6)
-    unchanged, same = af.shadow_switch(np.array([0.1, 0.2, 0.3]), P)
+    assert np.allclose(Q[:3, 3:], J @ P[:3, 3:], rtol=1e-6) and np.allclose(Q[3:, 3:], P[3:, 3:])
+    unchanged, same = rot.shadow_switch(np.array([0.1, 0.2, 0.3]), P)
     assert same is P
 
 
+# --- propagation (fix 1: the exact transition matrix) ------------------------------------------
+def _flow(propagator, sigma, bias, w0, w1, dt):
+    """The propagator's own state flow in its error coordinates: (6,) -> (6,)."""
+    s_ref = np.array(propagator.transition(tuple(sigma), tuple(bias), w0, w1, dt)[0])
+
+    def flow(x):
+        s0 = propagator.plus(sigma, x[:3]) if propagator.multiplicative else sigma + x[:3]
+        s1 = np.array(propagator.transition(tuple(s0), tuple(bias + x[3:]), w0, w1, dt)[0])
+        d = rot.rotation_vector_between(s_ref, s1) if propagator.multiplicative else s1
+        return np.concatenate([d, bias + x[3:]])
+    return flow
+
+
+@pytest.mark.parametrize("method", ["ekf", "mekf"])
+@pytest.mark.parametrize("i", range(4))
+def test_transition_matrix_is_the_derivative_of_the_propagation_to_1e6(method, i):
+    """Phi against central differences of the filter's own propagation over a 1-s step at the
+    scenario's rates (0.06 rad/s), bias block included; the second-order matrix it replaced was
+    off by 3e-4 .. 9e-4 (attitude) and 1.5-3 % (bias)."""
+    gen = np.random.default_rng(60 + i)
+    P = pg.PROPAGATORS[method]
+    sigma, bias = att.random_mrp(gen) * 0.95, gen.standard_normal(3) * 1e-3
+    w0 = tuple(RATE + gen.standard_normal(3) * 0.01)
+    w1 = tuple(np.array(w0) + gen.standard_normal(3) * 1e-3)
+    _, Phi, _ = P.transition(tuple(sigma), tuple(bias), w0, w1, 1.0)
+    numeric = _fd(_flow(P, sigma, bias, w0, w1, 1.0), np.zeros(6))
+    assert np.abs(Phi - numeric).max() < 1e-6, np.abs(Phi - numeric).max()
+
+
+def test_propagation_of_the_mrp_matches_the_exact_constant_rate_rotation():
+    sigma = np.array([0.2, -0.1, 0.4])
+    s, _ = pg.propagate(pg.AdditiveMrp, sigma, np.zeros(3), np.eye(6) * 1e-6, tuple(RATE),
+                        tuple(RATE), 1.0, 0.0, 0.0)
+    assert np.allclose(s, att.mrp_advance(sigma, RATE, 1.0), atol=1e-12)
+
+
+def test_propagation_across_the_shadow_set_boundary_maps_the_covariance():
+    """A step that carries |sigma| over 1 returns the shadow set and P = F P0 F^T with F the
+    finite-difference Jacobian of the switched flow."""
+    sigma = np.array([0.0, 0.0, 0.99])                # 178 deg about z
+    omega = (0.01, -0.02, 0.06)                       # turning further about z: |sigma| passes 1
+
+    def flow(s0):
+        return pg.propagate(pg.AdditiveMrp, s0, np.zeros(3), np.eye(6), omega, omega, 1.0,
+                            0.0, 0.0)[0]
+    s1 = flow(sigma)
+    assert np.linalg.norm(s1) < 1.0 and s1[2] < 0, s1            # the shadow set
+    numeric = _fd(flow, sigma, 1e-6)
+    _, P1 = pg.propagate(pg.AdditiveMrp, sigma, np.zeros(3), np.diag([1.0] * 3 + [0.0] * 3),
+                         omega, omega, 1.0, 0.0, 0.0)
+    assert np.allclose(P1[:3, :3], numeric @ numeric.T, rtol=1e-5, atol=1e-8)
+
+
+def test_process_noise_of_a_held_gyro_sample_grows_with_the_hold():
+    assert pg.hold_variance(6e-4, 0.0, 1.0) == pytest.approx((6e-4 * 0.5) ** 2)
+    assert pg.hold_variance(6e-4, 3.0, 1.0) == pytest.approx((6e-4 * 3.5) ** 2)
+    P0 = np.eye(6) * 1e-8
+    _, quiet = pg.propagate(pg.AdditiveMrp, np.zeros(3), np.zeros(3), P0, tuple(RATE),
+                            tuple(RATE), 1.0, 1e-4, 0.0)
+    _, held = pg.propagate(pg.AdditiveMrp, np.zeros(3), np.zeros(3), P0, tuple(RATE),
+                           tuple(RATE), 1.0, 1e-4, 0.0, hold_var=pg.hold_variance(6e-4, 3.0, 1.0))
+    # the MRP of a small angle is a quarter of it
+    assert np.allclose(np.diag(held - quiet)[:3], (6e-4 * 3.5 / 4) ** 2, rtol=1e-3)
+
+
+# --- Kalman update, gates, repair ---------------------------------------------------------------
+def test_kalman_update_is_the_textbook_update():
+    gen = np.random.default_rng(3)
+    A = gen.standard_normal((6, 6))
+    P = A @ A.T + np.eye(6)
+    H = gen.standard_normal((4, 6))
+    R = np.diag([0.5, 1.0, 2.0, 0.3])
+    e = gen.standard_normal(4)
+    dx, P1, ok, d2 = kalman.kalman_update(None, P, e, H, R)
+    S = H @ P @ H.T + R
+    K = P @ H.T @ np.linalg.inv(S)
+    assert ok and np.allclose(dx, K @ e) and np.allclose(P1, (np.eye(6) - K @ H) @ P)
+    assert d2 == pytest.approx(e @ np.linalg.solve(S, e))
+    same, P2, refused, _ = kalman.kalman_update(np.zeros(6), P, e, H, R, gate=0.1 * d2)
+    assert not refused and np.all(same == 0.0) and P2 is P
+
+
+def test_gates_refuse_what_is_beyond_them():
+    P = np.eye(3) * 1e-4
+    H = np.eye(3)
+    R = np.full(3, 1e-4)
+    e = np.array([0.001, 0.1, -0.002])
+    assert kalman.scalar_gate(H, P, e, R, 25.0).tolist() == [True, False, True]
+    assert not kalman.block_gate(H, P, e, np.diag(R), 25.0)
+    assert kalman.block_gate(H, P, e * 0.01, np.diag(R), 25.0)
+
+
+def test_covariance_repair_is_reported():
+    fixed, repaired = kalman.repair_covariance(np.diag([1e-4, 1e-4, -1e-6, 1e-6, 1e-6, 1e-6]))
+    assert repaired and np.all(np.linalg.eigvalsh(fixed) > 0)
+    assert not kalman.repair_covariance(np.eye(6))[1]
+    flt = af.AttitudeFilterCore(C, seed=1)
+    flt.start([0.1, 0.2, 0.3], [0.05, -0.03, 0.02])
+    flt.P[2, 2] = -1.0                                     # poisoned from outside
+    out = flt.step(1.0, [0.05, -0.03, 0.02], [1.0, 0.5, 0.2], [2e-5, 1e-5, -3e-5],
+                   [0.6, 0.7, 0.38], [1e-5, 2e-5, 3e-5], 1.0, 1.496e11)
+    assert out["repairs"][0] >= 1 and np.all(np.linalg.eigvalsh(flt.P) > 0)
+
+
+# --- single frame ------------------------------------------------------------------------------
 def test_svd_solution_matches_scipy_align_vectors_and_its_covariance_is_right():
     truth = att.random_mrp(rng)
     C_true = att.mrp_to_dcm(truth)
@@ -124,10 +193,10 @@ def test_svd_solution_matches_scipy_align_vectors_and_its_covariance_is_right():
     for trial in range(400):
         body = np.array([C_true @ r for r in refs]) + rng.standard_normal((3, 3)) * sd[:, None]
         body /= np.linalg.norm(body, axis=1)[:, None]
-        C_svd, P = af.wahba_svd(body, refs, 1.0 / sd ** 2)
+        C_svd, P = wahba_svd(body, refs, 1.0 / sd ** 2)
         if trial == 0:
-            rot, _ = Rotation.align_vectors(body, refs, weights=1.0 / sd ** 2)
-            assert np.abs(rot.as_matrix() - C_svd).max() < 1e-12
+            rotation, _ = Rotation.align_vectors(body, refs, weights=1.0 / sd ** 2)
+            assert np.abs(rotation.as_matrix() - C_svd).max() < 1e-12
         errors.append(Rotation.from_matrix(C_svd @ C_true.T).as_rotvec())
     empirical = np.cov(np.array(errors).T)
     assert np.allclose(np.diag(empirical), np.diag(P), rtol=0.25), (np.diag(empirical), np.diag(P))
@@ -169,120 +238,108 @@ def test_sun_from_the_css_vector_is_exact_without_noise_unlike_a_normalised_vect
     assert 5.0 < np.mean(naive) < 8.0, np.mean(naive)
 
 
-def _ar2_series(phi, n, noise, components=3, seed=0):
-    r = np.random.default_rng(seed)
-    z = np.zeros((components, n))
-    for k in range(2, n):
-        z[:, k] = phi[0] * z[:, k - 1] + phi[1] * z[:, k - 2] + noise * r.standard_normal(components)
-    return z
+def test_css_vector_model_jacobian_against_finite_differences_away_from_fov_edges():
+    s = np.array([0.3, -0.5, 0.8])
+    s /= np.linalg.norm(s)
+    y, M = vector_and_jacobian(C, s, 0.97)
+    assert np.allclose(y, predicted_vector(C, s, 0.97))
+    assert np.allclose(M, _fd(lambda v: predicted_vector(C, v, 0.97), s, 1e-6), atol=1e-6)
 
 
-def test_rls_recovers_the_parameters_of_a_synthetic_ar_process():
-    phi = (1.6, -0.8)
-    z = _ar2_series(phi, 4000, 0.1)
-    rls = RecursiveLeastSquares(2, gamma0=1e3)
-    for k in range(2, z.shape[1]):
-        rls.update(np.stack([z[:, k - 1], z[:, k - 2]], axis=1), z[:, k])
-    assert np.abs(rls.phi - phi).max() < 0.02, rls.phi
-    fitted, var = ar_fit(z[0], 2)
-    assert np.allclose(fitted, rls.phi[0], atol=0.01) and abs(var / 0.01 - 1) < 0.1
+# --- measurement models: the analytic rows against their finite-difference fallback ------------
+def _sample(gen):
+    """A state and a sample with no photodiode near its field-of-view edge."""
+    while True:
+        state = FilterState(6)
+        state.sigma = att.random_mrp(gen) * 0.9
+        state.P = np.eye(6) * 1e-8
+        s_N = gen.standard_normal(3)
+        s_N /= np.linalg.norm(s_N)
+        c = C.normals_B @ (att.mrp_to_dcm(state.sigma) @ s_N)
+        if np.min(np.abs(c - np.maximum(C.cos_fov, 0.0))) > 1e-3:
+            break
+    sample = ms.Sample()
+    sample.s_N, sample.factor = tuple(s_N), 0.93
+    sample.B_ref = tuple(gen.standard_normal(3) * 2e-5)
+    sample.B_meas = tuple(att.mrp_to_dcm(state.sigma) @ np.array(sample.B_ref) + 1e-7)
+    sample.vector = tuple(np.array(predicted_vector(C, att.mrp_to_dcm(state.sigma) @ s_N,
+                                                    0.93)) + 0.01)
+    sample.currents = np.maximum(C.direct(att.mrp_to_dcm(state.sigma) @ s_N, 0.93) + 0.01, 0.0)
+    sample.removed = np.full(len(C), 0.002)
+    return state, sample
 
 
-def test_aic_picks_the_order_of_a_synthetic_process():
-    # Akaike's criterion overfits now and then, never underfits with this much data
-    orders = [aic_order(_ar2_series((1.6, -0.8), 3000, 0.1, 1, seed=s)[0], p_max=6) for s in range(10)]
-    assert min(orders) == 2 and orders.count(2) >= 7, orders
-    picks = []
-    for seed in range(10):
-        white = np.random.default_rng(100 + seed).standard_normal(3000)
-        ar1 = np.zeros(3000)
-        for k in range(1, 3000):
-            ar1[k] = 0.7 * ar1[k - 1] + white[k]
-        picks.append(aic_order(ar1, p_max=6))
-    assert picks.count(1) >= 6, picks
+@pytest.mark.parametrize("model", ["tam", "vector", "photodiodes"])
+@pytest.mark.parametrize("i", range(3))
+def test_measurement_rows_match_their_finite_difference_jacobian(model, i):
+    state, sample = _sample(np.random.default_rng(100 + i))
+    m = {"tam": lambda: ms.Magnetometer(6, 300e-9),
+         "vector": lambda: ms.CssVector(6, C, np.eye(3) * 1e-3),
+         "photodiodes": lambda: ms.Photodiodes(6, C, NominalPhotodiodes(C), 0.02, 1.0, 16.2)}[model]()
+    e, H, R, idx = m.rows(state, sample)
+    e_fd, H_fd, R_fd, idx_fd = ms.MeasurementModel.rows(m, state, sample)
+    assert np.array_equal(idx, idx_fd) and np.allclose(e, e_fd, atol=1e-13)
+    assert np.abs(H - H_fd).max() < 1e-6 * max(1.0, np.abs(H).max()), (H, H_fd)
+    assert np.allclose(R, R_fd)
+    if model == "photodiodes":
+        assert idx.size >= 3
+        # R = noise^2 + (1 + rho) / (1 - rho) (albedo_rel_std a)^2, rho = exp(-1 s / 16.2 s)
+        rho = math.exp(-1.0 / 16.2)
+        m.set_step(1.0)
+        assert m.rows(state, sample)[2] == pytest.approx(
+            4e-4 + (1 + rho) / (1 - rho) * 0.002 ** 2)
 
 
-def test_companion_kalman_filter_reduces_the_noise_of_a_known_ar_process():
-    phi = np.array([[1.6, -0.8]] * 3)
-    clean = _ar2_series((1.6, -0.8), 2000, 0.05)
-    noisy = clean + 0.3 * np.random.default_rng(9).standard_normal(clean.shape)
-    kf = CompanionKalman(2, q=0.05 ** 2, r=np.full(3, 0.09))
-    kf.reset(noisy[:, 0])
-    est = []
-    for k in range(1, clean.shape[1]):
-        kf.predict(phi)
-        kf.update(noisy[:, k])
-        est.append(kf.x[:, 0].copy())
-    err = np.array(est).T - clean[:, 1:]
-    assert np.sqrt(np.mean(err ** 2)) < 0.5 * 0.3
+def test_white_equivalent_of_a_correlated_error():
+    assert ms.white_equivalent(0.0, 1.0) == 1.0
+    assert ms.white_equivalent(16.2, 1.0) == pytest.approx((1 + 0.9401) / (1 - 0.9401), rel=1e-3)
+    # half the step: twice the samples of the same error, each weighs half
+    assert ms.white_equivalent(16.2, 0.5) == pytest.approx(2 * ms.white_equivalent(16.2, 1.0),
+                                                           rel=2e-3)
 
 
-def test_no_albedo_measurement_without_sunlit_ground_in_view():
-    r = np.array([7.1e6, 0.0, 0.0])
-    assert sees_sunlit_ground(r, [1.0, 0.0, 0.0])
-    assert sees_sunlit_ground(r, [0.0, 1.0, 0.0])              # terminator below
-    assert not sees_sunlit_ground(r, [-1.0, 0.0, 0.0])         # deep night
-    core = AlbedoEstimatorCore(C)
-    out = core.step([0.5, 0.1, 0.0], [0, 0, 0], [-1.0, 0, 0], 0.0, 1.496e11, r)
-    assert out["albedo_visible"] == [0.0] and out["albedo_est_B"] == [0.0, 0.0, 0.0]
-
-
-def test_nan_inputs_skip_the_update_and_are_counted():
-    core = AlbedoEstimatorCore(C)
-    r = [7.1e6, 0, 0]
-    core.step([0.5, 0.1, 0.0], [0, 0, 0], [1.0, 0, 0], 1.0, 1.496e11, r)
-    before = core.kf.x.copy()
-    out = core.step([np.nan, 0.1, 0.0], [0, 0, 0], [1.0, 0, 0], 1.0, 1.496e11, r)
-    assert out["skipped"] == [1.0] and np.array_equal(core.kf.x, before)
-
-
+# --- assembly: what cannot work is refused at set-up ---------------------------------------------
 @pytest.mark.parametrize("kwargs, words", [
     (dict(method="ukf"), "method='ukf': choose one of auto, ekf, mekf, svd, svd_ekf"),
-    (dict(sensors="star"), "sensors='star': choose one of tam_css, css"),
+    (dict(sensors="star"), "sensors='star': choose one of tam_css, css, tam"),
     (dict(method="svd", sensors="css"), "needs two vector sensors"),
     (dict(tam_noise_std=-1.0), "tam_noise_std"),
+    (dict(css_noise_std=0.0), "css_noise_std=0 with sensors='tam_css'"),
+    (dict(tam_noise_std=0.0, sensors="tam"), "tam_noise_std=0 with sensors='tam'"),
 ])
-def test_bad_filter_settings_are_refused_with_the_allowed_values(kwargs, words):
+def test_bad_filter_settings_are_refused_naming_the_parameters(kwargs, words):
     with pytest.raises(ConfigError, match=words):
         af.AttitudeFilterCore(C, **kwargs)
-    with pytest.raises(ConfigError, match="mode='x': choose one of ar, model"):
-        AlbedoEstimatorCore(C, mode="x")
 
 
-def test_covariance_repair_is_reported():
-    P = np.diag([1e-4, 1e-4, -1e-6, 1e-6, 1e-6, 1e-6])
-    fixed, repaired = af.repair_covariance(P)
-    assert repaired and np.all(np.linalg.eigvalsh(fixed) > 0)
-    same, repaired = af.repair_covariance(np.eye(6))
-    assert not repaired
-    flt = af.AttitudeFilterCore(C, seed=1)
-    flt.start([0.1, 0.2, 0.3], [0.05, -0.03, 0.02])
-    flt.P[2, 2] = -1.0                                     # poisoned from outside
-    out = flt.step(1.0, [0.05, -0.03, 0.02], [1.0, 0.5, 0.2], [2e-5, 1e-5, -3e-5],
-                   [0.6, 0.7, 0.38], [1e-5, 2e-5, 3e-5], 1.0, 1.496e11)
-    assert out["repairs"][0] >= 1 and np.all(np.linalg.eigvalsh(flt.P) > 0)
+def test_the_css_noise_may_be_zero_when_no_css_is_used():
+    af.AttitudeFilterCore(C, sensors="tam", css_noise_std=0.0)
 
 
-def _simulate_filter(seed, steps=400, method="ekf", sensors="tam_css"):
-    """Truth, gyro, TAM and CSS without albedo; the filter told the true noise (no model error)."""
+# --- the whole filter --------------------------------------------------------------------------
+def _simulate_filter(seed, steps=400, method="ekf", sensors="tam_css", dropout=(), dt=1.0):
+    """Truth, gyro, TAM and CSS photodiodes without albedo; the filter told the true noise (no
+    model error). ``dropout``: the steps whose gyro sample is NaN. Returns (nees (n,), errors
+    [deg] (n,), the filter)."""
     from fmus.orbit_env import AttitudeTruthCore, OrbitEnvironmentCore
     from fmus.css_albedo.core import CssAlbedoCore
 
     env = OrbitEnvironmentCore("2018-06-01T00:00:00Z")
     truth = AttitudeTruthCore(seed=seed, random_attitude_0=True)
     css = CssAlbedoCore(C, None, noise_std=0.02, seed=seed + 1000)
-    flt = af.AttitudeFilterCore(C, method=method, sensors=sensors, css_model_std=0.0, gate=0.0,
-                                seed=seed + 2000)
+    flt = af.AttitudeFilterCore(C, method=method, sensors=sensors, gate=0.0, seed=seed + 2000)
     e = env.evaluate(0.0)
     tv = truth.sample(e["B_N"])
     flt.start(tv["sigma_BN"], tv["omega_meas_B"])
     nees, errors = [], []
     for k in range(1, steps + 1):
-        e = env.evaluate(float(k))
-        tv = dict(truth.step(1.0, e["B_N"]))
+        e = env.evaluate(k * dt)
+        tv = dict(truth.step(dt, e["B_N"]))
         cv = css.evaluate(e["r_BN_N"], e["r_SN_N"], tv["sigma_BN"], e["shadow"][0], e["gmst"][0])
-        out = flt.step(1.0, tv["omega_meas_B"], cv["y_css_B"], tv["B_meas_B"], e["sHat_N"],
-                       e["B_N"], e["shadow"][0], e["sun_distance"][0])
+        gyro = [math.nan] * 3 if k in dropout else tv["omega_meas_B"]
+        out = flt.step(dt, gyro, cv["y_css_B"], tv["B_meas_B"], e["sHat_N"], e["B_N"],
+                       e["shadow"][0], e["sun_distance"][0], currents=cv["I"],
+                       albedo_currents=[0.0] * len(C))
         est = np.array(out["sigma_BN_est"])
         true = np.array(tv["sigma_BN"])
         if np.linalg.norm(est - true) > np.linalg.norm(est - att.mrp_shadow(true)):
@@ -290,48 +347,46 @@ def _simulate_filter(seed, steps=400, method="ekf", sensors="tam_css"):
         d = est - true
         nees.append(float(d @ np.linalg.solve(flt.mrp_covariance(), d)))
         errors.append(math.degrees(af.attitude_error(est, tv["sigma_BN"])[0]))
-    return np.array(nees), np.array(errors)
+    return np.array(nees), np.array(errors), flt
 
 
 @pytest.mark.parametrize("method", ["ekf", "mekf"])
-def test_ekf_is_consistent_nees_within_its_95_percent_bounds(method):
-    """The EKF on MRPs and the multiplicative EKF (covariance of the body-frame rotation error,
-    reported as the MRP's): the NEES averaged over 12 runs and the steps inside chi-square(36)/12's
-    95 % bounds. Per step, the EKF is inside on 85 % of the steps, the MEKF on 73 % (both a little
-    overconfident here, mean 3.9 and 4.0, above the bound on 15 % and 27 % of the steps)."""
+def test_tam_css_filter_is_consistent_nees_within_its_95_percent_bounds(method):
+    """Gyro, magnetometer and the photodiodes (the CSS used: photodiodes in every sunlit update,
+    none skipped): the NEES averaged over 12 runs inside chi-square(36)/12's 95 % bounds, and
+    per step inside them on most steps."""
     from scipy.stats import chi2
-    runs = 12
-    all_nees = np.array([_simulate_filter(seed, method=method)[0] for seed in range(runs)])
-    late = all_nees[:, 100:].mean(axis=0)                  # average over runs, per time
-    mean_nees = late.mean()
-    lo, hi = chi2.ppf([0.025, 0.975], 3 * runs) / runs     # bounds of a runs-average of chi2(3)
+    runs = [_simulate_filter(seed, method=method) for seed in range(12)]
+    for _, _, flt in runs:
+        assert flt.css_skipped == 0 and flt.skipped == 0, (flt.css_skipped, flt.skipped)
+    late = np.array([r[0] for r in runs])[:, 100:].mean(axis=0)
+    lo, hi = chi2.ppf([0.025, 0.975], 36) / 12
     inside = np.mean((late > lo) & (late < hi))
-    assert lo < mean_nees < hi, (mean_nees, lo, hi)
-    if method == "ekf":
-        assert inside > 0.8, inside
+    assert lo < late.mean() < hi, (late.mean(), lo, hi)
+    assert inside > 0.8, inside
+
+
+def test_the_photodiodes_are_used_in_the_tam_css_filter():
+    """The update counts the photodiodes it used: every sunlit step uses some."""
+    from fmus.orbit_env import OrbitEnvironmentCore
+    _, errors, flt = _simulate_filter(4, steps=50)
+    env = OrbitEnvironmentCore("2018-06-01T00:00:00Z")
+    assert env.evaluate(50.0)["shadow"][0] == 1.0
+    assert flt.css_used > 0 and flt.css_skipped == 0, (flt.css_used, flt.css_skipped)
 
 
 @pytest.mark.parametrize("method", ["ekf", "mekf"])
-def test_ekf_converges_from_five_degrees(method):
-    _, errors = _simulate_filter(3, steps=300, method=method)
-    assert errors[-100:].mean() < 0.5 and errors[0] < 6.0, (errors[0], errors[-100:].mean())
+def test_filter_converges_from_five_degrees(method):
+    _, errors, _ = _simulate_filter(3, steps=300, method=method)
+    assert errors[-100:].mean() < 0.3 and errors[0] < 6.0, (errors[0], errors[-100:].mean())
 
 
-def test_the_ar_prior_identification_example_runs_and_names_its_choice():
-    """examples/identify_ar_prior.py: the maximum-likelihood (trend, q) from the measured currents
-    of paper-albedo (no truth albedo involved)."""
-    import os
-    import subprocess
-    import sys
-    from pathlib import Path
-
-    from conftest import ALBEDO_DATA
-
-    if not ALBEDO_DATA.is_dir():
-        pytest.skip("../shared/data/albedo not found")
-    root = Path(__file__).resolve().parents[1]
-    done = subprocess.run([sys.executable, str(root / "examples" / "identify_ar_prior.py")],
-                          env=dict(os.environ, ALBEDO_COSIM_DATA=str(ALBEDO_DATA)),
-                          capture_output=True, text=True, timeout=600)
-    assert done.returncode == 0, done.stderr
-    assert "maximum likelihood: trend" in done.stdout, done.stdout
+def test_a_gyro_dropout_keeps_its_time():
+    """Two NaN gyro samples: each step is propagated with the last rate held (the time is not
+    lost), the samples are counted, and 5 s later the error is back near the run without them
+    (before: the lost seconds took the estimate from 0.48 to 3.64 deg on the tumbling truth)."""
+    _, base, _ = _simulate_filter(5, steps=120)
+    _, cut, flt = _simulate_filter(5, steps=120, dropout=(30, 31))
+    assert flt.skipped == 2
+    assert cut[31] < base[31] + 0.2 and cut[36] < base[36] + 0.1, (cut[28:38], base[28:38])
+    assert cut[40:].mean() < 1.1 * base[40:].mean() + 0.01, (cut[40:].mean(), base[40:].mean())

@@ -96,27 +96,52 @@ def _h(sigma, s_N, factor, i):
 
 
 def test_photodiode_rows_match_finite_differences_and_skip_nan_and_edges():
+    """The Photodiodes model the filter's update calls: a NaN current is left out, a photodiode
+    whose field-of-view edge is within 3 sigma of the predicted sun (here 2 deg) too; the
+    innovation is the current less the removed albedo less the cosine law, the rows on the MRP
+    (times the propagator's gain) central differences of it."""
+    from fmus.estimators.measurements import Photodiodes, Sample
+    from fmus.estimators.parts import FilterState, NominalPhotodiodes
+    from fmus.estimators.propagation import AdditiveMrp
+    model = Photodiodes(6, C, NominalPhotodiodes(C), 0.02, 1.0, 16.2)
+    margin = math.radians(2.0)
     rng = np.random.default_rng(5)
     for _ in range(30):
         sigma = tuple((0.4 * rng.standard_normal(3)).tolist())
         s_N = tuple(_unit(rng).tolist())
-        currents = [_h(sigma, s_N, 0.97, i) + 0.01 for i in range(len(C))]
+        state = FilterState(6)
+        state.sigma = np.array(sigma)
+        G = np.array(AdditiveMrp.gain(sigma))
+        # an isotropic angle uncertainty of (margin / 3) / sqrt(2) per axis: 3 sigma of the sun
+        # direction across the sun line = margin
+        P_theta = np.eye(3) * (margin / 3.0) ** 2 / 2.0
+        Gi = np.linalg.inv(G)
+        state.P = np.eye(6) * 1e-6
+        state.P[:3, :3] = Gi @ P_theta @ Gi.T
+        sample = Sample()
+        sample.s_N, sample.factor = s_N, 0.97
+        currents = np.array([_h(sigma, s_N, 0.97, i) + 0.01 for i in range(len(C))])
         currents[3] = float("nan")
-        albedo = [0.002] * len(C)
-        G = af._rotation_gain(*sigma)
-        e, H, R, used, nan = af.photodiode_update_rows(C, sigma, G, s_N, 0.97, currents, albedo,
-                                                       4e-4, 1.0, math.radians(2.0))
-        assert nan == 1 and 3 not in used
+        sample.currents, sample.removed = currents, np.full(len(C), 0.002)
+        out = model.rows(state, sample, AdditiveMrp.gain(sigma))
+        if out is None:
+            continue
+        e, H, R, used = out
+        assert 3 not in used
+        H_sigma = H[:, :3] @ G
         for j, i in enumerate(used):
             c = float(C.normals_B[i] @ (att.mrp_to_dcm(sigma) @ np.asarray(s_N)))
-            assert c >= math.cos(C.fov[i] - math.radians(2.0)) - 1e-12     # not at the edge
-            assert e[j] == pytest.approx(currents[i] - albedo[i] - _h(sigma, s_N, 0.97, i))
-            assert R[j] == pytest.approx(4e-4 + af._CORRELATED * 0.002 ** 2)
+            assert c >= math.cos(C.fov[i] - margin) - 1e-9            # not at the edge
+            assert e[j] == pytest.approx(currents[i] - 0.002 - _h(sigma, s_N, 0.97, i))
             step = 1e-7
             fd = [(_h(np.add(sigma, step * np.eye(3)[a]), s_N, 0.97, i)
                    - _h(np.subtract(sigma, step * np.eye(3)[a]), s_N, 0.97, i)) / (2 * step)
                   for a in range(3)]
-            assert np.allclose(H[j], fd, atol=1e-6), (H[j], fd)
+            assert np.allclose(H_sigma[j], fd, atol=1e-6), (H_sigma[j], fd)
+        lit = [i for i in range(len(C)) if i != 3 and _h(sigma, s_N, 0.97, i) > 0.0 and
+               math.cos(C.fov[i] - margin) <= float(C.normals_B[i] @ (att.mrp_to_dcm(sigma)
+                                                                       @ np.asarray(s_N)))]
+        assert sorted(used.tolist()) == lit, (used, lit)
 
 
 def test_clipped_gaussian_matches_sampling():

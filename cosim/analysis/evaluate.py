@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from fmus.estimators.attitude_filter import _rotation_gain, attitude_error
+from fmus.estimators.rotation import attitude_error, rotation_gain as _rotation_gain
 
 
 def _window(data, until):

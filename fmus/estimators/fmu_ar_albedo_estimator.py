@@ -5,6 +5,8 @@ file as CssAlbedo's). The slave only maps variables; the estimator is in
 :mod:`fmus.estimators.ar`.
 """
 
+import math
+
 from fmus.common.constants import AU
 from fmus.css_albedo.fmu_css_albedo import bundled_constellation
 from fmus.common.errors import ConfigError
@@ -38,20 +40,23 @@ class ArAlbedoEstimator(CoreSlave):
                        "of y_css_B, the paper's Eq. 25); mode model needs vector")
         self.add_param("mode", "ar", description="ar (the AR model, Fig. 16b) or model (a KF "
                        "driven by the albedo_model_B input, Fig. 16a)")
-        self.add_param("ar_order", 2, description="AR order p (see fmus.estimators.ar.aic_order)")
-        self.add_param("rls_forgetting", 1.0, "1", "RLS forgetting factor in (0, 1]; 1 = Eq. 30-32")
+        self.add_param("ar_order", 2, description="AR order p (see cosim.analysis.ar_order."
+                       "aic_order)")
+        self.add_param("rls_forgetting", 1.0, "1", "RLS forgetting factor per second in (0, 1] "
+                       "(lam^step per step); 1 = Eq. 30-32")
         self.add_param("rls_input", "estimate", description="what stage 1 learns from: estimate "
                        "(stage 2's filtered values) or measurement (z itself)")
         self.add_param("ar_frame", "inertial", description="frame the components are filtered "
                        "in: inertial (N) or body (B, as the paper writes it)")
         self.add_param("rls_gamma0", 0.1, "1", "initial RLS covariance (prior on phi = [1, 0 ..])")
-        self.add_param("q", 1e-5, "A2", "process noise variance per step of each component")
+        self.add_param("q", 1e-5, "A2/s", "process noise of each component, variance per second "
+                       "(vector path)")
         self.add_param("r", 0.0, "A2", "measurement noise variance per component; 0: "
                        "noise_std^2 sum_i n_i n_i^T")
-        self.add_param("q_photodiode", 1.6e-7, "A2", "process noise variance per step of each "
-                       "photodiode's albedo current about its damped trend (photodiode path)")
-        self.add_param("trend", 0.94, "1", "AR(2) prior of each photodiode's albedo current: "
-                       "its step change is AR(1) with this coefficient (photodiode path)")
+        self.add_param("trend_tau", 16.2, "s", "prior of each photodiode's albedo current: the "
+                       "time constant of its rate of change (photodiode path; 0: a random walk)")
+        self.add_param("rate_std", 1.17e-3, "A/s", "prior of each photodiode's albedo current: "
+                       "the 1-sigma of its rate of change (photodiode path)")
         self.add_param("edge_margin_deg", 0.0, "deg", "a photodiode whose field-of-view edge is "
                        "closer to the sun than this or than 3 sigma of the attitude input leaves "
                        "its albedo filter uncorrected (photodiode path)")
@@ -60,7 +65,10 @@ class ArAlbedoEstimator(CoreSlave):
                        "as such (photodiode path)")
         self.add_param("noise_std", 0.02, "A", "photodiode white noise, 1 sigma")
         self.add_param("attitude_lag", 0.0, "s", "age of the attitude input (a filter estimate "
-                       "fed back): it is carried forward this long with omega_B")
+                       "fed back): it is carried forward this long with omega_B, plus "
+                       "attitude_lag_steps communication steps")
+        self.add_param("attitude_lag_steps", 0, description="age of the attitude input in "
+                       "communication steps (1: a filter estimate fed back around the loop)")
         k = len(self.constellation)
         self.add_input("I", k, "A", "measured photodiode current (photodiode path)", axes=False)
         self.add_input("y_css_B", 3, "A", "measured CSS vector (Eq. 25), in B (vector path)")
@@ -74,7 +82,10 @@ class ArAlbedoEstimator(CoreSlave):
         self.add_input("r_BN_N", 3, "m", "spacecraft position in N", start=[7.1e6, 0.0, 0.0])
         self.add_input("albedo_model_B", 3, "A", "albedo vector of a model (mode model), in B")
         self.add_output("I_albedo_est", k, "A", "estimated albedo current of each photodiode "
-                        "(photodiode path; 0 on the vector path)", axes=False)
+                        "(photodiode path; NaN on the vector path, which does not estimate it)",
+                        axes=False)
+        self.add_output("I_albedo_var", k, "A2", "posterior variance of I_albedo_est (photodiode "
+                        "path; NaN on the vector path)", axes=False)
         for name, (size, unit, text) in OUTPUTS.items():
             self.add_output(name, size, unit, text)
 
@@ -88,32 +99,39 @@ class ArAlbedoEstimator(CoreSlave):
                                   "measurement='vector' with it")
             return PhotodiodeAlbedoCore(
                 self.constellation, ar_order=p["ar_order"], rls_forgetting=p["rls_forgetting"],
-                q=p["q_photodiode"], noise_std=p["noise_std"], attitude_lag=p["attitude_lag"],
+                trend_tau=p["trend_tau"], rate_std=p["rate_std"], noise_std=p["noise_std"],
+                attitude_lag=p["attitude_lag"], attitude_lag_steps=p["attitude_lag_steps"],
                 gamma0=p["rls_gamma0"], edge_margin_deg=p["edge_margin_deg"],
-                clipped=p["clipped"], trend=p["trend"])
+                clipped=p["clipped"])
+        # the vector path estimates no photodiode's albedo: a reader of I_albedo_est gets NaN
+        k = len(self.constellation)
+        self.outputs["I_albedo_est"] = [math.nan] * k
+        self.outputs["I_albedo_var"] = [math.nan] * k
         return AlbedoEstimatorCore(
             self.constellation, mode=p["mode"], ar_order=p["ar_order"],
             rls_forgetting=p["rls_forgetting"], q=p["q"], r=(p["r"] or None),
             noise_std=p["noise_std"], attitude_lag=p["attitude_lag"], rls_input=p["rls_input"],
-            frame=p["ar_frame"], gamma0=p["rls_gamma0"])
+            frame=p["ar_frame"], gamma0=p["rls_gamma0"],
+            attitude_lag_steps=p["attitude_lag_steps"])
 
-    def _evaluate(self):
+    def _evaluate(self, dt):
         i = self.inputs
         if self.params["measurement"] == "photodiodes":
             self.publish(self.core.step(i["I"], i["sigma_BN"], i["sHat_N"], i["shadow"][0],
                                         i["sun_distance"][0], i["r_BN_N"], i["omega_B"],
-                                        i["P_sigma_diag"]))
+                                        i["P_sigma_diag"], dt))
             return
         self.publish(self.core.step(
             i["y_css_B"], i["sigma_BN"], i["sHat_N"], i["shadow"][0], i["sun_distance"][0],
-            i["r_BN_N"], i["omega_B"], i["albedo_model_B"] if self.params["mode"] == "model" else None))
+            i["r_BN_N"], i["omega_B"], i["albedo_model_B"] if self.params["mode"] == "model"
+            else None, dt))
 
     def initial_outputs(self):
         if self.params["measurement"] == "photodiodes":
             # no estimate before the first step: an attitude fed back around a loop is not there
             # yet at initialisation (its start value, not an attitude, would seed the filters)
             return
-        self._evaluate()
+        self._evaluate(0.0)
 
     def step_outputs(self, t_end, step_size):
-        self._evaluate()
+        self._evaluate(step_size)

@@ -5,6 +5,7 @@ maps variables; the filters are in :mod:`fmus.estimators.attitude_filter`.
 """
 
 from fmus.common.constants import AU
+from fmus.common.errors import ConfigError
 from fmus.css_albedo.fmu_css_albedo import bundled_constellation
 from fmus.estimators.attitude_filter import AttitudeFilterCore
 from fmus.estimators.onboard_albedo import OnboardAlbedo, onboard_map
@@ -47,7 +48,13 @@ _PARAMS = {
     "css_model_std": (0.03, "A", "what the albedo correction leaves in the CSS vector, 1 sigma "
                       "per component (vector path)"),
     "albedo_rel_std": (1.0, "1", "uncertainty of the albedo current removed from a photodiode, "
-                       "relative to it, 1 sigma (photodiode path)"),
+                       "relative to it, 1 sigma (photodiode path, when I_albedo_var is not "
+                       "given)"),
+    "albedo_error_tau": (16.2, "s", "correlation time of the removed albedo's error (photodiode "
+                         "path): its variance weighs (1 + rho) / (1 - rho) times, "
+                         "rho = exp(-step / tau)"),
+    "rate_accel_std": (6e-4, "rad/s2", "how fast the body rate may change per axis while a "
+                       "missing gyro sample is replaced by the last one (process noise)"),
     "gate": (25.0, "1", "innovation gate, squared Mahalanobis distance (0: off)"),
     "init_error_deg": (5.0, "deg", "initial attitude error about a seeded random axis"),
     "bias_std0": (1e-3, "rad/s", "initial gyro bias uncertainty, 1 sigma"),
@@ -61,8 +68,9 @@ _PARAMS = {
     "albedo_scale_rw_std": (0.012, "1/s0.5", "random walk density of the onboard albedo's scale"),
     "albedo_iterations": (1, "", "albedo_in_model: the update is iterated up to this many times "
                           "(Gauss-Newton: the rows taken again at the updated estimate); 1: an EKF"),
-    "albedo_model_rel_std": (1.68, "1", "error of the onboard albedo current, relative to it, 1 "
-                             "sigma white-noise equivalent (see docs/albedo-signal.md)"),
+    "albedo_model_rel_std": (0.126, "1", "error of the onboard albedo current, relative to it, "
+                             "1 sigma (see docs/albedo-signal.md)"),
+    "albedo_model_tau": (90.4, "s", "correlation time of the onboard albedo current's error"),
 }
 
 #: the onboard albedo model's parameters (albedo_in_model): name -> (default, unit, description)
@@ -95,6 +103,9 @@ class AttitudeFilter(CoreSlave):
         self.add_input("I", k, "A", "measured photodiode current (photodiode path)", axes=False)
         self.add_input("I_albedo", k, "A", "albedo current to remove from each photodiode (a "
                        "model's or an estimator's; photodiode path)", axes=False)
+        self.add_input("I_albedo_var", k, "A2", "variance of I_albedo (an estimator's posterior; "
+                       "negative, the start value: not given, albedo_rel_std applies)",
+                       start=-1.0, axes=False)
         self.add_input("y_corr_B", 3, "A", "corrected CSS vector, in B (vector path)")
         self.add_input("albedo_B", 3, "A", "albedo vector to subtract from y_corr_B (a model's), in B")
         self.add_input("B_meas_B", 3, "T", "magnetometer measurement, in B", start=[2e-5, 0.0, 0.0])
@@ -124,6 +135,13 @@ class AttitudeFilter(CoreSlave):
         return AttitudeFilterCore(self.constellation, onboard=onboard_model, **p)
 
     def initial_outputs(self):
+        p = self.params
+        if p["css_measurement"] == "photodiodes" and p["sensors"] != "tam" \
+                and not p["albedo_in_model"] and all(v != v for v in self.inputs["I_albedo"]):
+            raise ConfigError("css_measurement='photodiodes' removes the I_albedo input from each "
+                              "photodiode, but I_albedo is NaN (an ArAlbedoEstimator with "
+                              "measurement='vector' does not estimate it): set that estimator's "
+                              "measurement='photodiodes', or css_measurement='vector'")
         self.publish(self.core.start(self.inputs["sigma_BN_ref"], self.inputs["omega_meas_B"]))
 
     def step_outputs(self, t_end, step_size):
@@ -131,4 +149,4 @@ class AttitudeFilter(CoreSlave):
         self.publish(self.core.step(step_size, i["omega_meas_B"], i["y_corr_B"], i["B_meas_B"],
                                     i["sHat_N"], i["B_N"], i["shadow"][0], i["sun_distance"][0],
                                     i["albedo_B"], i["I"], i["I_albedo"], i["r_BN_N"],
-                                    i["gmst"][0]))
+                                    i["gmst"][0], i["I_albedo_var"]))

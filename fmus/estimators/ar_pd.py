@@ -1,0 +1,213 @@
+"""The two-stage AR albedo estimator run on each photodiode's current (the photodiode front-end of
+:class:`fmus.estimators.ar_kernel.ArKernel`; the paper's vector front-end is in
+:mod:`fmus.estimators.ar`).
+
+The albedo measurement of photodiode i is z_i = I_i - bias_i - k g_i (n_i . s_B), its current
+less the direct sun predicted at the attitude input. Each z_i is an AR(p) series (Eq. 28): stage 1
+(RLS) learns its parameters from stage 2's estimates, stage 2 (Kalman filter on the companion
+form, Eq. 33-39) estimates it.
+
+The prior (stage 1's start, p >= 2): the albedo current on a tumbling photodiode is smooth, its
+rate of change an Ornstein-Uhlenbeck process with the time constant ``trend_tau`` [s] and the
+stationary 1-sigma ``rate_std`` [A/s]. At a step dt the step changes are AR(1) with
+rho = exp(-dt / tau): phi = [1 + rho, -rho], with the process noise q = (rate_std dt)^2 (1 - rho^2)
+[A^2] per step (:func:`fmus.estimators.ar_kernel.damped_trend`); ``trend_tau`` = 0 is a random
+walk of the step changes' variance (rate_std dt)^2. The defaults' derivation: docs/photodiodes.md.
+
+The attitude input may be uncertain (an attitude filter's estimate fed back): with its covariance
+``P_sigma`` (the filter's diagonal of the MRP covariance, 1-sigma angle
+theta = 4 sqrt(max P) / (1 + |sigma|^2)), a lit photodiode's z_i also carries the attitude error
+times the cosine law's slope k g_i sin(angle to the sun), whose variance is added to its R; a sun
+direction within max(3 theta, ``edge_margin_deg``) of a photodiode's field-of-view edge leaves it
+uncorrected for the step (the current jumps there). A dark photodiode reads max(0, a + e),
+e ~ N(0, noise_std^2), whose mean is not a (``clipped``): the update uses that clipped Gaussian's
+mean, slope and variance (an extended Kalman update). The states are kept at or above 0.
+
+Outputs: ``I_albedo_est`` (k,) [A]; ``I_albedo_var`` (k,) [A^2] the posterior variance of each
+(0 where no sunlit ground is in view: the albedo is then 0); ``albedo_est_B`` = sum_i n_i
+I_albedo_est_i, ``albedo_meas_B`` = sum_i n_i z_i, ``y_corr_B`` = y_css - albedo_est_B; ``ar_phi_sum``:
+(mean, min, max) over the photodiodes of the sum of each one's AR parameters; ``updated``:
+photodiodes corrected in this step.
+"""
+
+import math
+
+import numpy as np
+
+from ..common.attitude import mrp_advance, mrp_rotate
+from ..common.errors import ConfigError
+from ..common.state import Stateful
+from ..css_albedo.constellation import in_field_of_view
+from .ar_kernel import ArKernel, check_lag, check_order, damped_trend, sees_sunlit_ground
+from .css_model import flux_factor
+from .readings import clipped_gaussian
+
+_add = np.add.reduce
+
+
+class PhotodiodeAlbedoCore(Stateful):
+    """``PhotodiodeAlbedoCore(constellation, ar_order=2, rls_forgetting=1.0, trend_tau=16.2,
+    rate_std=1.17e-3, noise_std=0.02, attitude_lag=0.0, attitude_lag_steps=0, gamma0=0.1,
+    edge_margin_deg=0.0, clipped=True, likelihood=False)``; see the module docstring.
+    ``likelihood``: keep the sum over the corrections of e^2 / S + ln S (twice the negative
+    log-likelihood of the readings, up to a constant: examples/identify_ar_prior.py)."""
+
+    STATE = ("kernel", "skipped", "visible", "neg_log_likelihood", "values")
+
+    def __init__(self, constellation, ar_order=2, rls_forgetting=1.0, trend_tau=16.2,
+                 rate_std=1.17e-3, noise_std=0.02, attitude_lag=0.0, attitude_lag_steps=0,
+                 gamma0=0.1, edge_margin_deg=0.0, clipped=True, likelihood=False):
+        p = check_order(ar_order)
+        for name, value in (("rate_std", rate_std), ("noise_std", noise_std)):
+            if not (value > 0.0 and math.isfinite(value)):
+                raise ConfigError(f"{name}={value} must be > 0")
+        if not (trend_tau >= 0.0 and math.isfinite(trend_tau)):
+            raise ConfigError(f"trend_tau={trend_tau} s must be >= 0 (0: no trend)")
+        if p == 1 and trend_tau > 0.0:
+            raise ConfigError(f"ar_order=1 cannot hold the damped-trend prior (trend_tau="
+                              f"{trend_tau} s): set trend_tau=0 (a random walk) or ar_order >= 2")
+        if not (0.0 < rls_forgetting <= 1.0):
+            raise ConfigError(f"rls_forgetting={rls_forgetting} must be in (0, 1]")
+        if not (0.0 <= edge_margin_deg < 90.0):
+            raise ConfigError(f"edge_margin_deg={edge_margin_deg} must be in [0, 90)")
+        self.lag, self.lag_steps = check_lag(attitude_lag, attitude_lag_steps)
+        self.constellation = constellation
+        k = self.k = len(constellation)
+        self.p = p
+        self.noise_std = float(noise_std)
+        self.tau, self.rate_std = float(trend_tau), float(rate_std)
+        self.lam_rate, self.gamma0 = float(rls_forgetting), float(gamma0)
+        self.clipped = bool(clipped)
+        self.edge_margin = math.radians(edge_margin_deg)
+        self.normals = constellation.normals_B
+        self.cos_fov, self.fov = constellation.cos_fov, constellation.fov
+        self.gain = constellation.i_max * constellation.scale        # g [A]
+        self.gain2 = self.gain * self.gain
+        self.bias = constellation.bias
+        self.kernel = None
+        self.dt = None
+        self.skipped = 0
+        self.visible = False
+        self.likelihood = bool(likelihood)
+        self.neg_log_likelihood = 0.0
+        self._rows = np.zeros((3, k))            # z, estimate and I, projected together
+        self.values = {"I_albedo_est": [0.0] * k, "I_albedo_var": [0.0] * k,
+                       "albedo_meas_B": [0.0] * 3, "albedo_est_B": [0.0] * 3,
+                       "y_corr_B": [0.0] * 3, "ar_phi_sum": [0.0] * 3, "skipped": [0.0],
+                       "albedo_visible": [0.0], "updated": [0.0]}
+
+    def _at_step(self, dt):
+        """The kernel (made at the first step, when the step is known) and the per-step
+        constants of ``dt`` [s]."""
+        if self.kernel is None:
+            self.kernel = ArKernel(self.p, self.k, damped_trend(self.p, self.tau, dt),
+                                   self.gamma0, self.lam_rate ** dt)
+        if dt != self.dt:                   # the constants of this step (not state: derived)
+            self.dt = dt
+            rho = math.exp(-dt / self.tau) if self.tau > 0.0 else 0.0
+            step_var = (self.rate_std * dt) ** 2
+            self.q = step_var * (1.0 - rho * rho)
+            # stage 2's start: every past value the first reading, differing from it by the
+            # trend's step changes
+            lags = np.arange(self.p)
+            P0 = self.noise_std ** 2 + step_var * np.minimum.outer(lags, lags)
+            self._P0 = np.repeat(P0[:, :, None], self.k, axis=2)
+        return self.kernel
+
+    def _measurements(self, I, finite, sigma, s_N, factor, P_sigma):
+        """(z, direct, use, extra) for the currents ``I`` at the attitude ``sigma`` whose MRP
+        covariance diagonal is ``P_sigma``: z = I - bias - direct, the direct-sun currents, the
+        photodiodes to correct (``finite`` and away from their field-of-view edge) and the
+        variance the attitude error adds to each [A^2] (None with an exact attitude)."""
+        ss = sigma[0] * sigma[0] + sigma[1] * sigma[1] + sigma[2] * sigma[2]
+        p_max = max(map(float, P_sigma))
+        theta = 4.0 * math.sqrt(p_max) / (1.0 + ss) if p_max > 0.0 else 0.0
+        c = self.normals @ np.array(mrp_rotate(sigma, s_N))
+        lit = in_field_of_view(c, self.cos_fov)
+        lit_c = c * lit
+        direct = self.gain * (factor * lit_c)
+        margin = max(3.0 * theta, self.edge_margin)
+        use = finite
+        if margin > 0.0:
+            away = np.abs(np.arccos(np.minimum(c, 1.0)) - self.fov) >= margin
+            use = away if finite is None else finite & away
+        elif use is None:
+            use = np.ones(self.k, dtype=bool)
+        # (k g sin(angle) theta)^2 on the lit photodiodes
+        extra = self.gain2 * (factor * factor * theta * theta) * (lit - lit_c * c) if theta \
+            else None
+        return I - self.bias - direct, direct, use, extra
+
+    def _correct(self, kernel, I, z, direct, use, extra):
+        """Stage 2's correction where ``use``; returns how many photodiodes were corrected."""
+        std = self.noise_std
+        if self.clipped:
+            mean, var, H = clipped_gaussian(kernel.x[0] + self.bias + direct, std)
+            e = I - mean
+        else:
+            e, var, H = z - kernel.x[0], std * std, 1.0
+        S = kernel.correct(e, H, var if extra is None else var + extra, use)
+        count = int(np.count_nonzero(use))
+        if count and self.likelihood:
+            self.neg_log_likelihood += float(np.dot(use, e * e / S + np.log(S)))
+        return count
+
+    def step(self, currents, sigma_BN, sHat_N, shadow, sun_distance, r_BN_N,
+             omega_B=(0.0, 0.0, 0.0), P_sigma=(0.0, 0.0, 0.0), dt=1.0):
+        """One sample of the ``currents`` [A] (k,) after a step of ``dt`` [s], at the attitude
+        ``sigma_BN`` whose MRP covariance diagonal is ``P_sigma``; returns ``self.values``."""
+        out = self.values
+        sigma, s_N = tuple(map(float, sigma_BN)), tuple(map(float, sHat_N))
+        r_N, omega = tuple(map(float, r_BN_N)), tuple(map(float, omega_B))
+        shadow, sun_distance = float(shadow), float(sun_distance)
+        if not (math.isfinite(sum(sigma) + sum(s_N) + shadow + sun_distance + sum(r_N)
+                              + sum(omega)) and sun_distance > 0.0):
+            self.skipped += 1               # no attitude or geometry: hold everything
+            out["skipped"] = [float(self.skipped)]
+            return out
+        kernel = self._at_step(float(dt))
+        I = np.array(currents, dtype=float)
+        any_nan = not math.isfinite(float(_add(I)))
+        if any_nan:
+            nan = ~np.isfinite(I)
+            self.skipped += int(nan.sum())  # a NaN current skips that photodiode alone
+            I[nan] = 0.0                    # (its reading is not used; 0 keeps the rows finite)
+        lag = self.lag + self.lag_steps * self.dt
+        if lag > 0.0:
+            sigma = mrp_advance(sigma, omega, lag)
+        z, direct, use, extra = self._measurements(I, ~nan if any_nan else None, sigma, s_N,
+                                                   flux_factor(shadow, sun_distance), P_sigma)
+        self.visible = sees_sunlit_ground(r_N, s_N)
+        count = 0
+        if not self.visible:
+            kernel.stop()                   # nothing to estimate: the albedo is zero
+            estimate = variance = np.zeros(self.k)
+        else:
+            if not kernel.started:
+                kernel.restart(z * use, self._P0)
+            else:
+                kernel.predict(self.q)
+            count = self._correct(kernel, I, z, direct, use, extra)
+            np.maximum(kernel.x, 0.0, out=kernel.x)   # an albedo current cannot be negative
+            kernel.learn(kernel.x[0].copy(), use)
+            estimate, variance = kernel.x[0], kernel.P[0, 0]
+        if any_nan:
+            z = np.where(nan, 0.0, z)
+        self._publish(z, estimate, variance, I, count)
+        return out
+
+    def _publish(self, z, estimate, variance, I, count):
+        out = self.values
+        rows = self._rows
+        rows[0], rows[1], rows[2] = z, estimate, I
+        (m1, m2, m3), (e1, e2, e3), (y1, y2, y3) = (rows @ self.normals).tolist()
+        out["I_albedo_est"] = estimate.tolist()
+        out["I_albedo_var"] = variance.tolist()
+        out["albedo_meas_B"] = [m1, m2, m3]
+        out["albedo_est_B"] = [e1, e2, e3]
+        out["y_corr_B"] = [y1 - e1, y2 - e2, y3 - e3]
+        sums = _add(self.kernel.phi, 0).tolist()
+        out["ar_phi_sum"] = [sum(sums) / len(sums), min(sums), max(sums)]
+        out["skipped"] = [float(self.skipped)]
+        out["albedo_visible"] = [1.0 if self.visible else 0.0]
+        out["updated"] = [float(count)]

@@ -1,0 +1,67 @@
+"""The Kalman update and what keeps a covariance honest: gating, the update itself (paper Eq. 16-20),
+and the repair of a covariance that lost positive definiteness."""
+
+import math
+
+import numpy as np
+from scipy.linalg.lapack import dposv as _dposv, dpotrf as _dpotrf
+
+
+def kalman_update(x, P, innovation, H, R, gate=0.0):
+    """Kalman update P = (I - K H) P, symmetrised. Returns (dx, P, accepted, d2) with dx = K e the
+    state correction (in the error coordinates of P) and d2 the squared Mahalanobis distance of
+    the innovation; with ``gate`` > 0 an update whose d2 exceeds it is refused (dx = 0, P
+    unchanged). ``H`` (m, k) acts on the first k states (k <= n; the others' columns are zero);
+    ``R`` (m, m). S is solved by its Cholesky factor (one LAPACK call) for [H P, e] at once.
+    ``x``: None, or an (n,) array to which dx is added (then returned in dx's place)."""
+    m, k = H.shape
+    rhs = np.empty((m, P.shape[0] + 1))
+    HP = rhs[:, :-1]
+    np.matmul(H, P[:k], out=HP)                  # H P = (P H^T)^T, P symmetric
+    rhs[:, -1] = innovation
+    S = HP[:, :k] @ H.T
+    S += R
+    _, solved, info = _dposv(S, rhs, overwrite_a=1)    # rhs (holding H P) is kept
+    if info != 0:
+        return (np.zeros(P.shape[0]) if x is None else x), P, False, math.inf
+    d2 = float(innovation @ solved[:, -1])
+    if gate > 0.0 and d2 > gate:
+        return (np.zeros(P.shape[0]) if x is None else x), P, False, d2
+    W = solved[:, :-1]                           # S^-1 H P, so K = W^T
+    dx = innovation @ W                          # W^T e
+    P = P - HP.T @ W                             # P - K S K^T = (I - K H) P
+    P += P.T                                     # kept symmetric
+    P *= 0.5
+    return (dx if x is None else x + dx), P, True, d2
+
+
+def scalar_gate(H, P, e, R, gate):
+    """(m,) bool: the rows of a measurement whose rows are independent (each a scalar with its own
+    variance ``R`` (m,)) that pass the gate e_i^2 <= gate S_i, S_i = H_i P H_i^T + R_i (all pass
+    with ``gate`` <= 0). ``H`` (m, k) on the first k states of ``P``."""
+    if gate <= 0.0:
+        return np.ones(e.size, dtype=bool)
+    k = H.shape[1]
+    S = np.einsum("ij,jk,ik->i", H, P[:k, :k], H) + R
+    return e * e <= gate * S
+
+
+def block_gate(H, P, e, R, gate):
+    """True if the measurement (rows ``H`` (m, k) on the first k states, innovation ``e``,
+    covariance ``R`` (m, m)) passes the gate e^T S^-1 e <= gate as a whole."""
+    if gate <= 0.0:
+        return True
+    k = H.shape[1]
+    S = H @ P[:k, :k] @ H.T + R
+    return float(e @ np.linalg.solve(S, e)) <= gate
+
+
+def repair_covariance(P, floor=1e-14):
+    """(P, repaired): P symmetrised, and its eigenvalues raised to ``floor`` if any fell below
+    (a Cholesky factorisation decides: it exists exactly when P is positive definite)."""
+    if _dpotrf(P, lower=1, clean=0)[1] == 0:
+        return P, False
+    P = 0.5 * (P + P.T)
+    values, vectors = np.linalg.eigh(P)
+    values = np.maximum(values, floor)
+    return (vectors * values) @ vectors.T, True

@@ -1,0 +1,246 @@
+"""The attitude filters' measurement models (paper Eq. 10, 13-15, 25, 26): each gives, for one
+sample, the innovations, the Jacobian rows and the noise variances of the measurements it uses.
+
+A model's Jacobian is on the error coordinates of :class:`fmus.estimators.parts.FilterState` with
+the attitude as the body-frame rotation dtheta (a vector w_B = [BN] v_N changes by [w_B x]
+dtheta); the filter multiplies those three columns by the propagator's gain (G = d theta /
+d sigma on MRPs, the identity in the multiplicative filter). Every model also states its
+measurement function (``select``, ``measure``, ``predict``, ``variance``); its analytic ``rows``
+are checked against :func:`jacobian_fd`, the finite-difference Jacobian of ``predict``, which is
+what :meth:`MeasurementModel.rows` uses for a model that gives no analytic one.
+
+``block``: the rows are gated together (a vector sensor) or one by one (independent photodiodes).
+"""
+
+import math
+
+import numpy as np
+
+from ..common.attitude import mrp_rotate
+from ..css_albedo.constellation import in_field_of_view
+from .css_model import vector_and_jacobian
+from .rotation import cross_rows
+
+
+class Sample:
+    """What one step measured, as the models read it: ``s_N`` (unit sun vector in N), ``factor``
+    (shadow fraction times (AU / d)^2; 0 without a sun update), ``B_meas`` [T] (in B) and
+    ``B_ref`` [T] (in N) or None, ``vector`` [A] (the CSS vector less the albedo vector) or None,
+    ``currents``, ``removed`` [A] (k,) and ``removed_var`` [A^2] (k,) or None, ``geometry``
+    (r_BN_N [m], r_SN_N [m], gmst [rad]) for the onboard albedo model."""
+
+    __slots__ = ("s_N", "factor", "B_meas", "B_ref", "vector", "currents", "removed",
+                 "removed_var", "geometry", "nan_currents")
+
+    def __init__(self):
+        for name in self.__slots__:
+            setattr(self, name, None)
+
+
+class MeasurementModel:
+    """Base: the measurement function, and rows from its finite-difference Jacobian."""
+
+    block = True
+    size = 3
+    kind = "css"
+
+    def select(self, state, sample):
+        """Indices of the measurements used at this state, or None (not measured)."""
+        return np.arange(self.size)
+
+    def rows(self, state, sample, G=None):
+        """(e (m,), H (m, n), R (m, m) or (m,) variances, idx) or None; ``G``: the propagator's
+        gain (for a model whose choice of rows depends on the attitude's uncertainty)."""
+        idx = self.select(state, sample)
+        if idx is None or len(idx) == 0:
+            return None
+        e = self.measure(sample, idx) - self.predict(state, sample, idx)
+        return e, jacobian_fd(self, state, sample, idx), self.variance(state, sample, idx), idx
+
+
+def jacobian_fd(model, state, sample, idx, step=1e-7):
+    """(m, n) central differences of ``model.predict`` at ``state``, the attitude columns on the
+    body-frame rotation (:meth:`FilterState.turned`), for the measurements ``idx``."""
+    n = state.P.shape[0]
+    H = np.empty((len(idx), n))
+    for j in range(n):
+        d = np.zeros(n)
+        d[j] = step
+        H[:, j] = (model.predict(state.turned(d), sample, idx)
+                   - model.predict(state.turned(-d), sample, idx)) / (2.0 * step)
+    return H
+
+
+class Magnetometer(MeasurementModel):
+    """B_meas = [BN] B_N + e (Eq. 26), e ~ N(0, tam_noise_std^2 I)."""
+
+    kind = "tam"
+
+    def __init__(self, n, tam_noise_std):
+        self.n = n
+        self.R = np.eye(3) * float(tam_noise_std) ** 2
+
+    def select(self, state, sample):
+        return None if sample.B_meas is None else np.arange(3)
+
+    def measure(self, sample, idx):
+        return np.array(sample.B_meas)
+
+    def predict(self, state, sample, idx):
+        return np.array(mrp_rotate(tuple(map(float, state.sigma)), sample.B_ref))
+
+    def variance(self, state, sample, idx):
+        return self.R
+
+    def rows(self, state, sample, G=None):
+        if sample.B_meas is None:
+            return None
+        b = mrp_rotate(tuple(map(float, state.sigma)), sample.B_ref)
+        m = sample.B_meas
+        H = np.zeros((3, self.n))
+        H[:, :3] = cross_rows(b, ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)))
+        return np.array((m[0] - b[0], m[1] - b[1], m[2] - b[2])), H, self.R, _ALL3
+
+
+_ALL3 = np.arange(3)
+
+
+class CssVector(MeasurementModel):
+    """The paper's summed CSS vector (Eq. 25) less the albedo vector against the constellation's
+    model h = k M(s_B) s_B (:mod:`fmus.estimators.css_model`), with ``R`` (3, 3) [A^2]: the
+    photodiode noise in the vector plus what the albedo correction leaves, per component."""
+
+    def __init__(self, n, constellation, R):
+        self.n = n
+        self.constellation = constellation
+        self.R = R
+
+    def select(self, state, sample):
+        return None if sample.vector is None or not sample.factor > 0.0 else np.arange(3)
+
+    def measure(self, sample, idx):
+        return np.array(sample.vector)
+
+    def predict(self, state, sample, idx):
+        s_B = mrp_rotate(tuple(map(float, state.sigma)), sample.s_N)
+        return np.array(vector_and_jacobian(self.constellation, s_B, sample.factor)[0])
+
+    def variance(self, state, sample, idx):
+        return self.R
+
+    def rows(self, state, sample, G=None):
+        if self.select(state, sample) is None:
+            return None
+        s_B = mrp_rotate(tuple(map(float, state.sigma)), sample.s_N)
+        h, M = vector_and_jacobian(self.constellation, s_B, sample.factor)
+        y = sample.vector
+        H = np.zeros((3, self.n))
+        H[:, :3] = M @ np.array(cross_rows(s_B, ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0),
+                                                (0.0, 0.0, 1.0))))
+        return np.array((y[0] - h[0], y[1] - h[1], y[2] - h[2])), H, self.R, _ALL3
+
+
+def sun_direction_std(P, s_B, G):
+    """[rad] 1-sigma of the predicted sun direction in B: the attitude covariance seen across the
+    sun line, sqrt(trace([s x] G P G^T [s x]^T)) for the attitude block ``P`` (3, 3) and the
+    propagator's gain ``G`` (a rotation about the sun line does not move it)."""
+    S = np.array(cross_rows(s_B, G))
+    return math.sqrt(max(0.0, float(np.einsum("ij,jk,ik->", S, P, S))))
+
+
+def white_equivalent(tau, dt):
+    """(1 + rho) / (1 - rho), rho = exp(-dt / tau): the factor by which an error correlated with
+    the time constant ``tau`` [s] weighs more than white noise of the same variance when sampled
+    every ``dt`` [s] (1 for tau = 0: white)."""
+    if not tau > 0.0:
+        return 1.0
+    rho = math.exp(-dt / tau)
+    return (1.0 + rho) / (1.0 - rho)
+
+
+class Photodiodes(MeasurementModel):
+    """Each lit photodiode's current less the albedo removed from it, z_i = I_i - a_i, against
+    h_i = k g_i (n_i . s_B) + bias_i (Eq. 5, 7; g_i, n_i, bias_i from the ``photodiodes`` part),
+    rows k g_i (n_i x s_B)^T on dtheta.
+
+    Used: a finite, positive current whose predicted sun is inside the field of view by more than
+    ``margin_sigmas`` times the predicted sun direction's 1-sigma (the current jumps from
+    k g cos(fov) to 0 at the edge). R_i = noise^2 + c var_i, with var_i the removed albedo's
+    variance (an estimator's posterior, ``removed_var``) or, without one, (albedo_rel_std a_i)^2,
+    and c = :func:`white_equivalent` of the albedo error's correlation time ``albedo_error_tau``
+    [s] at the step ``dt``: that error persists from step to step.
+    """
+
+    block = False
+
+    def __init__(self, n, constellation, photodiodes, noise_std, albedo_rel_std,
+                 albedo_error_tau, margin_sigmas=3.0):
+        self.n = n
+        self.fov = constellation.fov
+        self.photodiodes = photodiodes
+        self.noise_var = float(noise_std) ** 2
+        self.albedo_rel_std = float(albedo_rel_std)
+        self.tau = float(albedo_error_tau)
+        self.margin_sigmas = float(margin_sigmas)
+        self.correlated = 1.0
+        self.dt = None
+
+    def set_step(self, dt):
+        """The white-noise equivalent of the albedo error at the communication step ``dt`` [s]."""
+        if dt != self.dt:
+            self.dt = dt
+            self.correlated = white_equivalent(self.tau, dt)
+
+    @staticmethod
+    def _geometry(state, sample, G):
+        s_B = mrp_rotate(tuple(map(float, state.sigma)), sample.s_N)
+        return s_B, sun_direction_std(state.P[:3, :3], s_B, G)
+
+    def select(self, state, sample, G=None, geometry=None):
+        if sample.currents is None or not sample.factor > 0.0:
+            return None
+        s_B, std = geometry or self._geometry(state, sample, G or _THETA_GAIN)
+        gain, normals, bias = self.photodiodes.values(state)
+        c = normals @ np.array(s_B)
+        edge = np.cos(np.clip(self.fov - self.margin_sigmas * std, 0.0, math.pi))
+        I = sample.currents
+        return np.flatnonzero((I > 0.0) & (c > 0.0) & (c >= edge))   # NaN fails I > 0
+
+    def measure(self, sample, idx):
+        return sample.currents[idx] - sample.removed[idx]
+
+    def predict(self, state, sample, idx):
+        s_B = np.array(mrp_rotate(tuple(map(float, state.sigma)), sample.s_N))
+        gain, normals, bias = self.photodiodes.values(state)
+        return sample.factor * gain[idx] * (normals[idx] @ s_B) + bias[idx]
+
+    def variance(self, state, sample, idx):
+        a = sample.removed[idx]
+        extra = (self.albedo_rel_std * a) ** 2 if sample.removed_var is None \
+            else sample.removed_var[idx]
+        return self.noise_var + self.correlated * extra
+
+    def rows(self, state, sample, G=None):
+        """As the base, with the analytic rows; ``G`` (the propagator's gain) only decides the
+        margin here (the predicted sun direction's uncertainty)."""
+        if sample.currents is None or not sample.factor > 0.0:
+            return None
+        geometry = self._geometry(state, sample, G or _THETA_GAIN)
+        idx = self.select(state, sample, geometry=geometry)
+        if idx.size == 0:
+            return None
+        s_B = geometry[0]
+        gain, normals, bias = self.photodiodes.values(state)
+        n_used = normals[idx]
+        s = np.array(s_B)
+        cosine = n_used @ s
+        kg = sample.factor * gain[idx]
+        e = sample.currents[idx] - sample.removed[idx] - bias[idx] - kg * cosine
+        H = np.zeros((idx.size, self.n))
+        # n^T [s x] = (n x s)^T
+        H[:, :3] = kg[:, None] * (n_used @ np.array(cross_rows(s_B, _THETA_GAIN)))
+        self.photodiodes.fill(H, state, idx, kg, cosine, s)
+        return e, H, self.variance(state, sample, idx), idx
+
+
+_THETA_GAIN = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))

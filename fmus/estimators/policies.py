@@ -1,0 +1,210 @@
+"""How the attitude filters correct their prediction (paper Sec. III): the update policies.
+
+- :class:`EkfUpdate`: the extended Kalman update (Eq. 16-20) with the rows of its measurement
+  models, each gated on its own (a vector sensor as a block, photodiodes one by one) against the
+  prior, then one update with all that passed; optionally iterated (Gauss-Newton on the prior:
+  the rows taken again at the updated estimate, dx_i+1 = K_i (z - h(x_i) + H_i dx_i)).
+- :class:`SvdUpdate`: the single-frame SVD (Eq. 21) replaces the attitude and its covariance; the
+  gyro bias is *not* estimated (it stays 0, its covariance the prior's), so that the covariance
+  carries what an unknown bias does to the attitude between two solutions.
+- The SVD-aided EKF (Eq. 22-24) is :class:`EkfUpdate` with one pseudo-measurement,
+  :class:`SvdAttitude`: the SVD's attitude against the estimate, H = [I 0] on the rotation error,
+  R = the solution's covariance.
+
+A policy's ``update(core, sample)`` changes ``core.state`` and returns the innovations to publish
+(innov_css_B, innov_tam_B, innov_sigma); the counters it keeps are the core's.
+"""
+
+import numpy as np
+
+from ..common.attitude import mrp_kinematics
+from .kalman import block_gate, kalman_update, scalar_gate
+from .measurements import MeasurementModel
+from .rotation import rotation_vector_between
+
+_ZERO3 = (0.0, 0.0, 0.0)
+
+
+def apply_correction(propagator, state, dx):
+    """The state corrected by ``dx`` (n,) in its error coordinates (the attitude by the
+    propagator's plus, then its set switched with the covariance mapped)."""
+    state.sigma = propagator.plus(state.sigma, dx[:3])
+    state.bias = state.bias + dx[3:6]
+    if state.extra.size:
+        state.extra = state.extra + dx[6:]
+    state.sigma, state.P = propagator.finish(state.sigma, state.P)
+
+
+class SvdAttitude(MeasurementModel):
+    """The single-frame SVD attitude as a measurement of the attitude (the SVD-aided EKF): the
+    innovation is the rotation from the estimate to the SVD's attitude, H = I on the rotation
+    error, R = the SVD solution's covariance P_theta [rad^2]. ``solution``: (sigma, P_theta) of
+    this step, set by the policy."""
+
+    kind = "svd"
+
+    def __init__(self, n):
+        self.n = n
+        self.solution = None
+
+    def select(self, state, sample):
+        return None if self.solution is None else np.arange(3)
+
+    def measure(self, sample, idx):
+        return np.zeros(3)
+
+    def predict(self, state, sample, idx):
+        return -rotation_vector_between(state.sigma, self.solution[0])
+
+    def variance(self, state, sample, idx):
+        return self.solution[1]
+
+    def rows(self, state, sample, G=None):
+        if self.solution is None:
+            return None
+        z, sigma = np.asarray(self.solution[0], dtype=float), np.asarray(state.sigma)
+        shadow = -z / (z @ z)
+        # published: the MRP difference, the SVD's attitude in the set nearer the estimate
+        self.mrp_innovation = (shadow if np.linalg.norm(shadow - sigma) < np.linalg.norm(
+            z - sigma) else z) - sigma
+        H = np.zeros((3, self.n))
+        H[:, :3] = np.eye(3)
+        return (rotation_vector_between(state.sigma, self.solution[0]), H, self.solution[1],
+                np.arange(3))
+
+
+class EkfUpdate:
+    """The EKF policy over ``models`` (:mod:`fmus.estimators.measurements`), ``gate`` the squared
+    Mahalanobis distance beyond which a measurement is refused (0: off), ``iterations`` >= 1."""
+
+    def __init__(self, models, gate, iterations=1, solver=None):
+        self.models = models
+        self.gate = float(gate)
+        self.iterations = int(iterations)
+        self.solver = solver                       # the SVD of the SVD-aided EKF, or None
+        self.pseudo = next((m for m in models if isinstance(m, SvdAttitude)), None)
+
+    def _rows(self, core, state, sample, count):
+        """(e, H, R, innovations) of every model's rows that pass their gates at ``state``; the
+        refusals counted in the core with ``count``."""
+        G = core.propagator.gain(state.sigma)
+        Gm = None if core.propagator.multiplicative else np.array(G)
+        P = core.state.P                         # the gates use the prior's covariance
+        es, Hs, Rs, innov = [], [], [], {}
+        for model in self.models:
+            out = model.rows(state, sample, G)
+            if out is None:
+                continue
+            e, H, R, idx = out
+            if Gm is not None:
+                H[:, :3] = H[:, :3] @ Gm
+            if model.block:
+                if not block_gate(H, P, e, R, self.gate):
+                    core.rejected += 1 if count else 0
+                    continue
+                es.append(e)
+                Hs.append(H)
+                Rs.append(R)
+            else:
+                ok = scalar_gate(H, P, e, R, self.gate)
+                if count:
+                    core.css_rejected += int(e.size - np.count_nonzero(ok))
+                    core.css_used = int(np.count_nonzero(ok))
+                es.append(e[ok])
+                Hs.append(H[ok])
+                Rs.append(np.diag(R[ok]))
+                idx = idx[ok]
+                e = e[ok]
+            innov[model.kind] = (e, idx)
+        return es, Hs, Rs, innov
+
+    def update(self, core, sample):
+        core.css_used = 0
+        if self.solver is not None:
+            self.pseudo.solution = self.solver.solve(sample) if sample.factor > 0.0 else None
+        prior = core.state
+        dx = np.zeros(prior.P.shape[0])
+        innov = {}
+        for i in range(self.iterations):
+            state = prior if i == 0 else _corrected(core.propagator, prior, dx)
+            es, Hs, Rs, found = self._rows(core, state, sample, count=i == 0)
+            innov = found if i == 0 else innov
+            if not es:
+                if i == 0:
+                    return self._published(core, innov)
+                break
+            H = np.vstack(Hs)
+            R = _block_diag(Rs)
+            e = np.concatenate(es)
+            new, P, ok, _ = kalman_update(None, prior.P, e + H @ dx, H, R, 0.0)
+            if not ok:
+                core.rejected += 1
+                return self._published(core, innov)
+            step = float(np.abs(new[:3] - dx[:3]).max())
+            dx = new
+            if step < 1e-6:
+                break
+        prior.P = P
+        apply_correction(core.propagator, prior, dx)
+        return self._published(core, innov)
+
+    def _published(self, core, innov):
+        css = innov.get("css")
+        if css is not None and css[0].size and css[0].size == css[1].size and \
+                core.css_measurement == "photodiodes":
+            innov_css = tuple((css[0] @ core.constellation.normals_B[css[1]]).tolist())
+        elif css is not None and css[0].size == 3:
+            innov_css = tuple(css[0].tolist())
+        else:
+            innov_css = _ZERO3
+        tam = innov.get("tam")
+        svd = tuple(self.pseudo.mrp_innovation.tolist()) if "svd" in innov else _ZERO3
+        return innov_css, tuple(tam[0].tolist()) if tam else _ZERO3, svd
+
+
+def _corrected(propagator, prior, dx):
+    """A copy of ``prior`` corrected by ``dx`` (the iterate of an iterated update)."""
+    state = type(prior)(prior.P.shape[0])
+    state.sigma, state.bias, state.extra, state.P = prior.sigma, prior.bias, prior.extra, prior.P
+    state.sigma = propagator.plus(prior.sigma, dx[:3])
+    state.bias = prior.bias + dx[3:6]
+    state.extra = prior.extra + dx[6:]
+    return state
+
+
+def _block_diag(blocks):
+    m = sum(b.shape[0] for b in blocks)
+    out = np.zeros((m, m))
+    i = 0
+    for b in blocks:
+        j = i + b.shape[0]
+        out[i:j, i:j] = b
+        i = j
+    return out
+
+
+class SvdUpdate:
+    """The single-frame SVD policy (module docstring); ``bias_std0`` [rad/s]: the covariance of
+    the bias it does not estimate."""
+
+    def __init__(self, solver, bias_std0):
+        self.solver = solver
+        self.bias_var = float(bias_std0) ** 2
+
+    def update(self, core, sample):
+        solution = self.solver.solve(sample) if sample.factor > 0.0 else None
+        if solution is None:
+            return _ZERO3, _ZERO3, _ZERO3      # eclipse, bad data: keep the prediction
+        state = core.state
+        sigma, P_theta = solution
+        state.sigma = np.asarray(sigma, dtype=float)
+        P = np.zeros_like(state.P)
+        if core.propagator.multiplicative:
+            P[:3, :3] = P_theta
+        else:
+            B = mrp_kinematics(state.sigma)
+            P[:3, :3] = B @ P_theta @ B.T / 16.0
+        P[3:6, 3:6] = np.eye(3) * self.bias_var
+        state.P = P
+        state.bias = np.zeros(3)
+        return _ZERO3, _ZERO3, _ZERO3
