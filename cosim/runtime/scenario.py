@@ -30,6 +30,12 @@ A scenario is TOML::
     [log]
     tf = { B = "truth.q_BN", B_est = "filter.sigma_BN_est" }   # quaternion (4) or MRP (3) outputs
 
+    [[faults]]                             # sensor faults the master injects (cosim.runtime.faults)
+    signal = "truth.omega_meas_B"          # INSTANCE.OUTPUT
+    start = 30.0                           # s; applies for start <= t < stop
+    stop = 32.0
+    kind = "nan"                           # nan | stuck | offset (with value = X)
+
 Built-in scenarios live in ``cosim/scenarios/`` and are named without the ``.toml``.
 """
 
@@ -41,6 +47,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from .faults import parse_faults
 
 BUILTIN_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 
@@ -96,6 +104,7 @@ class Scenario:
     tf: dict = field(default_factory=dict)
     shared: dict = field(default_factory=dict)      # name -> {"value": v, "to": [(inst, param)]}
     overridden: set = field(default_factory=set)    # (instance, param) set by --set
+    faults: list = field(default_factory=list)      # [Fault] of the [[faults]] tables
 
     def shared_for(self, instance):
         """{param: value} the [shared] table gives ``instance``."""
@@ -151,7 +160,8 @@ def load(scenario, seed=None, stop_time=None):
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{path}: not valid TOML ({exc})") from None
     known = {"name", "description", "epoch_utc", "step_size", "stop_time", "seed",
-             "allow_embedded_map", "build", "instances", "connections", "log", "shared"}
+             "allow_embedded_map", "build", "instances", "connections", "log", "shared",
+             "faults"}
     unknown = set(data) - known
     if unknown:
         raise ScenarioError(f"{path}: unknown key(s) {sorted(unknown)}; known: {sorted(known)}")
@@ -186,7 +196,8 @@ def load(scenario, seed=None, stop_time=None):
                     stop_time=stop, seed=master_seed, instances=instances,
                     connections=connections, description=data.get("description", ""),
                     allow_embedded_map=bool(data.get("allow_embedded_map", False)),
-                    build=dict(data.get("build", {})), tf=tf, shared=shared)
+                    build=dict(data.get("build", {})), tf=tf, shared=shared,
+                    faults=parse_faults(data.get("faults", []), path))
 
 
 def _instances(data, path):
@@ -220,6 +231,22 @@ def _shared(table, instances, path):
             targets.append((inst, param))
         out[name] = {"value": spec["value"], "to": targets}
     return out
+
+
+def set_step_size(scenario, step_size):
+    """Replace the scenario's communication step [s] (``run --step-size``): > 0, a whole number of
+    nanoseconds, and the stop time a whole number of steps of it."""
+    step = float(step_size)
+    if not (step > 0.0 and math.isfinite(step)):
+        raise ScenarioError(f"--step-size {step_size}: the step must be a finite number > 0 s")
+    if abs(step * 1e9 - round(step * 1e9)) > 1e-3:
+        raise ScenarioError(f"--step-size {step_size}: not a whole number of nanoseconds")
+    ratio = scenario.stop_time / step
+    if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
+        raise ScenarioError(f"--step-size {step_size}: the stop time {scenario.stop_time:g} s is "
+                            "not a whole number of steps of it")
+    scenario.step_size = step
+    return scenario
 
 
 def parse_override(text):
