@@ -24,6 +24,7 @@ from fmus.common.utc import UtcEpoch
 
 from .fmi import FmuError, open_instance
 from .mcaplog import McapLog, quaternion_of
+from .faults import FaultPlan
 from .scenario import ScenarioError, suggest
 
 
@@ -400,20 +401,26 @@ class Master:
         for src, src_vars, dst, dst_vars, _ in connections:
             feeds[dst].append((src, [index[src][v] for v in src_vars]))
             inputs[dst].extend(dst_vars)
+        plan = FaultPlan(sc.faults, outputs, feeds, order, sc.step_size,
+                         self.stepping == "jacobi") if sc.faults else None
+        for signal in plan.unread() if plan else ():
+            self.note(f"fault on {signal}: no input reads this output; the fault changes nothing")
         wiring = {"order": order, "delayed": delayed, "outputs": outputs, "index": index,
-                  "feeds": feeds, "values": {},
+                  "feeds": feeds, "values": {}, "faults": plan,
                   "readers": {n: self.instances[n].reader(outputs[n]) for n in order},
                   "writers": {n: self.instances[n].writer(inputs[n]) for n in order if inputs[n]}}
         return paths, params, wiring
 
     @staticmethod
-    def _gather(wiring, name):
-        """The input values of ``name``, from its sources' current outputs."""
+    def _gather(wiring, name, k=None):
+        """The input values of ``name``, from its sources' current outputs, with the scenario's
+        faults applied for step ``k`` (None: initialisation)."""
         values, row = wiring["values"], []
         for src, picks in wiring["feeds"][name]:
             buf = values[src]
             row.extend(buf[i] for i in picks)
-        return row
+        plan = wiring.get("faults")
+        return plan.apply(name, row, k) if plan else row
 
     def _log_layout(self, log, wiring, t0_ns, h_ns):
         """Topics and /tf channels of the log; returns record(k, values) that writes step k."""
@@ -470,6 +477,8 @@ class Master:
                 "shared": self.shared, "fmus": {n: str(p) for n, p in paths.items()},
                 "fmi_versions": {n: self.instances[n].model_description.fmiVersion for n in order},
                 "versions": package_versions(), "order": order, "delayed": wiring["delayed"],
+                "faults": [{**f.describe(), "readers": wiring["faults"].readers[f.signal]}
+                           for f in sc.faults],
                 "notes": list(self.notes)}
 
     def _initialise(self, params, wiring):
@@ -502,10 +511,10 @@ class Master:
             t = k * h
             if jacobi:
                 for n in writers:
-                    writers[n](gather(wiring, n))
+                    writers[n](gather(wiring, n, k))
             for n in order:
                 if n in writers and not jacobi:
-                    writers[n](gather(wiring, n))
+                    writers[n](gather(wiring, n, k))
                 self.instances[n].step(t, h)
                 if not jacobi:
                     values[n] = readers[n]()[:]
