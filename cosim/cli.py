@@ -91,6 +91,8 @@ def _cmd_run(args):
               "overwrite it", file=sys.stderr)
         return 2
     sc = scenario.load(args.scenario, seed=args.seed, stop_time=args.stop_time)
+    if args.step_size is not None:
+        scenario.set_step_size(sc, args.step_size)
     scenario.apply_overrides(sc, args.set)
     out.parent.mkdir(parents=True, exist_ok=True)
     # an existing file is replaced only by a run that got as far as stepping: the new log goes to
@@ -322,6 +324,8 @@ def _add_run(sub):
     p.add_argument("scenario", help="a scenario file or a built-in name (see 'scenarios')")
     p.add_argument("--out", required=True, help="the MCAP file to write")
     p.add_argument("--stop-time", type=float, help="override the scenario's stop time [s]")
+    p.add_argument("--step-size", type=float, help="override the scenario's communication step "
+                   "[s]; the stop time must be a whole number of steps")
     p.add_argument("--seed", type=int, help="override the scenario's master seed")
     p.add_argument("--set", action="append", default=[], metavar="INSTANCE.PARAM=VALUE",
                    help="override a parameter (repeatable); VALUE is read as TOML")
