@@ -31,6 +31,7 @@ from .rotation import attitude_error, rotation_gain as _rotation_gain, shadow_sw
 from .single_frame import sun_information, wahba_svd
 
 _ZERO3 = (0.0, 0.0, 0.0)
+_sum = np.add.reduce
 
 DEFAULTS = dict(method="auto", sensors="tam_css", gyro_noise_std=1e-4, bias_rw_std=1e-7,
                 tam_noise_std=300e-9, css_noise_std=0.02, css_model_std=0.03, gate=25.0,
@@ -208,8 +209,8 @@ class AttitudeFilterCore(Stateful):
         I = np.array(currents, dtype=float)
         removed = np.zeros(I.size) if albedo_currents is None or self.onboard is not None \
             else np.array(albedo_currents, dtype=float)
-        bad = ~(np.isfinite(I) & np.isfinite(removed))
-        if bad.any():
+        if not math.isfinite(float(_sum(I) + _sum(removed))):
+            bad = ~(np.isfinite(I) & np.isfinite(removed))
             self.css_skipped += int(bad.sum())
             I = np.where(bad, np.nan, I)
             removed = np.where(bad, np.nan, removed)

@@ -12,27 +12,37 @@ def kalman_update(x, P, innovation, H, R, gate=0.0):
     state correction (in the error coordinates of P) and d2 the squared Mahalanobis distance of
     the innovation; with ``gate`` > 0 an update whose d2 exceeds it is refused (dx = 0, P
     unchanged). ``H`` (m, k) acts on the first k states (k <= n; the others' columns are zero);
-    ``R`` (m, m). S is solved by its Cholesky factor (one LAPACK call) for [H P, e] at once.
-    ``x``: None, or an (n,) array to which dx is added (then returned in dx's place)."""
-    m, k = H.shape
-    rhs = np.empty((m, P.shape[0] + 1))
-    HP = rhs[:, :-1]
-    np.matmul(H, P[:k], out=HP)                  # H P = (P H^T)^T, P symmetric
-    rhs[:, -1] = innovation
+    ``R`` (m, m). ``x``: None, or an (n,) array to which dx is added (then returned in dx's
+    place)."""
+    k = H.shape[1]
+    HP = H @ P[:k]                               # H P = (P H^T)^T, P symmetric
     S = HP[:, :k] @ H.T
     S += R
-    _, solved, info = _dposv(S, rhs, overwrite_a=1)    # rhs (holding H P) is kept
+    dx, P_new, ok, d2 = solve_update(P, HP, S, innovation, gate)
+    if x is None:
+        return dx, P_new, ok, d2
+    return x + dx, P_new, ok, d2
+
+
+def solve_update(P, HP, S, innovation, gate=0.0):
+    """The update of :func:`kalman_update` from H P (m, n) and the innovation covariance S (m, m)
+    already formed: S is solved by its Cholesky factor (one LAPACK call) for [H P, e] at once,
+    K = (S^-1 H P)^T. Returns (dx, P, accepted, d2); S is overwritten."""
+    m = HP.shape[0]
+    rhs = np.empty((m, P.shape[0] + 1))
+    rhs[:, :-1] = HP
+    rhs[:, -1] = innovation
+    _, solved, info = _dposv(S, rhs, overwrite_a=1, overwrite_b=1)
     if info != 0:
-        return (np.zeros(P.shape[0]) if x is None else x), P, False, math.inf
+        return np.zeros(P.shape[0]), P, False, math.inf
     d2 = float(innovation @ solved[:, -1])
     if gate > 0.0 and d2 > gate:
-        return (np.zeros(P.shape[0]) if x is None else x), P, False, d2
+        return np.zeros(P.shape[0]), P, False, d2
     W = solved[:, :-1]                           # S^-1 H P, so K = W^T
-    dx = innovation @ W                          # W^T e
     P = P - HP.T @ W                             # P - K S K^T = (I - K H) P
     P += P.T                                     # kept symmetric
     P *= 0.5
-    return (dx if x is None else x + dx), P, True, d2
+    return innovation @ W, P, True, d2
 
 
 def scalar_gate(H, P, e, R, gate):

@@ -29,12 +29,8 @@ class Sample:
     ``currents``, ``removed`` [A] (k,) and ``removed_var`` [A^2] (k,) or None, ``geometry``
     (r_BN_N [m], r_SN_N [m], gmst [rad]) for the onboard albedo model."""
 
-    __slots__ = ("s_N", "factor", "B_meas", "B_ref", "vector", "currents", "removed",
-                 "removed_var", "geometry", "nan_currents")
-
-    def __init__(self):
-        for name in self.__slots__:
-            setattr(self, name, None)
+    s_N = factor = B_meas = B_ref = vector = currents = removed = removed_var = None
+    geometry = None
 
 
 class MeasurementModel:
@@ -182,6 +178,8 @@ class Photodiodes(MeasurementModel):
         self.albedo_rel_std = float(albedo_rel_std)
         self.tau = float(albedo_error_tau)
         self.margin_sigmas = float(margin_sigmas)
+        fov = constellation.fov
+        self.uniform_fov = float(fov[0]) if np.all(fov == fov[0]) else None
         self.correlated = 1.0
         self.dt = None
 
@@ -191,20 +189,23 @@ class Photodiodes(MeasurementModel):
             self.dt = dt
             self.correlated = white_equivalent(self.tau, dt)
 
-    @staticmethod
-    def _geometry(state, sample, G):
-        s_B = mrp_rotate(tuple(map(float, state.sigma)), sample.s_N)
-        return s_B, sun_direction_std(state.P[:3, :3], s_B, G)
+    def _edge(self, state, s_B, G):
+        """cos of the field-of-view edge less the margin: a photodiode is used when n . s_B reaches
+        it (a float when every photodiode has the same field of view, else (k,))."""
+        margin = self.margin_sigmas * sun_direction_std(state.P[:3, :3], s_B, G)
+        if self.uniform_fov is not None:
+            edge = math.cos(min(math.pi, max(0.0, self.uniform_fov - margin)))
+            return edge if edge > 0.0 else 1e-300          # and n . s_B > 0
+        return np.maximum(np.cos(np.clip(self.fov - margin, 0.0, math.pi)), 1e-300)
 
-    def select(self, state, sample, G=None, geometry=None):
+    def select(self, state, sample, G=None):
         if sample.currents is None or not sample.factor > 0.0:
             return None
-        s_B, std = geometry or self._geometry(state, sample, G or _THETA_GAIN)
-        gain, normals, bias = self.photodiodes.values(state)
+        s_B = mrp_rotate(tuple(map(float, state.sigma)), sample.s_N)
+        _, normals, _ = self.photodiodes.values(state)
         c = normals @ np.array(s_B)
-        edge = np.cos(np.clip(self.fov - self.margin_sigmas * std, 0.0, math.pi))
-        I = sample.currents
-        return np.flatnonzero((I > 0.0) & (c > 0.0) & (c >= edge))   # NaN fails I > 0
+        return np.flatnonzero((sample.currents > 0.0) & (c >= self._edge(state, s_B, G or
+                                                                          _THETA_GAIN)))
 
     def measure(self, sample, idx):
         return sample.currents[idx] - sample.removed[idx]
@@ -215,30 +216,29 @@ class Photodiodes(MeasurementModel):
         return sample.factor * gain[idx] * (normals[idx] @ s_B) + bias[idx]
 
     def variance(self, state, sample, idx):
-        a = sample.removed[idx]
-        extra = (self.albedo_rel_std * a) ** 2 if sample.removed_var is None \
-            else sample.removed_var[idx]
+        extra = np.square(self.albedo_rel_std * sample.removed[idx]) \
+            if sample.removed_var is None else sample.removed_var[idx]
         return self.noise_var + self.correlated * extra
 
     def rows(self, state, sample, G=None):
         """As the base, with the analytic rows; ``G`` (the propagator's gain) only decides the
-        margin here (the predicted sun direction's uncertainty)."""
+        margin here (the predicted sun direction's uncertainty). A NaN current fails I > 0."""
         if sample.currents is None or not sample.factor > 0.0:
             return None
-        geometry = self._geometry(state, sample, G or _THETA_GAIN)
-        idx = self.select(state, sample, geometry=geometry)
+        s_B = mrp_rotate(tuple(map(float, state.sigma)), sample.s_N)
+        gain, normals, bias = self.photodiodes.values(state)
+        s = np.array(s_B)
+        c = normals @ s
+        idx = np.flatnonzero((sample.currents > 0.0) & (c >= self._edge(state, s_B, G or
+                                                                         _THETA_GAIN)))
         if idx.size == 0:
             return None
-        s_B = geometry[0]
-        gain, normals, bias = self.photodiodes.values(state)
-        n_used = normals[idx]
-        s = np.array(s_B)
-        cosine = n_used @ s
+        cosine = c[idx]
         kg = sample.factor * gain[idx]
-        e = sample.currents[idx] - sample.removed[idx] - bias[idx] - kg * cosine
+        e = self.measure(sample, idx) - bias[idx] - kg * cosine
         H = np.zeros((idx.size, self.n))
         # n^T [s x] = (n x s)^T
-        H[:, :3] = kg[:, None] * (n_used @ np.array(cross_rows(s_B, _THETA_GAIN)))
+        H[:, :3] = kg[:, None] * (normals[idx] @ np.array(cross_rows(s_B, _THETA_GAIN)))
         self.photodiodes.fill(H, state, idx, kg, cosine, s)
         return e, H, self.variance(state, sample, idx), idx
 

@@ -18,7 +18,7 @@ A policy's ``update(core, sample)`` changes ``core.state`` and returns the innov
 import numpy as np
 
 from ..common.attitude import mrp_kinematics
-from .kalman import block_gate, kalman_update, scalar_gate
+from .kalman import solve_update
 from .measurements import MeasurementModel
 from .rotation import rotation_vector_between
 
@@ -85,65 +85,82 @@ class EkfUpdate:
         self.pseudo = next((m for m in models if isinstance(m, SvdAttitude)), None)
 
     def _rows(self, core, state, sample, count):
-        """(e, H, R, innovations) of every model's rows that pass their gates at ``state``; the
-        refusals counted in the core with ``count``."""
+        """(e, H, HP, S, innovations) of the rows of every model that pass their gates at
+        ``state`` (None if none), with H P and S = H P H^T + R formed once for the gates and the
+        update; the gates use the prior's covariance; the refusals are counted in the core with
+        ``count``."""
         G = core.propagator.gain(state.sigma)
-        Gm = None if core.propagator.multiplicative else np.array(G)
-        P = core.state.P                         # the gates use the prior's covariance
-        es, Hs, Rs, innov = [], [], [], {}
+        found = []
         for model in self.models:
             out = model.rows(state, sample, G)
-            if out is None:
-                continue
-            e, H, R, idx = out
-            if Gm is not None:
-                H[:, :3] = H[:, :3] @ Gm
+            if out is not None:
+                found.append((model,) + out)
+        if not found:
+            return None
+        e = np.concatenate([f[1] for f in found]) if len(found) > 1 else found[0][1]
+        H = np.concatenate([f[2] for f in found]) if len(found) > 1 else found[0][2]
+        if not core.propagator.multiplicative:
+            H[:, :3] = H[:, :3] @ np.array(G)
+        P = core.state.P
+        HP = H @ P
+        S = HP @ H.T
+        keep, innov, i = [], {}, 0
+        for model, e_m, _, R, idx in found:
+            j = i + e_m.size
+            block = S[i:j, i:j]
             if model.block:
-                if not block_gate(H, P, e, R, self.gate):
-                    core.rejected += 1 if count else 0
-                    continue
-                es.append(e)
-                Hs.append(H)
-                Rs.append(R)
+                block += R
+                ok = self.gate <= 0.0 or mahalanobis2(block, e_m) <= self.gate
+                if not ok and count:
+                    core.rejected += 1
+                keep.append(np.full(e_m.size, ok))
+                if ok:
+                    innov[model.kind] = (e_m, idx)
             else:
-                ok = scalar_gate(H, P, e, R, self.gate)
+                block.flat[::e_m.size + 1] += R
+                ok = e_m * e_m <= self.gate * block.flat[::e_m.size + 1] if self.gate > 0.0 \
+                    else np.ones(e_m.size, dtype=bool)
+                used = int(np.count_nonzero(ok))
                 if count:
-                    core.css_rejected += int(e.size - np.count_nonzero(ok))
-                    core.css_used = int(np.count_nonzero(ok))
-                es.append(e[ok])
-                Hs.append(H[ok])
-                Rs.append(np.diag(R[ok]))
-                idx = idx[ok]
-                e = e[ok]
-            innov[model.kind] = (e, idx)
-        return es, Hs, Rs, innov
+                    core.css_rejected += e_m.size - used
+                    core.css_used = used
+                keep.append(ok)
+                innov[model.kind] = (e_m[ok], idx[ok])
+            i = j
+        keep = np.concatenate(keep) if len(keep) > 1 else keep[0]
+        if not keep.all():
+            if not keep.any():
+                return None, innov
+            e, H, HP, S = e[keep], H[keep], HP[keep], S[np.ix_(keep, keep)]
+        return (e, H, HP, S), innov
 
     def update(self, core, sample):
         core.css_used = 0
         if self.solver is not None:
             self.pseudo.solution = self.solver.solve(sample) if sample.factor > 0.0 else None
         prior = core.state
-        dx = np.zeros(prior.P.shape[0])
+        dx = None
         innov = {}
         for i in range(self.iterations):
             state = prior if i == 0 else _corrected(core.propagator, prior, dx)
-            es, Hs, Rs, found = self._rows(core, state, sample, count=i == 0)
-            innov = found if i == 0 else innov
-            if not es:
-                if i == 0:
-                    return self._published(core, innov)
+            out = self._rows(core, state, sample, count=i == 0)
+            if out is None:
                 break
-            H = np.vstack(Hs)
-            R = _block_diag(Rs)
-            e = np.concatenate(es)
-            new, P, ok, _ = kalman_update(None, prior.P, e + H @ dx, H, R, 0.0)
+            rows, found = out
+            innov = found if i == 0 else innov
+            if rows is None:
+                break
+            e, H, HP, S = rows
+            new, P, ok, _ = solve_update(prior.P, HP, S, e if dx is None else e + H @ dx)
             if not ok:
                 core.rejected += 1
                 return self._published(core, innov)
-            step = float(np.abs(new[:3] - dx[:3]).max())
+            step = float(np.abs(new[:3] - (0.0 if dx is None else dx[:3])).max())
             dx = new
             if step < 1e-6:
                 break
+        if dx is None:
+            return self._published(core, innov)
         prior.P = P
         apply_correction(core.propagator, prior, dx)
         return self._published(core, innov)
@@ -162,6 +179,20 @@ class EkfUpdate:
         return innov_css, tuple(tam[0].tolist()) if tam else _ZERO3, svd
 
 
+def mahalanobis2(S, e):
+    """e^T S^-1 e for a symmetric positive definite S (closed form for 3 x 3, the vector
+    sensors' blocks)."""
+    if e.size != 3:
+        return float(e @ np.linalg.solve(S, e))
+    (a, b, c), (_, d, f), (_, _, g) = S.tolist()
+    x, y, z = e.tolist()
+    A, B, C = d * g - f * f, c * f - b * g, b * f - c * d
+    det = a * A + b * B + c * C
+    D, E, F = a * g - c * c, b * c - a * f, a * d - b * b
+    return (x * (A * x + B * y + C * z) + y * (B * x + D * y + E * z)
+            + z * (C * x + E * y + F * z)) / det
+
+
 def _corrected(propagator, prior, dx):
     """A copy of ``prior`` corrected by ``dx`` (the iterate of an iterated update)."""
     state = type(prior)(prior.P.shape[0])
@@ -170,17 +201,6 @@ def _corrected(propagator, prior, dx):
     state.bias = prior.bias + dx[3:6]
     state.extra = prior.extra + dx[6:]
     return state
-
-
-def _block_diag(blocks):
-    m = sum(b.shape[0] for b in blocks)
-    out = np.zeros((m, m))
-    i = 0
-    for b in blocks:
-        j = i + b.shape[0]
-        out[i:j, i:j] = b
-        i = j
-    return out
 
 
 class SvdUpdate:
