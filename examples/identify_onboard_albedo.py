@@ -12,7 +12,8 @@ photodiode at least 0.005 A of albedo:
 - the relative error of each photodiode's onboard current after that scale, its RMS and its
   step-to-step correlation rho, and the white-noise equivalent rel * sqrt((1 + rho) / (1 - rho))
   (an error that persists over about 1 / (1 - rho) steps weighs like (1 + rho) / (1 - rho) times
-  its variance of white noise): the filter's ``albedo_model_rel_std``;
+  its variance of white noise); after each window's own scale (what the scale state leaves) its
+  RMS is the filter's ``albedo_model_rel_std`` and -1 s / ln(rho) its ``albedo_model_tau``;
 - the scale fitted over each window of 100 sunlit samples, and the spread of its change from
   window to window over sqrt(100 s): the filter's ``albedo_scale_rw_std``; the spread of the
   window scales about 1 bounds ``albedo_scale_std0``.
@@ -110,7 +111,9 @@ def main():
     print(f"after each window's own scale: RMS {rms_w:.3f}, rho {rho_w:.3f}, white-noise "
           f"equivalent {white_w:.3f}")
     print(f"correlation between photodiodes    {c:.3f} over {m:.1f} photodiodes the albedo reaches:"
-          f" {white_w:.3f} x sqrt(1 + (m - 1) c) = {shared:.3f}   -> albedo_model_rel_std")
+          f" {white_w:.3f} x sqrt(1 + (m - 1) c) = {shared:.3f}")
+    print(f"-> albedo_model_rel_std {rms_w:.3f}, albedo_model_tau {-1.0 / np.log(rho_w):.1f} s "
+          "(at 1-s steps)")
     print(f"window scales ({WINDOW} samples)       mean {scales.mean():.3f}, std "
           f"{scales.std():.3f}, range {scales.min():.3f}..{scales.max():.3f}")
     print(f"window-to-window change / sqrt(s)  {rw:.2e} /s^0.5  -> albedo_scale_rw_std")

@@ -46,16 +46,16 @@ _add = np.add.reduce
 
 
 class PhotodiodeAlbedoCore(Stateful):
-    """``PhotodiodeAlbedoCore(constellation, ar_order=2, rls_forgetting=1.0, trend_tau=16.2,
-    rate_std=1.17e-3, noise_std=0.02, attitude_lag=0.0, attitude_lag_steps=0, gamma0=0.1,
+    """``PhotodiodeAlbedoCore(constellation, ar_order=2, rls_forgetting=1.0, trend_tau=17.5,
+    rate_std=1.40e-3, noise_std=0.02, attitude_lag=0.0, attitude_lag_steps=0, gamma0=0.1,
     edge_margin_deg=0.0, clipped=True, likelihood=False)``; see the module docstring.
     ``likelihood``: keep the sum over the corrections of e^2 / S + ln S (twice the negative
     log-likelihood of the readings, up to a constant: examples/identify_ar_prior.py)."""
 
     STATE = ("kernel", "skipped", "visible", "neg_log_likelihood", "values")
 
-    def __init__(self, constellation, ar_order=2, rls_forgetting=1.0, trend_tau=16.2,
-                 rate_std=1.17e-3, noise_std=0.02, attitude_lag=0.0, attitude_lag_steps=0,
+    def __init__(self, constellation, ar_order=2, rls_forgetting=1.0, trend_tau=17.5,
+                 rate_std=1.40e-3, noise_std=0.02, attitude_lag=0.0, attitude_lag_steps=0,
                  gamma0=0.1, edge_margin_deg=0.0, clipped=True, likelihood=False):
         p = check_order(ar_order)
         for name, value in (("rate_std", rate_std), ("noise_std", noise_std)):

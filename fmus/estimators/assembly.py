@@ -95,8 +95,9 @@ class Assembly:
                                                      p["albedo_scale_rw_std"]))
         n = self.layout.size
         normals = constellation.normals_B
-        self.R_css = p["css_noise_std"] ** 2 * (normals.T @ normals) \
-            + np.eye(3) * p["css_model_std"] ** 2
+        self.R_noise = p["css_noise_std"] ** 2 * (normals.T @ normals)
+        # a single frame: what the correction leaves, at its size (no persistence to weigh)
+        self.R_css = self.R_noise + np.eye(3) * p["css_model_std"] ** 2
         models = []
         if sensors != "tam" and method in ("ekf", "mekf"):
             models.append(self._css_model(constellation, css_measurement, onboard, n, p))
@@ -121,9 +122,10 @@ class Assembly:
                                          p["css_noise_std"], p["albedo_model_rel_std"],
                                          p["albedo_model_tau"])
         if css_measurement == "vector":
-            return CssVector(n, constellation, self.R_css)
+            return CssVector(n, constellation, self.R_noise, p["css_model_std"],
+                             p["css_model_tau"])
         return Photodiodes(n, constellation, self.photodiodes, p["css_noise_std"],
-                           p["albedo_rel_std"], p["albedo_error_tau"])
+                           p["albedo_rel_std"], p["albedo_error_tau"], p["albedo_var_tau"])
 
     def set_step(self, dt):
         """The communication step [s], for the models whose noise depends on it."""

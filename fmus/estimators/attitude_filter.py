@@ -34,11 +34,12 @@ _ZERO3 = (0.0, 0.0, 0.0)
 _sum = np.add.reduce
 
 DEFAULTS = dict(method="auto", sensors="tam_css", gyro_noise_std=1e-4, bias_rw_std=1e-7,
-                tam_noise_std=300e-9, css_noise_std=0.02, css_model_std=0.03, gate=25.0,
-                init_error_deg=5.0, bias_std0=1e-3, shadow_min=0.05, seed=0,
-                css_measurement="photodiodes", albedo_rel_std=1.0, albedo_error_tau=16.2,
-                albedo_scale_std0=0.3, albedo_scale_rw_std=0.012, albedo_model_rel_std=0.126,
-                albedo_model_tau=90.4, albedo_iterations=1, rate_accel_std=6e-4)
+                tam_noise_std=300e-9, css_noise_std=0.02, css_model_std=0.256,
+                css_model_tau=289.0, gate=25.0, init_error_deg=5.0, bias_std0=1e-3,
+                shadow_min=0.05, seed=0, css_measurement="photodiodes", albedo_rel_std=0.61,
+                albedo_error_tau=6.2, albedo_var_tau=8.3,
+                albedo_scale_std0=0.28, albedo_scale_rw_std=0.012, albedo_model_rel_std=0.126,
+                albedo_model_tau=70.0, albedo_iterations=1, rate_accel_std=6e-4)
 
 
 class AttitudeFilterCore(Stateful):
@@ -49,9 +50,11 @@ class AttitudeFilterCore(Stateful):
     ``sensors`` tam_css | css | tam, ``css_measurement`` photodiodes | vector; the noise of the
     gyro [rad/s per sample], of its bias's random walk [rad/s/sqrt(s)], of the magnetometer [T]
     and of each photodiode [A]; ``css_model_std`` [A] what the albedo correction leaves per
-    component of the vector (vector path); ``albedo_rel_std`` the removed albedo's uncertainty
-    relative to it and ``albedo_error_tau`` [s] the correlation time of that error (photodiode
-    path, when no variance comes with the removed albedo); ``gate`` the squared Mahalanobis
+    component of the vector and ``css_model_tau`` [s] its correlation time (vector path);
+    ``albedo_rel_std`` the removed albedo's uncertainty relative to it and ``albedo_error_tau``
+    [s] the correlation time of that error (photodiode path, when no variance comes with the
+    removed albedo), ``albedo_var_tau`` [s] the correlation time of the error of a removed albedo
+    that comes with its variance; ``gate`` the squared Mahalanobis
     distance beyond which a measurement is refused (0: off); ``init_error_deg`` and ``seed``: the
     start is the reference attitude turned by this angle about a seeded random axis;
     ``bias_std0`` [rad/s]; ``shadow_min``: no sun update below this visible fraction of the sun;

@@ -53,9 +53,9 @@ class ArAlbedoEstimator(CoreSlave):
                        "(vector path)")
         self.add_param("r", 0.0, "A2", "measurement noise variance per component; 0: "
                        "noise_std^2 sum_i n_i n_i^T")
-        self.add_param("trend_tau", 16.2, "s", "prior of each photodiode's albedo current: the "
+        self.add_param("trend_tau", 17.5, "s", "prior of each photodiode's albedo current: the "
                        "time constant of its rate of change (photodiode path; 0: a random walk)")
-        self.add_param("rate_std", 1.17e-3, "A/s", "prior of each photodiode's albedo current: "
+        self.add_param("rate_std", 1.40e-3, "A/s", "prior of each photodiode's albedo current: "
                        "the 1-sigma of its rate of change (photodiode path)")
         self.add_param("edge_margin_deg", 0.0, "deg", "a photodiode whose field-of-view edge is "
                        "closer to the sun than this or than 3 sigma of the attitude input leaves "

@@ -45,14 +45,18 @@ _PARAMS = {
     "bias_rw_std": (1e-7, "rad/s/s0.5", "gyro bias random walk density"),
     "tam_noise_std": (300e-9, "T", "magnetometer noise, 1 sigma per axis"),
     "css_noise_std": (0.02, "A", "photodiode noise, 1 sigma"),
-    "css_model_std": (0.03, "A", "what the albedo correction leaves in the CSS vector, 1 sigma "
-                      "per component (vector path)"),
-    "albedo_rel_std": (1.0, "1", "uncertainty of the albedo current removed from a photodiode, "
+    "css_model_std": (0.256, "A", "what the albedo correction leaves in the CSS vector, 1 sigma "
+                      "per component (vector path; default: Model 4's, identified)"),
+    "css_model_tau": (289.0, "s", "correlation time of what the albedo correction leaves in the "
+                      "CSS vector (vector path)"),
+    "albedo_rel_std": (0.61, "1", "uncertainty of the albedo current removed from a photodiode, "
                        "relative to it, 1 sigma (photodiode path, when I_albedo_var is not "
                        "given)"),
-    "albedo_error_tau": (16.2, "s", "correlation time of the removed albedo's error (photodiode "
-                         "path): its variance weighs (1 + rho) / (1 - rho) times, "
-                         "rho = exp(-step / tau)"),
+    "albedo_error_tau": (6.2, "s", "correlation time of the removed albedo's error (photodiode "
+                         "path, without I_albedo_var): its variance weighs (1 + rho) / (1 - rho) "
+                         "times, rho = exp(-step / tau)"),
+    "albedo_var_tau": (8.3, "s", "correlation time of the removed albedo's error when "
+                       "I_albedo_var comes with it (an estimator's)"),
     "rate_accel_std": (6e-4, "rad/s2", "how fast the body rate may change per axis while a "
                        "missing gyro sample is replaced by the last one (process noise)"),
     "gate": (25.0, "1", "innovation gate, squared Mahalanobis distance (0: off)"),
@@ -64,13 +68,13 @@ _PARAMS = {
                         "path; method auto picks mekf): "
                         "each photodiode's current predicted with the onboard albedo model at the "
                         "estimated attitude, its scale a state; I_albedo is then not used"),
-    "albedo_scale_std0": (0.3, "1", "initial uncertainty of the onboard albedo's scale, 1 sigma"),
+    "albedo_scale_std0": (0.28, "1", "initial uncertainty of the onboard albedo's scale, 1 sigma"),
     "albedo_scale_rw_std": (0.012, "1/s0.5", "random walk density of the onboard albedo's scale"),
     "albedo_iterations": (1, "", "albedo_in_model: the update is iterated up to this many times "
                           "(Gauss-Newton: the rows taken again at the updated estimate); 1: an EKF"),
     "albedo_model_rel_std": (0.126, "1", "error of the onboard albedo current, relative to it, "
                              "1 sigma (see docs/albedo-signal.md)"),
-    "albedo_model_tau": (90.4, "s", "correlation time of the onboard albedo current's error"),
+    "albedo_model_tau": (70.0, "s", "correlation time of the onboard albedo current's error"),
 }
 
 #: the onboard albedo model's parameters (albedo_in_model): name -> (default, unit, description)

@@ -103,13 +103,21 @@ _ALL3 = np.arange(3)
 
 class CssVector(MeasurementModel):
     """The paper's summed CSS vector (Eq. 25) less the albedo vector against the constellation's
-    model h = k M(s_B) s_B (:mod:`fmus.estimators.css_model`), with ``R`` (3, 3) [A^2]: the
-    photodiode noise in the vector plus what the albedo correction leaves, per component."""
+    model h = k M(s_B) s_B (:mod:`fmus.estimators.css_model`), R = ``R_noise`` (3, 3) [A^2] (the
+    photodiode noise in the vector) + c ``model_std``^2 I: what the albedo correction leaves per
+    component [A], an error correlated with the time constant ``model_tau`` [s] (c =
+    :func:`white_equivalent` at the step)."""
 
-    def __init__(self, n, constellation, R):
+    def __init__(self, n, constellation, R_noise, model_std=0.0, model_tau=0.0):
         self.n = n
         self.constellation = constellation
-        self.R = R
+        self.R_noise, self.model_var, self.tau = R_noise, float(model_std) ** 2, float(model_tau)
+        self.R, self.dt = R_noise + np.eye(3) * self.model_var, None
+
+    def set_step(self, dt):
+        if dt != self.dt:
+            self.dt = dt
+            self.R = self.R_noise + np.eye(3) * (white_equivalent(self.tau, dt) * self.model_var)
 
     def select(self, state, sample):
         return None if sample.vector is None or not sample.factor > 0.0 else np.arange(3)
@@ -162,32 +170,34 @@ class Photodiodes(MeasurementModel):
     Used: a finite, positive current whose predicted sun is inside the field of view by more than
     ``margin_sigmas`` times the predicted sun direction's 1-sigma (the current jumps from
     k g cos(fov) to 0 at the edge). R_i = noise^2 + c var_i, with var_i the removed albedo's
-    variance (an estimator's posterior, ``removed_var``) or, without one, (albedo_rel_std a_i)^2,
-    and c = :func:`white_equivalent` of the albedo error's correlation time ``albedo_error_tau``
-    [s] at the step ``dt``: that error persists from step to step.
+    variance: an estimator's posterior (``removed_var``), its error correlated with the time
+    constant ``albedo_var_tau`` [s], or without one (albedo_rel_std a_i)^2, its error correlated
+    with ``albedo_error_tau`` [s]; c = :func:`white_equivalent` of that time at the step: the
+    error persists from step to step.
     """
 
     block = False
 
     def __init__(self, n, constellation, photodiodes, noise_std, albedo_rel_std,
-                 albedo_error_tau, margin_sigmas=3.0):
+                 albedo_error_tau, albedo_var_tau=0.0, margin_sigmas=3.0):
         self.n = n
         self.fov = constellation.fov
         self.photodiodes = photodiodes
         self.noise_var = float(noise_std) ** 2
         self.albedo_rel_std = float(albedo_rel_std)
-        self.tau = float(albedo_error_tau)
+        self.tau, self.var_tau = float(albedo_error_tau), float(albedo_var_tau)
         self.margin_sigmas = float(margin_sigmas)
         fov = constellation.fov
         self.uniform_fov = float(fov[0]) if np.all(fov == fov[0]) else None
-        self.correlated = 1.0
+        self.correlated = self.correlated_var = 1.0
         self.dt = None
 
     def set_step(self, dt):
-        """The white-noise equivalent of the albedo error at the communication step ``dt`` [s]."""
+        """The white-noise equivalents of the albedo errors at the communication step ``dt``."""
         if dt != self.dt:
             self.dt = dt
             self.correlated = white_equivalent(self.tau, dt)
+            self.correlated_var = white_equivalent(self.var_tau, dt)
 
     def _edge(self, state, s_B, G):
         """cos of the field-of-view edge less the margin: a photodiode is used when n . s_B reaches
@@ -216,9 +226,10 @@ class Photodiodes(MeasurementModel):
         return sample.factor * gain[idx] * (normals[idx] @ s_B) + bias[idx]
 
     def variance(self, state, sample, idx):
-        extra = np.square(self.albedo_rel_std * sample.removed[idx]) \
-            if sample.removed_var is None else sample.removed_var[idx]
-        return self.noise_var + self.correlated * extra
+        if sample.removed_var is None:
+            return self.noise_var + self.correlated * np.square(self.albedo_rel_std
+                                                                * sample.removed[idx])
+        return self.noise_var + self.correlated_var * sample.removed_var[idx]
 
     def rows(self, state, sample, G=None):
         """As the base, with the analytic rows; ``G`` (the propagator's gain) only decides the
