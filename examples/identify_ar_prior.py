@@ -1,13 +1,15 @@
-"""Identify the per-photodiode AR estimator's prior (trend, q) by maximum likelihood.
+"""Identify the per-photodiode AR estimator's prior (trend_tau, rate_std) by maximum likelihood.
 
-    python examples/identify_ar_prior.py [--seed N]
+    python examples/identify_ar_prior.py [--seed N] [--stop-time S]
 
-Runs the paper's albedo scenario (star-tracker attitude, 2018-03-01) through the co-simulation,
-then replays its logged photodiode currents and star-tracker attitude through
-:class:`fmus.estimators.ar.PhotodiodeAlbedoCore` on a grid of (trend, q) and prints the one whose
-innovations make the readings most likely (the smallest sum of e^2 / S + ln S). Only what an
-onboard system has enters: the measured currents and the measured attitude, never the truth's
-albedo. The defaults of the estimator are this script's answer for seed 1.
+Runs the paper's albedo scenario (star-tracker attitude, 2018-03-01) through the co-simulation on
+a seed the tables do not score (default 11), then replays its logged photodiode currents and
+star-tracker attitude through :class:`fmus.estimators.ar.PhotodiodeAlbedoCore` on a grid of
+(trend_tau, rate_std) and prints the one whose innovations make the readings most likely (the
+smallest sum of e^2 / S + ln S). Only what an onboard system has enters: the measured currents
+and the measured attitude, never the truth's albedo. (The estimator's defaults come from the
+reference currents' step changes instead, examples/identify_filter_constants.py; docs/photodiodes.md
+compares the two.)
 """
 
 import argparse
@@ -23,8 +25,8 @@ from cosim import run_scenario                            # noqa: E402
 from fmus.css_albedo.constellation import Constellation       # noqa: E402
 from fmus.estimators.ar import PhotodiodeAlbedoCore           # noqa: E402
 
-TRENDS = (0.9, 0.94, 0.97, 0.98, 0.99, 0.995)
-QS = tuple(float(q) for q in np.logspace(-8, -5, 7))
+TAUS = (5.0, 10.0, 17.5, 33.0, 50.0, 100.0, 200.0)               # [s]
+RATES = tuple(float(r) for r in np.logspace(-4, -2, 7))            # [A/s]
 
 
 def replay(log, **kwargs):
@@ -40,16 +42,18 @@ def replay(log, **kwargs):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--seed", type=int, default=11)
+    parser.add_argument("--stop-time", type=float, default=1000.0)
     args = parser.parse_args()
-    log = run_scenario("paper-albedo", seed=args.seed)
-    table = {(t, q): replay(log, trend=t, q=q) for t in TRENDS for q in QS}
+    log = run_scenario("paper-albedo", seed=args.seed, stop_time=args.stop_time)
+    table = {(t, r): replay(log, trend_tau=t, rate_std=r) for t in TAUS for r in RATES}
     best = min(table, key=table.get)
-    print(f"paper-albedo seed {args.seed}: 2 x negative log-likelihood (relative to the best)")
-    print("trend  " + "  ".join(f"q={q:.1e}" for q in QS))
-    for t in TRENDS:
-        print(f"{t:5.3f}  " + "  ".join(f"{table[t, q] - table[best]:9.0f}" for q in QS))
-    print(f"maximum likelihood: trend {best[0]}, q {best[1]:.1e} A^2")
+    print(f"paper-albedo seed {args.seed}, {args.stop_time:g} s: 2 x negative log-likelihood "
+          "(relative to the best)")
+    print("tau [s]  " + "  ".join(f"r={r:.1e}" for r in RATES))
+    for t in TAUS:
+        print(f"{t:7.1f}  " + "  ".join(f"{table[t, r] - table[best]:9.0f}" for r in RATES))
+    print(f"maximum likelihood: trend_tau {best[0]:g} s, rate_std {best[1]:.1e} A/s")
 
 
 if __name__ == "__main__":

@@ -107,6 +107,29 @@ def consistency(log, estimate="filter", truth="truth", css="css", until=None):
             "sun_line_inside_3sigma": inside}
 
 
+def covariance_bounds(log, estimate="filter", truth="truth", after=100.0, until=1000.0):
+    """How the filter's published covariance bounds its error, over after < t <= until:
+    {"inside_3sigma": fraction of the steps whose rotation error (body frame, each axis) is
+    within 3 sigma of that axis, "mean_3sigma_deg": the mean of 3 sqrt(trace(P_theta) / 3), the
+    3-sigma of the RMS axis, "mean_error_deg", "ratio": mean_3sigma / mean_error} with P_theta =
+    G P_sigma G^T the published MRP covariance seen as a rotation (G the MRP's rotation gain)."""
+    est, tru = log.instance(estimate), log.instance(truth)
+    t = est["time"]
+    inside, bound, error = [], [], []
+    for k in np.flatnonzero((t > after + 1e-9) & (t <= until + 1e-9)):
+        e = np.asarray(est["sigma_BN_est"][k], dtype=float)
+        angle, vec = attitude_error(e, tru["sigma_BN"][k])
+        G = np.array(_rotation_gain(*e.tolist()))
+        P = G @ mrp_covariance(est, k) @ G.T
+        sigma = np.sqrt(np.maximum(np.diag(P), 0.0))
+        inside.append(bool(np.all(np.abs(vec) <= 3.0 * sigma)))
+        bound.append(math.degrees(3.0 * math.sqrt(max(0.0, float(np.trace(P))) / 3.0)))
+        error.append(math.degrees(angle))
+    mean_bound, mean_error = float(np.mean(bound)), float(np.mean(error))
+    return {"inside_3sigma": float(np.mean(inside)), "mean_3sigma_deg": mean_bound,
+            "mean_error_deg": mean_error, "ratio": mean_bound / mean_error}
+
+
 def summary_lines(log, until=None):
     """Short result lines for a finished run: every attitude filter against the truth, every
     albedo estimator against the CSS instance's albedo (when those instances are in the log)."""

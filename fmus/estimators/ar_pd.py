@@ -37,7 +37,6 @@ import numpy as np
 from ..common.attitude import mrp_advance, mrp_rotate
 from ..common.errors import ConfigError
 from ..common.state import Stateful
-from ..css_albedo.constellation import in_field_of_view
 from .ar_kernel import ArKernel, check_lag, check_order, damped_trend, sees_sunlit_ground
 from .css_model import flux_factor
 from .readings import clipped_gaussian
@@ -84,6 +83,11 @@ class PhotodiodeAlbedoCore(Stateful):
         self.gain = constellation.i_max * constellation.scale        # g [A]
         self.gain2 = self.gain * self.gain
         self.bias = constellation.bias
+        self.has_bias = bool(np.any(self.bias != 0.0))
+        self.cos_fov_seen = np.maximum(self.cos_fov, 1e-300)   # n . s > 0 and >= cos fov
+        fov = constellation.fov
+        self.uniform_fov = float(fov[0]) if np.all(fov == fov[0]) else None
+        self._all = np.ones(k, dtype=bool)
         self.kernel = None
         self.dt = None
         self.skipped = 0
@@ -120,23 +124,34 @@ class PhotodiodeAlbedoCore(Stateful):
         photodiodes to correct (``finite`` and away from their field-of-view edge) and the
         variance the attitude error adds to each [A^2] (None with an exact attitude)."""
         ss = sigma[0] * sigma[0] + sigma[1] * sigma[1] + sigma[2] * sigma[2]
-        p_max = max(map(float, P_sigma))
+        p_max = max(P_sigma)
         theta = 4.0 * math.sqrt(p_max) / (1.0 + ss) if p_max > 0.0 else 0.0
-        c = self.normals @ np.array(mrp_rotate(sigma, s_N))
-        lit = in_field_of_view(c, self.cos_fov)
+        c = self.normals @ mrp_rotate(sigma, s_N)
+        lit = c >= self.cos_fov_seen                     # the sun in the field of view
         lit_c = c * lit
-        direct = self.gain * (factor * lit_c)
+        direct = self.gain * factor
+        direct *= lit_c
         margin = max(3.0 * theta, self.edge_margin)
         use = finite
         if margin > 0.0:
-            away = np.abs(np.arccos(np.minimum(c, 1.0)) - self.fov) >= margin
+            if self.uniform_fov is not None:             # away from the edge by the margin
+                fov = self.uniform_fov
+                away = c <= math.cos(min(math.pi, fov + margin))
+                if fov - margin >= 0.0:
+                    away |= c >= math.cos(fov - margin)
+            else:
+                away = np.abs(np.arccos(np.minimum(c, 1.0)) - self.fov) >= margin
             use = away if finite is None else finite & away
         elif use is None:
-            use = np.ones(self.k, dtype=bool)
-        # (k g sin(angle) theta)^2 on the lit photodiodes
-        extra = self.gain2 * (factor * factor * theta * theta) * (lit - lit_c * c) if theta \
-            else None
-        return I - self.bias - direct, direct, use, extra
+            use = self._all
+        extra = None
+        if theta:             # (k g sin(angle) theta)^2 on the lit photodiodes
+            extra = self.gain2 * (factor * factor * theta * theta)
+            extra *= lit - lit_c * c
+        z = I - direct
+        if self.has_bias:
+            z -= self.bias
+        return z, direct, use, extra
 
     def _correct(self, kernel, I, z, direct, use, extra):
         """Stage 2's correction where ``use``; returns how many photodiodes were corrected."""

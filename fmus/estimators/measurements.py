@@ -238,19 +238,20 @@ class Photodiodes(MeasurementModel):
             return None
         s_B = mrp_rotate(tuple(map(float, state.sigma)), sample.s_N)
         gain, normals, bias = self.photodiodes.values(state)
-        s = np.array(s_B)
-        c = normals @ s
-        idx = np.flatnonzero((sample.currents > 0.0) & (c >= self._edge(state, s_B, G or
-                                                                         _THETA_GAIN)))
+        c = normals @ s_B
+        I = sample.currents
+        idx = np.flatnonzero((I > 0.0) & (c >= self._edge(state, s_B, G or _THETA_GAIN)))
         if idx.size == 0:
             return None
         cosine = c[idx]
-        kg = sample.factor * gain[idx]
-        e = self.measure(sample, idx) - bias[idx] - kg * cosine
+        kg = gain[idx]
+        kg *= sample.factor
+        e = I[idx] - sample.removed[idx] - bias[idx] - kg * cosine
         H = np.zeros((idx.size, self.n))
         # n^T [s x] = (n x s)^T
-        H[:, :3] = kg[:, None] * (normals[idx] @ np.array(cross_rows(s_B, _THETA_GAIN)))
-        self.photodiodes.fill(H, state, idx, kg, cosine, s)
+        np.multiply(kg[:, None], normals[idx] @ np.array(cross_rows(s_B, _THETA_GAIN)),
+                    out=H[:, :3])
+        self.photodiodes.fill(H, state, idx, kg, cosine, s_B)
         return e, H, self.variance(state, sample, idx), idx
 
 

@@ -104,31 +104,39 @@ class EkfUpdate:
         P = core.state.P
         HP = H @ P
         S = HP @ H.T
-        keep, innov, i = [], {}, 0
+        refused, innov, i = [], {}, 0             # refused: (start, mask of the kept rows)
         for model, e_m, _, R, idx in found:
-            j = i + e_m.size
+            m = e_m.size
+            j = i + m
             block = S[i:j, i:j]
             if model.block:
                 block += R
                 ok = self.gate <= 0.0 or mahalanobis2(block, e_m) <= self.gate
-                if not ok and count:
-                    core.rejected += 1
-                keep.append(np.full(e_m.size, ok))
                 if ok:
                     innov[model.kind] = (e_m, idx)
+                else:
+                    core.rejected += 1 if count else 0
+                    refused.append((i, np.zeros(m, dtype=bool)))
             else:
-                block.flat[::e_m.size + 1] += R
-                ok = e_m * e_m <= self.gate * block.flat[::e_m.size + 1] if self.gate > 0.0 \
-                    else np.ones(e_m.size, dtype=bool)
-                used = int(np.count_nonzero(ok))
+                diagonal = block.flat[::m + 1]
+                diagonal += R
+                block.flat[::m + 1] = diagonal
+                used = m
+                if self.gate > 0.0:
+                    ok = e_m * e_m <= self.gate * diagonal
+                    used = int(np.count_nonzero(ok))
+                    if used < m:
+                        refused.append((i, ok))
+                        e_m, idx = e_m[ok], idx[ok]
                 if count:
-                    core.css_rejected += e_m.size - used
+                    core.css_rejected += m - used
                     core.css_used = used
-                keep.append(ok)
-                innov[model.kind] = (e_m[ok], idx[ok])
+                innov[model.kind] = (e_m, idx)
             i = j
-        keep = np.concatenate(keep) if len(keep) > 1 else keep[0]
-        if not keep.all():
+        if refused:
+            keep = np.ones(e.size, dtype=bool)
+            for start, ok in refused:
+                keep[start:start + ok.size] = ok
             if not keep.any():
                 return None, innov
             e, H, HP, S = e[keep], H[keep], HP[keep], S[np.ix_(keep, keep)]

@@ -23,6 +23,8 @@ rate may change meanwhile, by ``rate_accel_std`` [rad/s^2] per axis and second, 
 (a (tau dt + dt^2 / 2))^2 per axis over a step that starts tau seconds after the last good sample.
 """
 
+import math
+
 import numpy as np
 
 from ..common.attitude import (mrp_compose_tuple, mrp_kinematics, mrp_of_rotation_vector,
@@ -141,7 +143,7 @@ def propagate(propagator, sigma, bias, P, omega_start, omega_end, dt, gyro_noise
     s_new, Phi, L = propagator.transition(tuple(map(float, sigma)), tuple(map(float, bias)),
                                           omega_start, omega_end, dt)
     La = np.array(L)
-    Q_att = ((gyro_noise_std * dt) ** 2 + hold_var) * (La @ La.T)
+    La *= math.sqrt((gyro_noise_std * dt) ** 2 + hold_var)
     if P.shape[0] == 6:
         P = Phi @ P @ Phi.T
     else:
@@ -149,14 +151,14 @@ def propagate(propagator, sigma, bias, P, omega_start, omega_end, dt, gyro_noise
         P[:6] = Phi @ P[:6]
         P[:, :6] = P[:, :6] @ Phi.T
         if q_rates is not None:
-            idx = np.arange(6, P.shape[0])
-            P[idx, idx] += q_rates * dt
-    P[:3, :3] += Q_att
-    q_bias = bias_rw_std * bias_rw_std * dt
-    P[3, 3] += q_bias
-    P[4, 4] += q_bias
-    P[5, 5] += q_bias
+            n = P.shape[0]
+            P.flat[6 * (n + 1)::n + 1] += q_rates * dt
+    P[:3, :3] += La @ La.T
+    P.flat[_BIAS_DIAGONAL * (P.shape[0] + 1)] += bias_rw_std * bias_rw_std * dt
     return propagator.finish(s_new, P)
+
+
+_BIAS_DIAGONAL = np.array([3, 4, 5])
 
 
 def hold_variance(rate_accel_std, held_for, dt):
