@@ -66,28 +66,34 @@ if FMI_VERSION != 3:
         """FMI 2.0 variables: a vector ``name`` of n is n Reals ``name[1]`` .. ``name[n]``."""
 
         @staticmethod
-        def _names(name, size):
+        def _names(name, size, shape=None):
+            if shape is not None:                 # a matrix, row-major: name[i,j]
+                return [f"{name}[{i + 1},{j + 1}]" for i in range(shape[0])
+                        for j in range(shape[1])]
             if size == 1:
                 return [name]
             return [f"{name}[{i + 1}]" for i in range(size)]
 
-        def add_output(self, name, size, unit, description, axes=True):
-            """Outputs ``name`` (size 1) or ``name[1..size]`` [unit], read from
-            ``self.outputs[name]``."""
+        def add_output(self, name, size, unit, description, axes=True, shape=None):
+            """Outputs ``name`` (size 1) or ``name[1..size]`` [unit] (with ``shape`` (n, m) a
+            matrix ``name[i,j]`` of n m values, row-major), read from ``self.outputs[name]``."""
+            size = size if shape is None else shape[0] * shape[1]
             self.outputs[name] = [0.0] * size
             store = self.outputs
-            for i, full in enumerate(self._names(name, size)):
+            for i, full in enumerate(self._names(name, size, shape)):
                 self.register_variable(Real(
                     full, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
                     description=f"[{unit}] {element_label(description, size, i, axes)}",
                     getter=(lambda i=i: store[name][i])))
 
-        def add_input(self, name, size, unit, description, start=0.0, axes=True):
-            """Continuous Real inputs ``name[1..size]`` [unit] into ``self.inputs[name]``."""
+        def add_input(self, name, size, unit, description, start=0.0, axes=True, shape=None):
+            """Continuous Real inputs ``name[1..size]`` [unit] (with ``shape`` (n, m) a matrix
+            ``name[i,j]``, row-major) into ``self.inputs[name]``."""
+            size = size if shape is None else shape[0] * shape[1]
             starts = list(start) if isinstance(start, (list, tuple)) else [start] * size
             self.inputs[name] = [float(v) for v in starts]
             values = self.inputs[name]
-            for i, full in enumerate(self._names(name, size)):
+            for i, full in enumerate(self._names(name, size, shape)):
                 self.register_variable(Real(
                     full, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
                     description=f"[{unit}] {element_label(description, size, i, axes)}",

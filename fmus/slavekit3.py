@@ -63,19 +63,22 @@ class Declarations:
             self.vars[vr].setter(values[offset] if n == 1 else values[offset:offset + n])
             offset += n
 
-    def add_output(self, name, size, unit, description, axes=True):
-        """Output ``name`` [unit] (an array of ``size`` when size > 1) of ``self.outputs[name]``."""
+    def add_output(self, name, size, unit, description, axes=True, shape=None):
+        """Output ``name`` [unit] (an array of ``size`` when size > 1, or of ``shape`` (n, m),
+        row-major) of ``self.outputs[name]``."""
+        size = size if shape is None else shape[0] * shape[1]
         self.outputs[name] = [0.0] * size
         store = self.outputs
         getter = (lambda: store[name][0]) if size == 1 else (lambda: list(store[name]))
         self.register_variable(Float64(
             name, causality=Fmi3Causality.output, variability=Fmi3Variability.continuous,
             description=f"[{unit}] {description}", unit=unit or None,
-            dimensions=_dimensions((size,)) if size > 1 else [], getter=getter))
+            dimensions=_dimensions(shape or (size,)) if size > 1 else [], getter=getter))
 
-    def add_input(self, name, size, unit, description, start=0.0, axes=True):
-        """Continuous Float64 input ``name`` [unit] (an array when size > 1) into
-        ``self.inputs[name]``."""
+    def add_input(self, name, size, unit, description, start=0.0, axes=True, shape=None):
+        """Continuous Float64 input ``name`` [unit] (an array when size > 1, or of ``shape``
+        (n, m), row-major) into ``self.inputs[name]``."""
+        size = size if shape is None else shape[0] * shape[1]
         starts = list(start) if isinstance(start, (list, tuple)) else [start] * size
         self.inputs[name] = values = [float(v) for v in starts]
         if size == 1:
@@ -85,7 +88,8 @@ class Declarations:
         self.register_variable(Float64(
             name, causality=Fmi3Causality.input, variability=Fmi3Variability.continuous,
             description=f"[{unit}] {description}", unit=unit or None,
-            dimensions=_dimensions((size,)) if size > 1 else [], getter=getter, setter=setter))
+            dimensions=_dimensions(shape or (size,)) if size > 1 else [], getter=getter,
+            setter=setter))
 
     def _add_array_param(self, name, shape, unit, description):
         data = self.params[name]
