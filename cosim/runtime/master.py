@@ -250,11 +250,9 @@ class Master:
                 fmu = self.instances[inst]
                 if var in fmu.variables:
                     names = [var]
-                else:
-                    names, i = [], 1
-                    while f"{var}[{i}]" in fmu.variables:
-                        names.append(f"{var}[{i}]")
-                        i += 1
+                else:                             # a vector var[i] or a matrix var[i,j]
+                    names = [v for v in fmu.variables if v.startswith(var + "[")
+                             and _shape(var, [v]) is not None]
                 if not names:
                     bases = sorted({v.name.split("[")[0] for v in fmu.variables.values()
                                     if v.causality == causality})
