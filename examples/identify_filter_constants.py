@@ -11,6 +11,8 @@ each is used):
   relative to the removed albedo, rel = sqrt(sum e^2 / sum a^2) (``albedo_rel_std``), and its
   correlation time tau = -1 s / ln(rho), rho its step-to-step correlation on a photodiode that
   stays lit (``albedo_error_tau``);
+- the same on the photodiodes the sun does not light, where Model 4 removes some albedo (the
+  calibrating filter's dark readings: ``albedo_dark_rel_std``, ``albedo_dark_tau``);
 - the same for the summed vector (Eq. 25): the per-component RMS of albedo_B(truth) -
   albedo_B(Model 4) (``css_model_std``) and its correlation time (``css_model_tau``);
 - the reference albedo currents of every photodiode while the sunlit ground is in view: their
@@ -80,6 +82,12 @@ def model4_statistics(log, pool):
     e = np.where(lit, css["I_albedo"] - model["I_albedo"], 0.0)
     pool.add("model4", ee=(e ** 2).sum(), aa=(model["I_albedo"][lit] ** 2).sum(), n=lit.sum())
     pool.pairs("model4 pairs", e, lit)
+    # the photodiodes the sun does not light, where Model 4 removes some albedo (the day side)
+    dark = ~_lit(log) & (model["I_albedo"] > 0.0)
+    e = np.where(dark, css["I_albedo"] - model["I_albedo"], 0.0)
+    pool.add("model4 dark", ee=(e ** 2).sum(), aa=(model["I_albedo"][dark] ** 2).sum(),
+             mean=e.sum(), n=dark.sum())
+    pool.pairs("model4 dark pairs", e, dark)
     sun = log.instance("orbit")["shadow"] >= 0.05
     v = css["albedo_B"][sun] - model["albedo_B"][sun]
     pool.add("vector model4", vv=(v ** 2).sum(), n=v.size)
@@ -115,6 +123,12 @@ def report(pool):
              "RMS of the Model 4 error on lit photodiodes / RMS of the removed albedo")]
     tau, rho = pool.tau("model4 pairs")
     rows.append(("albedo_error_tau [s]", tau, f"rho = {rho:.4f} of that error"))
+    d = s["model4 dark"]
+    rows.append(("albedo_dark_rel_std", math.sqrt(d["ee"] / d["aa"]),
+                 f"the same on the photodiodes the sun does not light (mean error "
+                 f"{1e3 * d['mean'] / d['n']:.1f} mA)"))
+    tau, rho = pool.tau("model4 dark pairs")
+    rows.append(("albedo_dark_tau [s]", tau, f"rho = {rho:.4f} of that error"))
     rows.append(("css_model_std (model4) [A]", math.sqrt(s["vector model4"]["vv"]
                                                          / s["vector model4"]["n"]),
                  "RMS per component of the Model 4 error on the summed vector"))

@@ -130,6 +130,27 @@ def covariance_bounds(log, estimate="filter", truth="truth", after=100.0, until=
             "mean_error_deg": mean_error, "ratio": mean_bound / mean_error}
 
 
+def calibration_errors(log, estimate="filter", css="css"):
+    """The filter's calibration of the photodiodes against the truth CssAlbedo's, per logged
+    step: {"time": (n,), "scale_rms": (n,) [1], "bias_rms": (n,) [A], "normal_rms_deg": (n,),
+    and the same of the filter's own 1-sigma ("scale_sigma_rms", "bias_sigma_rms",
+    "normal_sigma_rms_deg")}: RMS over the photodiodes of the scale-factor error, the bias error
+    and the angle between the estimated and the true normal."""
+    est, tru = log.instance(estimate), log.instance(css)
+    k = tru["scale_true"].shape[1]
+    n_est = est["css_normals_est_B"].reshape(-1, k, 3)
+    n_true = tru["normals_true_B"].reshape(-1, k, 3)
+    cosine = np.clip(np.sum(n_est * n_true, axis=2), -1.0, 1.0)
+
+    def rms(a):
+        return np.sqrt(np.mean(np.square(a), axis=1))
+    return {"time": est["time"], "scale_rms": rms(est["css_scale_est"] - tru["scale_true"]),
+            "bias_rms": rms(est["css_bias_est"] - tru["bias_true"]),
+            "normal_rms_deg": np.degrees(rms(np.arccos(cosine))),
+            "scale_sigma_rms": rms(est["css_scale_std"]), "bias_sigma_rms": rms(est["css_bias_std"]),
+            "normal_sigma_rms_deg": np.degrees(rms(est["css_normal_std"]))}
+
+
 def summary_lines(log, until=None):
     """Short result lines for a finished run: every attitude filter against the truth, every
     albedo estimator against the CSS instance's albedo (when those instances are in the log)."""
@@ -149,6 +170,14 @@ def summary_lines(log, until=None):
             if "sun_line_mean_deg" in e:
                 text += f" (about the sun line {e['sun_line_mean_deg']:.3f} deg)"
             lines.append(text)
+            filt = log.instance(name)
+            if css and "css_bias_std" in filt and np.any(filt["css_bias_std"][-1] > 0.0) \
+                    and "scale_true" in log.instance(css):
+                c = calibration_errors(log, name, css)
+                lines.append(f"{name}: photodiode calibration at {end:g} s, RMS error: scale "
+                             f"{100 * c['scale_rms'][-1]:.2f} %, bias "
+                             f"{1e3 * c['bias_rms'][-1]:.2f} mA, normal "
+                             f"{c['normal_rms_deg'][-1]:.2f} deg")
         elif model == "ArAlbedoEstimator" and css and end > 0:
             err = albedo_errors(log, css, [f"{name}.albedo_est_B", f"{name}.albedo_meas_B"], end)
             est, raw = err[f"{name}.albedo_est_B"], err[f"{name}.albedo_meas_B"]

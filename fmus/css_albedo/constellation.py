@@ -154,6 +154,28 @@ class Constellation:
         return "\n".join(lines)
 
 
+def tangent_basis(normals):
+    """(t1 (k, 3), t2 (k, 3)): two unit vectors orthogonal to each unit normal (k, 3) and to each
+    other, t1 = n x e / |n x e| with e the coordinate axis least aligned with n, t2 = n x t1: the
+    axes of a photodiode's two misalignment angles (the truth's and the estimators' alike)."""
+    n = np.asarray(normals, dtype=float)
+    e = np.eye(3)[np.argmin(np.abs(n), axis=1)]
+    t1 = np.cross(n, e)
+    t1 /= np.linalg.norm(t1, axis=1)[:, None]
+    return t1, np.cross(n, t1)
+
+
+def tilted(normals, angles):
+    """(k, 3) the unit normals turned by the small rotations a1 t1 + a2 t2 (``angles`` (k, 2)
+    [rad] about the axes of :func:`tangent_basis`): n cos|a| + (a_hat x n) sin|a|, exact."""
+    n = np.asarray(normals, dtype=float)
+    t1, t2 = tangent_basis(n)
+    r = angles[:, :1] * t1 + angles[:, 1:2] * t2                 # rotation vectors, normal to n
+    size = np.linalg.norm(r, axis=1)[:, None]
+    axis = np.divide(r, size, out=np.zeros_like(r), where=size > 0.0)
+    return n * np.cos(size) + np.cross(axis, n) * np.sin(size)
+
+
 def platform_layout(tilt_deg=30.0, fov_deg=60.0, i_max_A=1.0):
     """Photodiode tables for CSS platforms on the six faces (+x, +y, +z, -x, -y, -z: faces 1-6).
 

@@ -12,7 +12,7 @@ from ..common.constants import AU, R_EARTH_MEAN
 from ..common.earth import dcm_EN
 from ..common.errors import ConfigError, require_finite
 from ..common.state import Stateful
-from .constellation import Constellation
+from .constellation import Constellation, in_field_of_view, tilted
 from .maps import AlbedoMap, default_map
 
 ALBEDO_MODELS = ("map", "lookup", "constant", "none")
@@ -63,12 +63,24 @@ class CssAlbedoCore(Stateful):
     ``clip``: a photodiode's current cannot be negative; after the noise it is clipped at 0 (as a
     real photodiode, and Basilisk's CSS model, are). ``i_sat_A`` [A] > 0: the current saturates
     there (0: no saturation). ``y_css_B`` is formed from the clipped currents.
+
+    Calibration errors of the real photodiodes (the estimators know only the constellation
+    file): ``scale_error_std`` (fraction), ``misalignment_std_deg`` [deg] and ``bias_std_A`` [A],
+    1 sigma, drawn once per photodiode from the seed (a stream of its own, so that the noise is
+    the same draw as without them; none drawn when all three are 0): the true scale
+    scale (1 + ds), the true bias bias + b and the true normal, the nominal one tilted by two
+    angles about the axes of :func:`~fmus.css_albedo.constellation.tangent_basis`, each
+    N(0, (misalignment_std / sqrt 2)^2), so that the normal's direction error has the RMS
+    ``misalignment_std_deg``. The true values are outputs (``scale_true``, ``bias_true``,
+    ``normals_true_B``); ``y_css_B`` and ``albedo_B`` sum with the nominal normals, as the
+    onboard software does.
     """
 
     STATE = ("rng", "values")
 
     def __init__(self, constellation, albedo_map, planet_radius=R_EARTH_MEAN, noise_std=0.02,
-                 seed=0, noise_model="absolute", clip=True, i_sat_A=0.0):
+                 seed=0, noise_model="absolute", clip=True, i_sat_A=0.0, scale_error_std=0.0,
+                 misalignment_std_deg=0.0, bias_std_A=0.0):
         if not isinstance(constellation, Constellation):
             raise ConfigError("constellation must be a Constellation")
         if not (planet_radius > 0.0 and math.isfinite(planet_radius)):
@@ -91,9 +103,32 @@ class CssAlbedoCore(Stateful):
         self.planet_radius = float(planet_radius)
         self.noise_std = float(noise_std)
         self.rng = np.random.default_rng(int(seed))
+        self._draw_calibration(int(seed), scale_error_std, misalignment_std_deg, bias_std_A)
         k = len(constellation)
         self.values = {"I": [0.0] * k, "I_albedo": [0.0] * k,
-                       **{name: [0.0] * 3 for name in OUTPUT_VECTORS}}
+                       **{name: [0.0] * 3 for name in OUTPUT_VECTORS},
+                       "scale_true": self.scale_true.tolist(), "bias_true": self.bias_true.tolist(),
+                       "normals_true_B": self.normals_true.ravel().tolist()}
+
+    def _draw_calibration(self, seed, scale_std, misalignment_std_deg, bias_std):
+        """The true scale, bias and normals: the constellation's, with errors drawn when asked."""
+        for name, value in (("scale_error_std", scale_std), ("misalignment_std_deg",
+                                                              misalignment_std_deg),
+                            ("bias_std_A", bias_std)):
+            if not (value >= 0.0 and math.isfinite(value)):
+                raise ConfigError(f"{name}={value} must be a finite number >= 0")
+        c = self.constellation
+        self.scale_true, self.bias_true, self.normals_true = c.scale, c.bias, c.normals_B
+        self.calibrated = scale_std > 0.0 or misalignment_std_deg > 0.0 or bias_std > 0.0
+        if not self.calibrated:
+            return
+        draw = np.random.default_rng(np.random.SeedSequence([seed, 0x43414C]))   # "CAL"
+        k = len(c)
+        self.scale_true = c.scale * (1.0 + scale_std * draw.standard_normal(k))
+        self.bias_true = c.bias + bias_std * draw.standard_normal(k)
+        angles = math.radians(misalignment_std_deg) / math.sqrt(2.0) \
+            * draw.standard_normal((k, 2))
+        self.normals_true = tilted(c.normals_B, angles)
 
     def evaluate(self, r_BN_N, r_SN_N, sigma_BN, shadow, gmst):
         """Currents [A] and vectors at one instant; draws the noise. Returns ``self.values``.
@@ -116,17 +151,17 @@ class CssAlbedoCore(Stateful):
         # the orbit's outputs arrive): no sun and no albedo, the noise still drawn
         placed = d_sun > 0.0 and float(s @ s) > 0.0 and float(r @ r) > self.planet_radius ** 2
         sHat_B = dcm_BN @ (to_sun / d_sun) if placed else np.zeros(3)
-        direct = c.direct(sHat_B, min(1.0, max(0.0, shadow)), d_sun) if placed \
+        direct = self._direct(sHat_B, min(1.0, max(0.0, shadow)), d_sun) if placed \
             else np.zeros(len(c))
         if self.integrator is not None and placed:
             dcm = dcm_EN(gmst)
-            normals_E = c.normals_B @ (dcm @ dcm_BN.T).T
+            normals_E = self.normals_true @ (dcm @ dcm_BN.T).T
             ratio = self.integrator.ratio(dcm @ r, dcm @ s, normals_E, c.cos_fov)
             albedo = c.i_max * ratio * (AU * AU / (s @ s))
         else:
             albedo = np.zeros(len(c))
-        albedo = c.scale * albedo
-        current = c.scale * direct + albedo + c.bias
+        albedo = self.scale_true * albedo
+        current = self.scale_true * direct + albedo + self.bias_true
         if self.noise_std > 0.0:
             draw = self.rng.standard_normal(len(c))
             if self.noise_model == "relative":
@@ -143,3 +178,11 @@ class CssAlbedoCore(Stateful):
         out["albedo_B"] = c.vector(albedo).tolist()
         out["sHat_B"] = sHat_B.tolist()
         return out
+
+    def _direct(self, sHat_B, shadow, d_sun):
+        """[A] (k,) the direct-sun currents through the true normals (Eq. 5)."""
+        if not self.calibrated:
+            return self.constellation.direct(sHat_B, shadow, d_sun)
+        c = self.normals_true @ sHat_B
+        seen = in_field_of_view(c, self.constellation.cos_fov)
+        return np.where(seen, self.constellation.i_max * c, 0.0) * (shadow * (AU / d_sun) ** 2)

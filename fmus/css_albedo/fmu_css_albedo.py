@@ -65,7 +65,14 @@ class CssAlbedo(CoreSlave):
         self.add_param("clip_at_zero", True, description="clip each current at 0 after the noise "
                        "(a photodiode cannot deliver a negative current)")
         self.add_param("i_sat_A", 0.0, "A", "saturation current of a photodiode (0: none)")
-        self.add_param("seed", 0, description="seed of the photodiode noise")
+        self.add_param("seed", 0, description="seed of the photodiode noise (and of the "
+                       "calibration errors)")
+        self.add_param("scale_error_std", 0.0, "1", "scale-factor error of each photodiode, 1 "
+                       "sigma, drawn once from the seed")
+        self.add_param("misalignment_std_deg", 0.0, "deg", "misalignment of each photodiode's "
+                       "normal (RMS of its direction error), drawn once from the seed")
+        self.add_param("bias_std_A", 0.0, "A", "bias of each photodiode, 1 sigma, drawn once "
+                       "from the seed")
         self.add_input("r_BN_N", 3, "m", "spacecraft position in N (TEME)", start=[7.1e6, 0.0, 0.0])
         self.add_input("r_SN_N", 3, "m", "sun position from the Earth's centre in N",
                        start=[1.496e11, 0.0, 0.0])
@@ -77,6 +84,12 @@ class CssAlbedo(CoreSlave):
         self.add_output("I_albedo", k, "A", "noise-free albedo part of the current", axes=False)
         for name, (unit, text) in OUTPUT_VECTORS.items():
             self.add_output(name, 3, unit, text)
+        self.add_output("scale_true", k, "1", "true scale factor of each photodiode (with its "
+                        "drawn error)", axes=False)
+        self.add_output("bias_true", k, "A", "true bias of each photodiode (with its drawn error)",
+                        axes=False)
+        self.add_output("normals_true_B", 0, "1", "true unit normal of each photodiode (with its "
+                        "drawn misalignment), in B", shape=(k, 3))
         self.photodiode_names = names
 
     def make_core(self):
@@ -86,7 +99,8 @@ class CssAlbedo(CoreSlave):
             p["albedo_constant"], p["lookup_sky"], p["lookup_season"],
             say=lambda line: self.log(line, Status.warning))
         return CssAlbedoCore(self.constellation, amap, p["planet_radius"], p["noise_std"],
-                             p["seed"], p["noise_model"], p["clip_at_zero"], p["i_sat_A"])
+                             p["seed"], p["noise_model"], p["clip_at_zero"], p["i_sat_A"],
+                             p["scale_error_std"], p["misalignment_std_deg"], p["bias_std_A"])
 
     def _evaluate(self):
         i = self.inputs
@@ -99,6 +113,8 @@ class CssAlbedo(CoreSlave):
         i = self.inputs
         r2 = sum(v * v for v in i["r_BN_N"])
         if sum(v * v for v in i["r_SN_N"]) == 0.0 or r2 <= self.params["planet_radius"] ** 2:
+            self.publish({name: self.core.values[name] for name in ("scale_true", "bias_true",
+                                                                    "normals_true_B")})
             self.log("initial inputs r_BN_N / r_SN_N are not a position outside the planet yet; "
                      "the outputs start at 0 and are computed from the first step on",
                      Status.warning)

@@ -78,7 +78,7 @@ class PhotodiodeAlbedoCore(Stateful):
         self.lam_rate, self.gamma0 = float(rls_forgetting), float(gamma0)
         self.clipped = bool(clipped)
         self.edge_margin = math.radians(edge_margin_deg)
-        self.normals = constellation.normals_B
+        self.normals = self.normals0 = constellation.normals_B
         self.cos_fov, self.fov = constellation.cos_fov, constellation.fov
         self.gain = constellation.i_max * constellation.scale        # g [A]
         self.gain2 = self.gain * self.gain
@@ -99,6 +99,23 @@ class PhotodiodeAlbedoCore(Stateful):
                        "albedo_meas_B": [0.0] * 3, "albedo_est_B": [0.0] * 3,
                        "y_corr_B": [0.0] * 3, "ar_phi_sum": [0.0] * 3, "skipped": [0.0],
                        "albedo_visible": [0.0], "updated": [0.0]}
+
+    def calibrate(self, scale, bias, normals):
+        """Use a calibration of the photodiodes (an attitude filter's estimates: scale factors
+        (k,), biases (k,) [A], unit normals (k x 3, row-major)) from now on in the measurement
+        z_i = I_i - bias_i - k g_i (n_i . s_B); NaN or missing values leave the constellation
+        file's. The sum ``albedo_est_B`` keeps the file's normals (as the onboard vector)."""
+        c = self.constellation
+        scale, bias = np.asarray(scale, dtype=float), np.asarray(bias, dtype=float)
+        normals = np.asarray(normals, dtype=float).reshape(-1, 3)
+        if not (np.all(np.isfinite(scale)) and np.all(np.isfinite(bias))
+                and np.all(np.isfinite(normals))) or normals.shape[0] != self.k:
+            scale, bias, normals = c.scale, c.bias, c.normals_B
+        self.gain = c.i_max * scale
+        self.gain2 = self.gain * self.gain
+        self.bias = bias
+        self.has_bias = bool(np.any(bias != 0.0))
+        self.normals = normals
 
     def _at_step(self, dt):
         """The kernel (made at the first step, when the step is known) and the per-step
@@ -215,7 +232,7 @@ class PhotodiodeAlbedoCore(Stateful):
         out = self.values
         rows = self._rows
         rows[0], rows[1], rows[2] = z, estimate, I
-        (m1, m2, m3), (e1, e2, e3), (y1, y2, y3) = (rows @ self.normals).tolist()
+        (m1, m2, m3), (e1, e2, e3), (y1, y2, y3) = (rows @ self.normals0).tolist()
         out["I_albedo_est"] = estimate.tolist()
         out["I_albedo_var"] = variance.tolist()
         out["albedo_meas_B"] = [m1, m2, m3]

@@ -20,6 +20,7 @@ import numpy as np
 
 from ..common.errors import ConfigError
 from .albedo_measurement import PhotodiodesWithAlbedo
+from .calibration import CALIBRATIONS, CalibratedPhotodiodes
 from .measurements import CssVector, Magnetometer, Photodiodes
 from .parts import AlbedoScale, Layout, NominalPhotodiodes
 from .policies import EkfUpdate, SvdAttitude, SvdUpdate
@@ -47,11 +48,21 @@ def _choice(name, value, allowed):
         raise ConfigError(f"{name}={value!r}: choose one of {', '.join(allowed)}")
 
 
-def check(method, sensors, css_measurement, albedo_in_model, seed, iterations, **numbers):
+def check(method, sensors, css_measurement, albedo_in_model, seed, iterations, calibrate="none",
+          **numbers):
     """Refuse what cannot be built (ConfigError naming the parameters)."""
     _choice("method", method, METHODS)
     _choice("sensors", sensors, SENSORS)
     _choice("css_measurement", css_measurement, CSS_MEASUREMENTS)
+    _choice("calibrate", calibrate, CALIBRATIONS)
+    if calibrate != "none" and (sensors == "tam" or css_measurement != "photodiodes"
+                                or resolve_method(method, albedo_in_model) not in ("ekf", "mekf")
+                                or albedo_in_model):
+        raise ConfigError(f"calibrate={calibrate!r} calibrates each photodiode: it needs "
+                          "sensors='tam_css' or 'css', css_measurement='photodiodes', method="
+                          "'ekf' or 'mekf' and albedo_in_model=false (got sensors="
+                          f"{sensors!r}, css_measurement={css_measurement!r}, method={method!r}, "
+                          f"albedo_in_model={str(bool(albedo_in_model)).lower()})")
     for name, value in numbers.items():
         if not (value >= 0.0 and math.isfinite(value)):
             raise ConfigError(f"{name}={value} must be a finite number >= 0")
@@ -88,7 +99,11 @@ class Assembly:
         self.method = method
         self.propagator = Multiplicative if method == "mekf" else AdditiveMrp
         self.layout = Layout()
-        self.photodiodes = self.layout.add(NominalPhotodiodes(constellation))
+        calibrate = p.get("calibrate", "none")
+        self.photodiodes = self.layout.add(
+            NominalPhotodiodes(constellation) if calibrate == "none" else CalibratedPhotodiodes(
+                constellation, calibrate, p["css_bias_std0"], p["css_scale_std0"],
+                p["css_misalignment_std0_deg"]))
         self.scale = None
         if onboard is not None:
             self.scale = self.layout.add(AlbedoScale(p["albedo_scale_std0"],
@@ -125,7 +140,8 @@ class Assembly:
             return CssVector(n, constellation, self.R_noise, p["css_model_std"],
                              p["css_model_tau"])
         return Photodiodes(n, constellation, self.photodiodes, p["css_noise_std"],
-                           p["albedo_rel_std"], p["albedo_error_tau"], p["albedo_var_tau"])
+                           p["albedo_rel_std"], p["albedo_error_tau"], p["albedo_var_tau"],
+                           dark_rel_std=p["albedo_dark_rel_std"], dark_tau=p["albedo_dark_tau"])
 
     def set_step(self, dt):
         """The communication step [s], for the models whose noise depends on it."""

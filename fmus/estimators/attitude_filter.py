@@ -21,6 +21,7 @@ import numpy as np
 
 from ..common.attitude import mrp_compose_tuple, mrp_of_rotation_vector
 from ..common.state import Stateful
+from .blas import single_thread
 from .assembly import CSS_MEASUREMENTS, METHODS, SENSORS, Assembly, check, resolve_method
 from .css_model import flux_factor
 from .kalman import kalman_update, repair_covariance
@@ -32,6 +33,7 @@ from .single_frame import sun_information, wahba_svd
 
 _ZERO3 = (0.0, 0.0, 0.0)
 _sum = np.add.reduce
+FULL_CHECK = 60           # steps between two factorisations of a covariance of more than 12 states
 
 DEFAULTS = dict(method="auto", sensors="tam_css", gyro_noise_std=1e-4, bias_rw_std=1e-7,
                 tam_noise_std=300e-9, css_noise_std=0.02, css_model_std=0.256,
@@ -39,7 +41,9 @@ DEFAULTS = dict(method="auto", sensors="tam_css", gyro_noise_std=1e-4, bias_rw_s
                 shadow_min=0.05, seed=0, css_measurement="photodiodes", albedo_rel_std=0.61,
                 albedo_error_tau=6.2, albedo_var_tau=8.3,
                 albedo_scale_std0=0.28, albedo_scale_rw_std=0.012, albedo_model_rel_std=0.126,
-                albedo_model_tau=70.0, albedo_iterations=1, rate_accel_std=6e-4)
+                albedo_model_tau=70.0, albedo_iterations=1, rate_accel_std=6e-4,
+                calibrate="none", css_bias_std0=0.005, css_scale_std0=0.03,
+                css_misalignment_std0_deg=1.0, albedo_dark_rel_std=1.0, albedo_dark_tau=60.0)
 
 
 class AttitudeFilterCore(Stateful):
@@ -65,10 +69,15 @@ class AttitudeFilterCore(Stateful):
     (``albedo_scale_std0``, random walk ``albedo_scale_rw_std`` [1/sqrt(s)]), its error
     ``albedo_model_rel_std`` of the scaled onboard current with the correlation time
     ``albedo_model_tau`` [s]; ``albedo_iterations`` > 1 iterates the update.
+
+    Calibration in flight (``calibrate`` = bias | bias_scale | full,
+    :mod:`fmus.estimators.calibration`): each photodiode's bias, scale factor and normal as
+    states, starting from the constellation file with the 1-sigma ``css_bias_std0`` [A],
+    ``css_scale_std0`` and ``css_misalignment_std0_deg`` [deg].
     """
 
-    STATE = ("state", "omega_prev", "held_for", "skipped", "rejected", "repairs", "css_skipped",
-             "css_rejected", "css_used", "rng", "values")
+    STATE = ("state", "omega_prev", "held_for", "steps", "skipped", "rejected", "repairs",
+             "css_skipped", "css_rejected", "css_used", "rng", "values")
 
     def __init__(self, constellation, onboard=None, **parameters):
         unknown = set(parameters) - set(DEFAULTS)
@@ -76,14 +85,16 @@ class AttitudeFilterCore(Stateful):
             raise TypeError(f"unknown parameter(s) {sorted(unknown)}")
         p = {**DEFAULTS, **parameters}
         numbers = {k: v for k, v in p.items() if k not in (
-            "method", "sensors", "css_measurement", "seed", "albedo_iterations")}
+            "method", "sensors", "css_measurement", "seed", "albedo_iterations", "calibrate")}
         check(p["method"], p["sensors"], p["css_measurement"], onboard is not None, p["seed"],
-              p["albedo_iterations"], **numbers)
+              p["albedo_iterations"], p["calibrate"], **numbers)
         self.method = resolve_method(p["method"], onboard is not None)
         self.sensors, self.css_measurement = p["sensors"], p["css_measurement"]
         self.constellation, self.onboard = constellation, onboard
         self.parts = Assembly(constellation, self.method, self.sensors, self.css_measurement,
                               onboard, p)
+        if self.parts.layout.size > 12:
+            single_thread()                   # medium-sized matrices: fmus.estimators.blas
         self.propagator, self.policy = self.parts.propagator, self.parts.policy
         self.multiplicative = self.propagator.multiplicative
         self.use_css, self.use_tam = self.sensors != "tam", self.sensors != "css"
@@ -95,7 +106,7 @@ class AttitudeFilterCore(Stateful):
         self.rng = np.random.default_rng(int(p["seed"]))
         self.state = FilterState(self.parts.layout.size)
         self.q_rates = self.parts.layout.rates()
-        self.omega_prev, self.held_for = None, 0.0
+        self.omega_prev, self.held_for, self.steps = None, 0.0, 0
         self.skipped = self.rejected = self.repairs = 0
         self.css_skipped = self.css_rejected = self.css_used = 0
         self.values = {name: [0.0] * 3 for name in (
@@ -157,7 +168,11 @@ class AttitudeFilterCore(Stateful):
                               gmst)
         self.parts.set_step(float(dt))
         innov_css, innov_tam, innov_sigma = self.policy.update(self, sample)
-        self.state.P, repaired = repair_covariance(self.state.P)
+        # a large covariance (calibration) is factorised every FULL_CHECK steps, its diagonal
+        # checked at the others
+        self.steps += 1
+        full = self.state.P.shape[0] <= 12 or self.steps % FULL_CHECK == 0
+        self.state.P, repaired = repair_covariance(self.state.P, full=full)
         self.repairs += int(repaired)
         return self._publish(innov_css, innov_tam, innov_sigma)
 
@@ -194,7 +209,9 @@ class AttitudeFilterCore(Stateful):
         sun_ok = sun_ok and shadow >= self.shadow_min
         sample.factor = flux_factor(shadow, sun_distance) if sun_ok else 0.0
         if not sun_ok:
-            sample.vector = sample.currents = None
+            sample.vector = None
+            if not (self.parts.photodiodes.has_bias and css_ok):
+                sample.currents = None            # (dark readings calibrate the bias)
         if tam_ok:
             sample.B_meas, sample.B_ref = B_meas, B_ref
         return sample
@@ -257,6 +274,8 @@ class AttitudeFilterCore(Stateful):
             i = self.parts.scale.offset
             out["albedo_scale_est"] = [float(s.extra[i - 6])]
             out["P_albedo_scale"] = [float(s.P[i, i])]
+        if self.parts.photodiodes.has_bias or "css_bias_est" not in out:
+            out.update(self.parts.photodiodes.published(s, self.constellation))
         return out
 
 

@@ -64,6 +64,9 @@ class ArAlbedoEstimator(CoreSlave):
                        "photodiode cannot deliver a negative current): dark readings are modelled "
                        "as such (photodiode path)")
         self.add_param("noise_std", 0.02, "A", "photodiode white noise, 1 sigma")
+        self.add_param("use_calibration", False, description="use the css_scale, css_bias and "
+                       "css_normals_B inputs (an attitude filter's calibration of the "
+                       "photodiodes) instead of the constellation file's (photodiode path)")
         self.add_param("attitude_lag", 0.0, "s", "age of the attitude input (a filter estimate "
                        "fed back): it is carried forward this long with omega_B, plus "
                        "attitude_lag_steps communication steps")
@@ -81,6 +84,13 @@ class ArAlbedoEstimator(CoreSlave):
         self.add_input("sun_distance", 1, "m", "distance to the sun", start=AU)
         self.add_input("r_BN_N", 3, "m", "spacecraft position in N", start=[7.1e6, 0.0, 0.0])
         self.add_input("albedo_model_B", 3, "A", "albedo vector of a model (mode model), in B")
+        c = self.constellation
+        self.add_input("css_scale", k, "1", "scale factor of each photodiode (use_calibration)",
+                       start=c.scale.tolist(), axes=False)
+        self.add_input("css_bias", k, "A", "bias of each photodiode (use_calibration)",
+                       start=c.bias.tolist(), axes=False)
+        self.add_input("css_normals_B", 0, "1", "unit normal of each photodiode, in B "
+                       "(use_calibration)", start=c.normals_B.ravel().tolist(), shape=(k, 3))
         self.add_output("I_albedo_est", k, "A", "estimated albedo current of each photodiode "
                         "(photodiode path; NaN on the vector path, which does not estimate it)",
                         axes=False)
@@ -93,6 +103,9 @@ class ArAlbedoEstimator(CoreSlave):
         p = self.params
         if p["measurement"] not in ("photodiodes", "vector"):
             raise ConfigError(f"measurement={p['measurement']!r}: choose photodiodes or vector")
+        if p["use_calibration"] and p["measurement"] != "photodiodes":
+            raise ConfigError("use_calibration=true calibrates each photodiode: set "
+                              "measurement='photodiodes' with it")
         if p["measurement"] == "photodiodes":
             if p["mode"] != "ar":
                 raise ConfigError(f"mode={p['mode']!r} filters the summed vector: set "
@@ -117,6 +130,8 @@ class ArAlbedoEstimator(CoreSlave):
     def _evaluate(self, dt):
         i = self.inputs
         if self.params["measurement"] == "photodiodes":
+            if self.params["use_calibration"]:
+                self.core.calibrate(i["css_scale"], i["css_bias"], i["css_normals_B"])
             self.publish(self.core.step(i["I"], i["sigma_BN"], i["sHat_N"], i["shadow"][0],
                                         i["sun_distance"][0], i["r_BN_N"], i["omega_B"],
                                         i["P_sigma_diag"], dt))

@@ -29,6 +29,13 @@ OUTPUTS = {
     "css_used": (1, "1", "photodiodes used in this step's update (photodiode path)"),
     "css_skipped": (1, "1", "photodiode samples skipped for a NaN current or albedo"),
     "css_rejected": (1, "1", "photodiode samples refused by the innovation gate"),
+    "css_scale_est": (-1, "1", "estimated scale factor of each photodiode (calibrate; the "
+                      "constellation file's otherwise)"),
+    "css_bias_est": (-1, "A", "estimated bias of each photodiode (calibrate)"),
+    "css_scale_std": (-1, "1", "1 sigma of css_scale_est (0: not estimated)"),
+    "css_bias_std": (-1, "A", "1 sigma of css_bias_est (0: not estimated)"),
+    "css_normal_std": (-1, "rad", "1 sigma of the direction of each photodiode's estimated normal "
+                       "(calibrate = full; 0: not estimated)"),
     "albedo_scale_est": (1, "1", "estimated scale of the onboard albedo model (albedo_in_model; "
                          "1 otherwise)"),
     "P_albedo_scale": (1, "1", "variance of albedo_scale_est (albedo_in_model; 0 otherwise)"),
@@ -75,6 +82,16 @@ _PARAMS = {
     "albedo_model_rel_std": (0.126, "1", "error of the onboard albedo current, relative to it, "
                              "1 sigma (see docs/albedo-signal.md)"),
     "albedo_model_tau": (70.0, "s", "correlation time of the onboard albedo current's error"),
+    "calibrate": ("none", "", "none, bias, bias_scale or full: each photodiode's bias (and scale "
+                  "factor, and normal) as filter states (photodiode path, ekf or mekf)"),
+    "css_bias_std0": (0.005, "A", "calibrate: initial 1 sigma of each photodiode's bias"),
+    "css_scale_std0": (0.03, "1", "calibrate: initial 1 sigma of each photodiode's scale factor "
+                       "error"),
+    "css_misalignment_std0_deg": (1.0, "deg", "calibrate = full: initial RMS of each "
+                                  "photodiode's normal direction error"),
+    "albedo_dark_rel_std": (1.0, "1", "calibrate: uncertainty of the albedo removed from a "
+                            "photodiode the sun does not light, relative to it, 1 sigma"),
+    "albedo_dark_tau": (60.0, "s", "calibrate: correlation time of that error"),
 }
 
 #: the onboard albedo model's parameters (albedo_in_model): name -> (default, unit, description)
@@ -124,7 +141,10 @@ class AttitudeFilter(CoreSlave):
         self.add_input("sigma_BN_ref", 3, "1", "reference attitude for the start (the truth in "
                        "the paper's scenarios), read at initialisation only")
         for name, (size, unit, text) in OUTPUTS.items():
-            self.add_output(name, size, unit, text)
+            self.add_output(name, k if size < 0 else size, unit, text, axes=size > 0)
+        self.add_output("css_normals_est_B", 0, "1", "estimated unit normal of each photodiode, "
+                        "in B (calibrate = full; the constellation file's otherwise)",
+                        shape=(k, 3))
 
     def make_core(self):
         p = dict(self.params)

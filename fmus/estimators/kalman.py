@@ -66,10 +66,15 @@ def block_gate(H, P, e, R, gate):
     return float(e @ np.linalg.solve(S, e)) <= gate
 
 
-def repair_covariance(P, floor=1e-14):
+def repair_covariance(P, floor=1e-14, full=True):
     """(P, repaired): P symmetrised, and its eigenvalues raised to ``floor`` if any fell below
-    (a Cholesky factorisation decides: it exists exactly when P is positive definite)."""
-    if _dpotrf(P, lower=1, clean=0)[1] == 0:
+    (a Cholesky factorisation decides: it exists exactly when P is positive definite). With
+    ``full`` False only the diagonal is checked (a negative variance), the cheap check between
+    two full ones of a large covariance."""
+    if not full:
+        if P.diagonal().min() > 0.0:
+            return P, False
+    elif _dpotrf(P, lower=1, clean=0)[1] == 0:
         return P, False
     P = 0.5 * (P + P.T)
     values, vectors = np.linalg.eigh(P)

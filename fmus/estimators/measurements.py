@@ -19,6 +19,7 @@ import numpy as np
 from ..common.attitude import mrp_rotate
 from ..css_albedo.constellation import in_field_of_view
 from .css_model import vector_and_jacobian
+from .readings import clipped_gaussian
 from .rotation import cross_rows
 
 
@@ -179,17 +180,19 @@ class Photodiodes(MeasurementModel):
     block = False
 
     def __init__(self, n, constellation, photodiodes, noise_std, albedo_rel_std,
-                 albedo_error_tau, albedo_var_tau=0.0, margin_sigmas=3.0):
+                 albedo_error_tau, albedo_var_tau=0.0, margin_sigmas=3.0, dark_rel_std=1.0,
+                 dark_tau=0.0):
         self.n = n
         self.fov = constellation.fov
         self.photodiodes = photodiodes
         self.noise_var = float(noise_std) ** 2
         self.albedo_rel_std = float(albedo_rel_std)
         self.tau, self.var_tau = float(albedo_error_tau), float(albedo_var_tau)
+        self.dark_rel_std, self.dark_tau = float(dark_rel_std), float(dark_tau)
         self.margin_sigmas = float(margin_sigmas)
         fov = constellation.fov
         self.uniform_fov = float(fov[0]) if np.all(fov == fov[0]) else None
-        self.correlated = self.correlated_var = 1.0
+        self.correlated = self.correlated_var = self.correlated_dark = 1.0
         self.dt = None
 
     def set_step(self, dt):
@@ -198,6 +201,7 @@ class Photodiodes(MeasurementModel):
             self.dt = dt
             self.correlated = white_equivalent(self.tau, dt)
             self.correlated_var = white_equivalent(self.var_tau, dt)
+            self.correlated_dark = white_equivalent(self.dark_tau, dt)
 
     def _edge(self, state, s_B, G):
         """cos of the field-of-view edge less the margin: a photodiode is used when n . s_B reaches
@@ -209,8 +213,8 @@ class Photodiodes(MeasurementModel):
         return np.maximum(np.cos(np.clip(self.fov - margin, 0.0, math.pi)), 1e-300)
 
     def select(self, state, sample, G=None):
-        if sample.currents is None or not sample.factor > 0.0:
-            return None
+        if sample.currents is None or not sample.factor > 0.0 or self.photodiodes.has_bias:
+            return None                  # (with dark rows: only the analytic rows, checked)
         s_B = mrp_rotate(tuple(map(float, state.sigma)), sample.s_N)
         _, normals, _ = self.photodiodes.values(state)
         c = normals @ np.array(s_B)
@@ -233,14 +237,27 @@ class Photodiodes(MeasurementModel):
 
     def rows(self, state, sample, G=None):
         """As the base, with the analytic rows; ``G`` (the propagator's gain) only decides the
-        margin here (the predicted sun direction's uncertainty). A NaN current fails I > 0."""
-        if sample.currents is None or not sample.factor > 0.0:
+        margin here (the predicted sun direction's uncertainty). A NaN current fails I > 0.
+        With the photodiodes' bias among the states (calibration), the dark photodiodes too
+        (:meth:`_dark_rows`)."""
+        if sample.currents is None:
             return None
+        lit = dark = None
+        values = self.photodiodes.values(state)
+        if sample.factor > 0.0:
+            lit = self._lit_rows(state, sample, G or _THETA_GAIN, values)
+        if self.photodiodes.has_bias:
+            dark = self._dark_rows(state, sample, G or _THETA_GAIN, values)
+        if lit is None or dark is None:
+            return lit or dark
+        return tuple(np.concatenate(parts) for parts in zip(lit, dark))
+
+    def _lit_rows(self, state, sample, G, values):
         s_B = mrp_rotate(tuple(map(float, state.sigma)), sample.s_N)
-        gain, normals, bias = self.photodiodes.values(state)
+        gain, normals, bias = values
         c = normals @ s_B
         I = sample.currents
-        idx = np.flatnonzero((I > 0.0) & (c >= self._edge(state, s_B, G or _THETA_GAIN)))
+        idx = np.flatnonzero((I > 0.0) & (c >= self._edge(state, s_B, G)))
         if idx.size == 0:
             return None
         cosine = c[idx]
@@ -253,6 +270,35 @@ class Photodiodes(MeasurementModel):
                     out=H[:, :3])
         self.photodiodes.fill(H, state, idx, kg, cosine, s_B)
         return e, H, self.variance(state, sample, idx), idx
+
+    def _dark_rows(self, state, sample, G, values):
+        """The photodiodes the sun does not reach (all of them in eclipse): a reading
+        max(0, bias + (1 + ds) a + e) of the bias and the removed albedo a, its clipped mean,
+        slope and variance, plus the removed albedo's (its estimator's, or (dark_rel_std a)^2
+        correlated over ``dark_tau``: a model's error where the sun does not light the
+        photodiode), on the calibration's columns only."""
+        I = sample.currents
+        use = np.isfinite(I) & np.isfinite(sample.removed)
+        gain, normals, bias = values
+        if sample.factor > 0.0:
+            s_B = mrp_rotate(tuple(map(float, state.sigma)), sample.s_N)
+            margin = self.margin_sigmas * sun_direction_std(state.P[:3, :3], s_B, G)
+            far = np.cos(np.minimum(self.fov + margin, math.pi))
+            use &= (normals @ s_B) <= far
+        idx = np.flatnonzero(use)
+        if idx.size == 0:
+            return None
+        a = sample.removed[idx]
+        scale = gain[idx] / self.photodiodes.gain0[idx] if hasattr(self.photodiodes, "gain0") \
+            else 1.0
+        mean, var, slope = clipped_gaussian(bias[idx] + scale * a, math.sqrt(self.noise_var))
+        H = np.zeros((idx.size, self.n))
+        self.photodiodes.fill_dark(H, state, idx, slope, a)
+        if sample.removed_var is None:
+            var += self.correlated_dark * np.square(self.dark_rel_std * a)
+        else:
+            var += self.correlated_var * sample.removed_var[idx]
+        return I[idx] - mean, H, var, idx
 
 
 _THETA_GAIN = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))

@@ -90,6 +90,7 @@ class NominalPhotodiodes:
 
     size = 0
     name = "photodiodes"
+    has_bias = False
 
     def __init__(self, constellation):
         self.gain = constellation.i_max * constellation.scale
@@ -108,3 +109,12 @@ class NominalPhotodiodes:
     def fill(self, H, state, idx, kg, cosine, s_B, slope=None):
         """Add the columns of these states to the rows ``H`` of the photodiodes ``idx`` (none)."""
         return H
+
+    def published(self, state, constellation):
+        """{output: list}: the constellation file's values, known exactly (1-sigma 0)."""
+        k = len(constellation)
+        zero = [0.0] * k
+        return {"css_scale_est": constellation.scale.tolist(),
+                "css_bias_est": constellation.bias.tolist(),
+                "css_normals_est_B": constellation.normals_B.ravel().tolist(),
+                "css_bias_std": zero, "css_scale_std": zero, "css_normal_std": zero}

@@ -146,8 +146,7 @@ def propagate(propagator, sigma, bias, P, omega_start, omega_end, dt, gyro_noise
     La *= math.sqrt((gyro_noise_std * dt) ** 2 + hold_var)
     if P.shape[0] == 6:
         P = Phi @ P @ Phi.T
-    else:
-        P = P.copy()
+    else:                                 # in place: the filter's own covariance
         P[:6] = Phi @ P[:6]
         P[:, :6] = P[:, :6] @ Phi.T
         if q_rates is not None:
