@@ -134,11 +134,12 @@ def test_reproduce_writes_the_report_figures_and_tables(tmp_path):
                          capture_output=True, text=True, timeout=1200)
     assert run.returncode == 0, run.stderr
     report = (out / "report.md").read_text()
-    for needle in ("Table 6", "NRMS", "Assumptions", "Where and why", "Ref 2"):
+    for needle in ("Table 6", "NRMS", "Assumptions", "Where and why", "Ref 2",
+                   "Real photodiodes: calibration in flight"):
         assert needle in report, needle
     pngs = sorted(p.name for p in out.glob("fig*.png"))
     for prefix in ("fig14", "fig15", "fig17", "fig18", "fig20a", "fig20b", "fig21a", "fig21b",
-                   "fig21c"):
+                   "fig21c", "fig_calibration"):
         assert any(name.startswith(prefix) for name in pngs), (prefix, pngs)
     for png in out.glob("fig*.png"):
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", png

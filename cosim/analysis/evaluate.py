@@ -21,16 +21,16 @@ import numpy as np
 from fmus.estimators.rotation import attitude_error, rotation_gain as _rotation_gain
 
 
-def _window(data, until):
+def _window(data, until, after=0.0):
     t = data["time"]
-    return (t > 0.0) & (t <= until + 1e-9)
+    return (t > after + 1e-9) & (t <= until + 1e-9)
 
 
-def albedo_errors(log, reference="css", estimates=(), until=1000.0):
+def albedo_errors(log, reference="css", estimates=(), until=1000.0, after=0.0):
     """{name: {"rms_norm": .., "rms_component": ..}} for signals "instance.field" against the
-    reference instance's albedo_B."""
+    reference instance's albedo_B, over after < t <= until."""
     ref = log.instance(reference)
-    keep = _window(ref, until)
+    keep = _window(ref, until, after)
     truth = ref["albedo_B"][keep]
     out = {}
     for spec in estimates:

@@ -4,8 +4,10 @@ Writes into DIR: ``report.md``; ``fig14_altitude.png``, ``fig15_longitude.png`` 
 ``fig17_reference_albedo.png``, ``fig18_models_ref1.png``, ``fig18_models_ref2.png``,
 ``fig20a_tam_css_model4.png``, ``fig20b_tam_css_ar.png``, ``fig21a_css_model4.png``,
 ``fig21b_css_ar.png``, ``fig21c_css_albedo_in_model.png`` (the CSS-only EKF with the albedo in its
-measurement model); ``table4``, ``table5``, ``table6`` as ``.json`` and ``.csv``; the CSVs of
-the sweeps; and the Monte Carlo campaigns under ``montecarlo/``.
+measurement model), ``fig_calibration.png`` (the photodiodes calibrated in flight); ``table4``,
+``table5``, ``table6`` as ``.json`` and ``.csv``, ``table_miscal.json`` and
+``table_miscal_ar.json`` (real photodiodes); the CSVs of the sweeps; and the Monte Carlo
+campaigns under ``montecarlo/``.
 """
 
 import csv
@@ -22,6 +24,7 @@ from . import evaluate
 from . import sweeps
 from ..runtime.master import run
 from ..runtime.mcapread import read_log
+from .calibration_report import calibration_section
 from .montecarlo import local_cluster, run_campaign
 from .reference import PAPER_TABLE4, PAPER_TABLE5, PAPER_TABLE6
 from .tables import (CORRECTIONS, table4, table5,
@@ -325,12 +328,17 @@ def reproduce(out_dir, runs=100, seeds=(1, 2, 3), workers=2, orbits=3.0, say=pri
     say("Table 5, Fig. 20, 21: done")
 
     t0 = time.perf_counter()
+    # real photodiodes over ``orbits`` of 6000 s (18000 s, the scenario's, by default)
+    calibration = calibration_section(out, seeds, say, stop_time=round(6000.0 * orbits))
+    timings["real photodiodes"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
     t6 = _table6(out, runs, workers, say)
     timings[f"Monte Carlo ({runs} runs x {len(TABLE6_CASES)} cases)"] = time.perf_counter() - t0
 
     _write_tables(out, t4, cost, t5, t6)
     timings["total"] = time.perf_counter() - started
-    report = _report(out, t4, cost, t5, t6, stds, runs, seeds, timings, maps)
+    report = _report(out, t4, cost, t5, t6, stds, runs, seeds, timings, maps, calibration)
     return report
 
 
@@ -445,13 +453,13 @@ def _differences(t5):
     ]
 
 
-def _report(out, t4, cost, t5, t6, stds, runs, seeds, timings, maps):
+def _report(out, t4, cost, t5, t6, stds, runs, seeds, timings, maps, calibration=()):
     lines = (_intro_lines(runs, seeds, maps) + _scenario1_lines(stds) + _table4_lines(t4, cost)
              + ["## Attitude estimation (Fig. 20, 21, Table 5)", ""])
     for fig in ("fig20a_tam_css_model4", "fig20b_tam_css_ar", "fig21a_css_model4", "fig21b_css_ar",
                 "fig21c_css_albedo_in_model"):
         lines += [f"![{fig}]({fig}.png)", ""]
-    lines += _table5_lines(t5) + _table6_lines(t6, runs)
+    lines += _table5_lines(t5) + list(calibration) + _table6_lines(t6, runs)
     lines += ["", "## Where and why our numbers differ", ""] + _differences(t5) + [
               "- Scenario 1 uses the 2018 yearly maps and our photodiode tilt; the paper used its own maps.",
               "", "## Run time", ""]

@@ -163,3 +163,92 @@ def table5(seeds=(1, 2, 3), until=1000.0, keep_dir=None, cases=None, logs=None, 
             "other_mean_deg": float(np.mean([p["other_mean_deg"] for p in per])),
             "per_seed": [p["mean_deg"] for p in per]}
     return out
+
+
+def window_mean(log, window):
+    """[deg] the filter's mean attitude error over window[0] < t <= window[1] [s]."""
+    series = evaluate.attitude_errors(log, until=window[1])["series_deg"]
+    t = log.instance("truth")["time"][:series.size]
+    return float(series[t > window[0] + 1e-9].mean())
+
+
+#: paper-attitude-miscal's calibration errors (the truth's) and the filter's prior of them
+MISCAL = {"css.scale_error_std": 0.03, "css.misalignment_std_deg": 1.0, "css.bias_std_A": 0.005}
+
+
+def miscal_scenario(variant, seed=None, stop_time=None, calibrate="full"):
+    """The calibration scenarios: ``variant`` "perfect" (paper-attitude-model4 over the same
+    time, perfect photodiodes), "miscal" (paper-attitude-miscal with ``calibrate``), "ar-perfect"
+    (paper-attitude-ar) and "ar-miscal" (paper-attitude-ar with the miscalibrated photodiodes of
+    paper-attitude-miscal, the filter calibrating them with ``calibrate`` and the AR estimator
+    fed that calibration around the loop)."""
+    base = {"perfect": "paper-attitude-model4", "miscal": "paper-attitude-miscal",
+            "ar-perfect": "paper-attitude-ar", "ar-miscal": "paper-attitude-ar"}[variant]
+    stop = stop_time if stop_time is not None else load("paper-attitude-miscal").stop_time
+    sc = load(base, seed=seed, stop_time=stop)
+    sets = []
+    if variant == "miscal":
+        sets.append(f'filter.calibrate="{calibrate}"')
+    if variant == "ar-miscal":
+        sets += [f"{k}={v}" for k, v in MISCAL.items()] + [f'filter.calibrate="{calibrate}"']
+        if calibrate != "none":
+            sets.append("ar.use_calibration=true")
+            for out, inp in (("css_scale_est", "css_scale"), ("css_bias_est", "css_bias"),
+                             ("css_normals_est_B", "css_normals_B")):
+                sc.connections.append(parse_connection(f"filter.{out} -> ar.{inp}", sc.path))
+        sc.name = "paper-attitude-ar-miscal"
+    return apply_overrides(sc, sets)
+
+
+def miscal_table(seeds=(1, 2, 3), window=(12000.0, 18000.0), modes=("none", "bias", "full"),
+                 stop_time=None, keep_dir=None, logs=None):
+    """The TAM + CSS EKF on real photodiodes: {row: {"mean_deg", "per_seed", and for the
+    miscalibrated rows the calibration's RMS errors at the end ("scale_rms", "bias_rms" [A],
+    "normal_rms_deg", per seed lists beside)}} with rows "perfect" (paper-attitude-model4, the
+    same seeds and window) and "calibrate <mode>" (paper-attitude-miscal); the mean attitude
+    error over ``window`` [s]. With a dict ``logs``, each row's logs are kept there."""
+    out = {}
+    for row, variant, mode in [("perfect", "perfect", "none")] + [
+            (f"calibrate {m}", "miscal", m) for m in modes]:
+        per, cal = [], []
+        for seed in seeds:
+            sc = miscal_scenario(variant, seed=seed, stop_time=stop_time, calibrate=mode)
+            log = _run(f"{sc.name}-{mode}", seed, [], keep_dir=keep_dir, scenario=sc)
+            per.append(window_mean(log, window))
+            if variant == "miscal":
+                c = evaluate.calibration_errors(log)
+                cal.append((c["scale_rms"][-1], c["bias_rms"][-1], c["normal_rms_deg"][-1]))
+            if logs is not None:
+                logs.setdefault(row, []).append(log)
+        out[row] = {"mean_deg": float(np.mean(per)), "per_seed": per}
+        if cal:
+            for i, key in enumerate(("scale_rms", "bias_rms", "normal_rms_deg")):
+                out[row][key] = float(np.mean([c[i] for c in cal]))
+                out[row][key + "_per_seed"] = [float(c[i]) for c in cal]
+    return out
+
+
+def ar_miscal_table(seeds=(1, 2, 3), window=(12000.0, 18000.0), stop_time=None, keep_dir=None,
+                    logs=None):
+    """The AR albedo estimate on real photodiodes: {row: {"rms_A", "per_seed", "filter_deg"}}
+    for "perfect" (paper-attitude-ar), "calibrated" (the miscalibrated photodiodes, the filter
+    calibrating them and the AR fed that calibration) and "uncalibrated" (the same photodiodes,
+    calibrate none): the RMS norm of the albedo vector's error over ``window`` [s], and the
+    filter's mean attitude error beside it."""
+    out = {}
+    for row, variant, mode in (("perfect", "ar-perfect", "none"), ("calibrated", "ar-miscal",
+                                                                    "full"),
+                               ("uncalibrated", "ar-miscal", "none")):
+        per, att = [], []
+        for seed in seeds:
+            sc = miscal_scenario(variant, seed=seed, stop_time=stop_time, calibrate=mode)
+            log = _run(f"{sc.name}-{mode}", seed, [], keep_dir=keep_dir, scenario=sc)
+            err = evaluate.albedo_errors(log, "css", ["ar.albedo_est_B"], until=window[1],
+                                         after=window[0])["ar.albedo_est_B"]
+            per.append(err["rms_norm"])
+            att.append(window_mean(log, window))
+            if logs is not None:
+                logs.setdefault(row, []).append(log)
+        out[row] = {"rms_A": float(np.mean(per)), "per_seed": per,
+                    "filter_deg": float(np.mean(att))}
+    return out

@@ -1,0 +1,118 @@
+"""The attitude filter of a run replayed from its log, for what the log does not hold: the full
+covariance (the NEES of every state, photodiode calibrations included).
+
+The filter core is built with the parameters the log's metadata records and stepped with the
+logged values its inputs were connected to, in the master's order (the sources that step before
+the filter hand over the new sample). :func:`replay_filter` checks that the replay gives the
+logged estimates (to 1e-12), so what it reports is the run's own filter.
+"""
+
+import json
+
+import numpy as np
+
+from fmus.css_albedo.constellation import Constellation
+from fmus.estimators.attitude_filter import DEFAULTS, AttitudeFilterCore
+from fmus.estimators.rotation import rotation_vector_between
+
+#: the filter's inputs and the logged signal each is connected to in the paper scenarios
+INPUTS = {"omega_meas_B": "truth.omega_meas_B", "B_meas_B": "truth.B_meas_B",
+          "sHat_N": "orbit.sHat_N", "B_N": "orbit.B_N", "shadow": "orbit.shadow",
+          "sun_distance": "orbit.sun_distance", "r_BN_N": "orbit.r_BN_N", "gmst": "orbit.gmst",
+          "I": "css.I", "y_corr_B": "css.y_css_B"}
+
+
+class ReplayError(RuntimeError):
+    """The replay does not reproduce the logged filter."""
+
+
+def _signals(log, instance):
+    """{input: (n, m) array} of the filter's inputs, from the scenario text's connections."""
+    text = log.metadata["albedo-cosim"]["scenario"]
+    wiring = dict(INPUTS)
+    for source in ("model4", "ar"):
+        if f'"{source}.I_albedo' in text or f"{source}.I_albedo_est -> {instance}" in text:
+            wiring["I_albedo"] = f"{source}.I_albedo" if source == "model4" else "ar.I_albedo_est"
+            wiring["albedo_B"] = "model4.albedo_B" if source == "model4" else None
+        if f"{source}.I_albedo_var -> {instance}.I_albedo_var" in text:
+            wiring["I_albedo_var"] = f"{source}.I_albedo_var"
+    out = {}
+    for name, spec in wiring.items():
+        if spec is None:
+            continue
+        values = log.signal(spec)[1]
+        out[name] = values if values.ndim == 2 else values[:, None]
+    return out
+
+
+def replay_filter(log, instance="filter", every=None):
+    """Yield (k, core) for every logged step k >= 1 after the core has stepped to it (``every``:
+    check the replay against the log every so many steps; default: at each)."""
+    meta = log.metadata["albedo-cosim"]
+    params = json.loads(meta["parameters"])[instance]
+    core = AttitudeFilterCore(Constellation.default(),
+                              **{k: v for k, v in params.items() if k in DEFAULTS})
+    logged = log.instance(instance)
+    truth = log.instance("truth")
+    s = _signals(log, instance)
+    dt = float(meta["step_size_s"])
+    zero3 = np.zeros(3)
+    core.start(truth["sigma_BN"][0], s["omega_meas_B"][0])
+    for k in range(1, len(logged["time"])):
+        core.step(dt, s["omega_meas_B"][k], s["y_corr_B"][k], s["B_meas_B"][k], s["sHat_N"][k],
+                  s["B_N"][k], s["shadow"][k][0], s["sun_distance"][k][0],
+                  s["albedo_B"][k] if "albedo_B" in s else zero3, s["I"][k].tolist(),
+                  s["I_albedo"][k].tolist() if "I_albedo" in s else None, s["r_BN_N"][k],
+                  s["gmst"][k][0],
+                  s["I_albedo_var"][k].tolist() if "I_albedo_var" in s else None)
+        if every is None or k % every == 0:
+            gap = np.abs(core.state.sigma - logged["sigma_BN_est"][k]).max()
+            if gap > 1e-12:
+                raise ReplayError(f"the replay of {instance} departs from the log at step {k} "
+                                  f"(by {gap:.2e} in the MRP)")
+        yield k, core
+
+
+def state_error(core, log, k, css="css", truth="truth"):
+    """(n,) the filter's error in its own coordinates at step k: attitude (the MRP difference on
+    MRPs, the rotation vector in the multiplicative filter), gyro bias, and the photodiodes'
+    calibration (bias, scale, the normal's tilts in the filter's parameterisation)."""
+    tru = log.instance(truth)
+    state = core.state
+    sigma_true = np.asarray(tru["sigma_BN"][k], dtype=float)
+    if core.multiplicative:
+        att = rotation_vector_between(sigma_true, state.sigma)
+    else:
+        shadow = -sigma_true / (sigma_true @ sigma_true)
+        if np.linalg.norm(state.sigma - shadow) < np.linalg.norm(state.sigma - sigma_true):
+            sigma_true = shadow
+        att = state.sigma - sigma_true
+    parts = [att, state.bias - tru["gyro_bias_true_B"][k]]
+    part = core.parts.photodiodes
+    if part.size:
+        c = log.instance(css)
+        x = state.extra[part.offset - 6:part.offset - 6 + part.size]
+        kk = part.k
+        truth_x = [c["bias_true"][k] - part.bias0]
+        if part.mode != "bias":
+            truth_x.append(c["scale_true"][k] / part.scale0 - 1.0)
+        if part.mode == "full":
+            n = c["normals_true_B"][k].reshape(kk, 3)
+            along = np.sum(n * part.normals0, axis=1)
+            truth_x += [np.sum(n * part.t1, axis=1) / along, np.sum(n * part.t2, axis=1) / along]
+        parts.append(x - np.concatenate(truth_x))
+    return np.concatenate(parts)
+
+
+def nees_series(log, instance="filter", every=60):
+    """(times (m,), nees (m,)) of the full state along the replayed filter, every ``every``
+    steps (its dimension: core.state.P.shape[0])."""
+    times, nees = [], []
+    t = log.instance(instance)["time"]
+    for k, core in replay_filter(log, instance, every=every):
+        if k % every:
+            continue
+        e = state_error(core, log, k)
+        nees.append(float(e @ np.linalg.solve(core.state.P, e)))
+        times.append(float(t[k]))
+    return np.array(times), np.array(nees)
