@@ -365,7 +365,8 @@ def _add_reproduce(sub):
     p.add_argument("--runs", type=int, default=100, help="Monte Carlo runs per case (default 100)")
     p.add_argument("--seeds", default="1,2,3", help="seeds of Tables 4 and 5 (default 1,2,3)")
     p.add_argument("--workers", type=int, default=2, help="Dask worker processes (default 2)")
-    p.add_argument("--orbits", type=float, default=3.0, help="orbits in Fig. 17 (default 3)")
+    p.add_argument("--orbits", type=float, default=3.0, help="orbits in Fig. 17, and of 6000 s in "
+                   "the runs on real photodiodes (default 3)")
     p.set_defaults(func=_cmd_reproduce)
 
 
