@@ -1,6 +1,7 @@
-"""Per-step cost of the estimator cores. Targets: the photodiode path's EKF and SVD <= 150 us,
-the AR estimator per photodiode <= 60 us; the summed-vector path's filter <= 100 us, AR <= 30 us;
-the EKF with the albedo in its measurement model <= 1 ms.
+"""Per-step cost of the estimator cores. Targets: the photodiode path's EKF <= 100 us (24
+photodiodes) and SVD <= 150 us, the AR estimator per photodiode <= 40 us; the summed-vector
+path's filter <= 100 us, AR <= 30 us; the EKF with the albedo in its measurement model <= 1 ms;
+the EKF calibrating every photodiode (calibrate = full: 102 states) <= 300 us.
 
     python benchmarks/bench_estimators.py
 
@@ -41,7 +42,7 @@ def main():
     pd = PhotodiodeAlbedoCore(c, attitude_lag=1.0)
     rows.append(("AR albedo estimator, per photodiode", per_step(
         lambda k: pd.step(currents, sigma, s_N, 1.0, 1.496e11, r, omega, (1e-6, 1e-6, 1e-6)),
-        2000), 60))
+        2000), 40))
     model = AlbedoEstimatorCore(c, mode="model")
     rows.append(("model-driven albedo KF",
                  per_step(lambda k: model.step(y, sigma, s_N, 1.0, 1.496e11, r,
@@ -53,8 +54,10 @@ def main():
     w = [0.0, 0.0, 0.0]                   # a still spacecraft: the estimate stays at the truth
     I_meas = [v + 0.001 for v in direct_currents(c, s_B, 1.0)]
     I_alb = [0.0] * len(c)
-    for path, target in (("photodiodes", 150), ("vector", 100)):
+    I_cal, I_none = list(I_meas), list(I_alb)
+    for path, path_target in (("photodiodes", 150), ("vector", 100)):
         for method in ("ekf", "svd_ekf", "svd"):
+            target = 100 if (path, method) == ("photodiodes", "ekf") else path_target
             for sensors in (("tam_css", "css") if method == "ekf" else ("tam_css",)):
                 flt = AttitudeFilterCore(c, method=method, sensors=sensors, seed=1,
                                          init_error_deg=0.5, css_measurement=path)
@@ -83,6 +86,16 @@ def main():
                                r_BN_N=r_low, gmst=0.0), 2000), 1000))
         if flt.css_used < 10:
             raise RuntimeError(f"albedo in model: only {flt.css_used} photodiodes used")
+    # last: the calibrating filter sets the process's BLAS to one thread (fmus.estimators.blas)
+    for sensors in ("tam_css",):
+        flt = AttitudeFilterCore(c, method="ekf", sensors=sensors, seed=1, init_error_deg=0.5,
+                                 calibrate="full")
+        flt.start(sigma, w)
+        rows.append((f"attitude filter ekf {sensors} calibrate full (102 states)", per_step(
+            lambda k: flt.step(1.0, w, y_meas, B_meas, s_N, B_N, 1.0, 1.496e11, currents=I_cal,
+                               albedo_currents=I_none), 1000), 300))
+        if flt.css_used < 3:
+            raise RuntimeError(f"calibrate full: only {flt.css_used} photodiodes used")
     width = max(len(r[0]) for r in rows)
     print(f"{'what':<{width}}  best us  median  target")
     for name, (best, median), target in rows:

@@ -85,11 +85,11 @@ class ArKernel:
         """Correct every channel with the innovation ``e`` (c,) of a measurement of its first
         state with slope ``H`` (c,) or 1 and variance ``R`` (c,) [where ``use``, a (c,) mask];
         returns S (c,), the innovations' variances."""
-        PH = self.P[:, 0] * H                              # P H^T (p, c)
+        PH = self.P[:, 0] * H                              # P H^T (p, c), a copy
         S = H * PH[0] + R
         K = PH * ((1.0 if use is None else use) / S)
-        self.x = self.x + K * e
-        self.P = self.P - K[:, None, :] * PH[None, :, :]
+        self.x += K * e
+        self.P -= K[:, None, :] * PH[None, :, :]
         return S
 
     def learn(self, sample, use=None):

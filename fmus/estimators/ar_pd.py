@@ -221,7 +221,7 @@ class PhotodiodeAlbedoCore(Stateful):
                 kernel.predict(self.q)
             count = self._correct(kernel, I, z, direct, use, extra)
             np.maximum(kernel.x, 0.0, out=kernel.x)   # an albedo current cannot be negative
-            kernel.learn(kernel.x[0].copy(), use)
+            kernel.learn(kernel.x[0], use)
             estimate, variance = kernel.x[0], kernel.P[0, 0]
         if any_nan:
             z = np.where(nan, 0.0, z)

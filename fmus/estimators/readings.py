@@ -15,8 +15,15 @@ def clipped_gaussian(mu, std):
     an array) and noise ``std`` > 0 [A]. mean = mu Phi(a) + std phi(a), a = mu / std;
     variance = E[max(0, X)^2] - mean^2 = std^2 Phi(a) + mean (mu - mean);
     d mean / d mu = Phi(a)."""
-    a = np.asarray(mu, dtype=float) * (1.0 / std)
+    a = np.array(mu, dtype=float, ndmin=1) * (1.0 / std)
     cdf = _ndtr(a)
-    mean = mu * cdf + np.exp(a * a * -0.5) * (std / _SQRT2PI)
+    a *= a
+    a *= -0.5
+    mean = np.exp(a, out=a)                        # the density, then the mean, in place
+    mean *= std / _SQRT2PI
+    mean += mu * cdf
     var = (std * std) * cdf + mean * (mu - mean)
-    return mean, np.maximum(var, 1e-12 * std * std), cdf
+    np.maximum(var, 1e-12 * std * std, out=var)
+    if np.ndim(mu) == 0:
+        return float(mean[0]), float(var[0]), float(cdf[0])
+    return mean, var, cdf
