@@ -24,8 +24,11 @@ each is used):
   paper's AR on the summed vector, its error per component (``css_model_std`` and
   ``css_model_tau`` of that scenario's filter on the vector path).
 
-Each correlation time is -1 s / ln(rho) with rho the step-to-step correlation of all samples of
-all seeds pooled.
+Each correlation time tau is that of the AR(1) error whose white-noise equivalent
+(1 + r) / (1 - r), r = exp(-1 s / tau), equals the error's own, 1 + 2 sum_k rho_k: its
+autocorrelations at lags of k steps (all samples of all seeds pooled) summed up to the first that
+is not positive. (The step-to-step correlation rho_1 alone, an AR(1) assumption, leaves out the
+slow part of an error such as Model 4's; it is printed beside.)
 """
 
 import argparse
@@ -50,6 +53,9 @@ def _lit(log):
     return (cosine >= np.maximum(c.cos_fov, 1e-12)) & (orbit["shadow"][:, None] >= 0.05)
 
 
+LAGS = 600                  # [steps] the longest lag of the autocorrelations summed
+
+
 class Pooled:
     """Sums over the seeds: the statistics are those of all samples together."""
 
@@ -61,17 +67,31 @@ class Pooled:
         for key, v in values.items():
             entry[key] = entry.get(key, 0.0) + float(v)
 
-    def pairs(self, name, e, mask):
-        """Add the step-to-step products of the series e (n, k) where ``mask`` holds twice."""
-        both = mask[1:] & mask[:-1]
-        a, b = e[1:][both], e[:-1][both]
-        self.add(name, ab=(a * b).sum(), aa=(a * a).sum(), bb=(b * b).sum())
+    def pairs(self, name, e, mask, lags=LAGS):
+        """Add the products of the series e (n, k) with itself ``lag`` steps later, where
+        ``mask`` holds at both, for lag = 1 .. lags."""
+        for lag in range(1, lags + 1):
+            both = mask[lag:] & mask[:-lag]
+            a, b = e[lag:][both], e[:-lag][both]
+            self.add(f"{name} {lag}", ab=(a * b).sum(), aa=(a * a).sum(), bb=(b * b).sum())
+
+    def rho(self, name, lag):
+        s = self.sums[f"{name} {lag}"]
+        return s["ab"] / math.sqrt(s["aa"] * s["bb"]) if s["aa"] * s["bb"] > 0 else 0.0
 
     def tau(self, name):
-        """([s] -1 / ln(rho) at 1-s steps, rho) of the pooled pairs."""
-        s = self.sums[name]
-        rho = s["ab"] / math.sqrt(s["aa"] * s["bb"])
-        return (-1.0 / math.log(rho) if 0.0 < rho < 1.0 else float("nan")), rho
+        """([s] the correlation time whose AR(1) white-noise equivalent (1 + r) / (1 - r),
+        r = exp(-1 s / tau), is the series' own, 1 + 2 sum_k rho_k (its autocorrelations summed
+        up to the first that is not positive: the variance of a long mean of it is that many
+        times the white noise's), and rho_1) of the pooled pairs."""
+        total = 1.0
+        for lag in range(1, LAGS + 1):
+            r = self.rho(name, lag)
+            if r <= 0.0:
+                break
+            total += 2.0 * r
+        r = (total - 1.0) / (total + 1.0)
+        return (-1.0 / math.log(r) if 0.0 < r < 1.0 else 0.0), self.rho(name, 1)
 
 
 def model4_statistics(log, pool):
@@ -96,7 +116,7 @@ def model4_statistics(log, pool):
     valid = seen[1:] & seen[:-1]                    # a step change between two seen samples
     d = np.diff(css["I_albedo"], axis=0)
     pool.add("steps", dd=(d[valid] ** 2).sum(), n=valid.sum())
-    pool.pairs("steps pairs", np.where(valid, d, 0.0), valid)
+    pool.pairs("steps pairs", np.where(valid, d, 0.0), valid, lags=1)
 
 
 def ar_statistics(log, pool):
@@ -122,30 +142,31 @@ def report(pool):
     rows = [("albedo_rel_std", math.sqrt(s["model4"]["ee"] / s["model4"]["aa"]),
              "RMS of the Model 4 error on lit photodiodes / RMS of the removed albedo")]
     tau, rho = pool.tau("model4 pairs")
-    rows.append(("albedo_error_tau [s]", tau, f"rho = {rho:.4f} of that error"))
+    rows.append(("albedo_error_tau [s]", tau, f"rho_1 = {rho:.4f} of that error"))
     d = s["model4 dark"]
     rows.append(("albedo_dark_rel_std", math.sqrt(d["ee"] / d["aa"]),
                  f"the same on the photodiodes the sun does not light (mean error "
                  f"{1e3 * d['mean'] / d['n']:.1f} mA)"))
     tau, rho = pool.tau("model4 dark pairs")
-    rows.append(("albedo_dark_tau [s]", tau, f"rho = {rho:.4f} of that error"))
+    rows.append(("albedo_dark_tau [s]", tau, f"rho_1 = {rho:.4f} of that error"))
     rows.append(("css_model_std (model4) [A]", math.sqrt(s["vector model4"]["vv"]
                                                          / s["vector model4"]["n"]),
                  "RMS per component of the Model 4 error on the summed vector"))
     tau, rho = pool.tau("vector model4 pairs")
-    rows.append(("css_model_tau (model4) [s]", tau, f"rho = {rho:.5f}"))
+    rows.append(("css_model_tau (model4) [s]", tau, f"rho_1 = {rho:.5f}"))
     rows.append(("css_model_std (ar) [A]", math.sqrt(s["vector ar"]["vv"] / s["vector ar"]["n"]),
                  "RMS per component of the vector AR's error"))
     tau, rho = pool.tau("vector ar pairs")
-    rows.append(("css_model_tau (ar) [s]", tau, f"rho = {rho:.5f}"))
+    rows.append(("css_model_tau (ar) [s]", tau, f"rho_1 = {rho:.5f}"))
     tau, rho = pool.tau("steps pairs")
-    rows.append(("trend_tau [s]", tau, f"rho = {rho:.4f} of the reference's step changes"))
+    tau = -1.0 / math.log(rho)            # the prior is an AR(1) of the step changes: rho_1
+    rows.append(("trend_tau [s]", tau, f"rho_1 = {rho:.4f} of the reference's step changes"))
     rows.append(("rate_std [A/s]", math.sqrt(s["steps"]["dd"] / s["steps"]["n"]),
                  "RMS of the reference's step changes per second"))
-    rows.append(("AR error^2 / its variance", s["ar"]["ee"] / s["ar"]["var"],
-                 "on the lit photodiodes (1: an honest variance)"))
+    rows.append(("albedo_var_scale", s["ar"]["ee"] / s["ar"]["var"],
+                 "the AR error^2 / its variance on the lit photodiodes (1: an honest variance)"))
     tau, rho = pool.tau("ar pairs")
-    rows.append(("albedo_var_tau [s]", tau, f"rho = {rho:.4f} of the AR's error"))
+    rows.append(("albedo_var_tau [s]", tau, f"rho_1 = {rho:.4f} of the AR's error"))
     return rows
 
 

@@ -13,7 +13,9 @@ photodiode at least 0.005 A of albedo:
   step-to-step correlation rho, and the white-noise equivalent rel * sqrt((1 + rho) / (1 - rho))
   (an error that persists over about 1 / (1 - rho) steps weighs like (1 + rho) / (1 - rho) times
   its variance of white noise); after each window's own scale (what the scale state leaves) its
-  RMS is the filter's ``albedo_model_rel_std`` and -1 s / ln(rho) its ``albedo_model_tau``;
+  RMS is the filter's ``albedo_model_rel_std``, and the correlation time of the AR(1) error with
+  the same white-noise equivalent 1 + 2 sum_k rho_k (its autocorrelations summed up to the
+  first that is not positive) its ``albedo_model_tau``;
 - the scale fitted over each window of 100 sunlit samples, and the spread of its change from
   window to window over sqrt(100 s): the filter's ``albedo_scale_rw_std``; the spread of the
   window scales about 1 bounds ``albedo_scale_std0``.
@@ -34,6 +36,23 @@ from fmus.estimators.onboard_albedo import OnboardAlbedo, onboard_map          #
 
 FLOOR = 0.005          # [A] onboard currents below this are left out of the relative errors
 WINDOW = 100           # samples per fitted scale
+
+
+def integrated_tau(e, lags=600):
+    """[s] the correlation time of the AR(1) error whose white-noise equivalent equals the
+    series' own, 1 + 2 sum_k rho_k (the autocorrelations of e (n, k), NaN where missing, pooled
+    over the columns, summed up to the first that is not positive), at 1-s steps."""
+    total = 1.0
+    for lag in range(1, lags + 1):
+        a, b = e[lag:], e[:-lag]
+        keep = np.isfinite(a) & np.isfinite(b)
+        x, y = a[keep], b[keep]
+        r = float((x * y).sum() / np.sqrt((x * x).sum() * (y * y).sum())) if x.size else 0.0
+        if r <= 0.0:
+            break
+        total += 2.0 * r
+    r = (total - 1.0) / (total + 1.0)
+    return -1.0 / np.log(r)
 
 
 def onboard_along(log, model, grid_deg):
@@ -112,8 +131,8 @@ def main():
           f"equivalent {white_w:.3f}")
     print(f"correlation between photodiodes    {c:.3f} over {m:.1f} photodiodes the albedo reaches:"
           f" {white_w:.3f} x sqrt(1 + (m - 1) c) = {shared:.3f}")
-    print(f"-> albedo_model_rel_std {rms_w:.3f}, albedo_model_tau {-1.0 / np.log(rho_w):.1f} s "
-          "(at 1-s steps)")
+    print(f"-> albedo_model_rel_std {rms_w:.3f}, albedo_model_tau {integrated_tau(rel_w):.1f} s "
+          f"(the integrated autocorrelation; -1 s / ln(rho) = {-1.0 / np.log(rho_w):.1f} s)")
     print(f"window scales ({WINDOW} samples)       mean {scales.mean():.3f}, std "
           f"{scales.std():.3f}, range {scales.min():.3f}..{scales.max():.3f}")
     print(f"window-to-window change / sqrt(s)  {rw:.2e} /s^0.5  -> albedo_scale_rw_std")
