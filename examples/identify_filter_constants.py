@@ -86,7 +86,7 @@ class Pooled:
         times the white noise's), and rho_1) of the pooled pairs."""
         total = 1.0
         for lag in range(1, LAGS + 1):
-            r = self.rho(name, lag)
+            r = self.rho(name, lag) if f"{name} {lag}" in self.sums else 0.0
             if r <= 0.0:
                 break
             total += 2.0 * r

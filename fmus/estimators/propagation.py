@@ -34,13 +34,16 @@ from .rotation import (IDENTITY3, increment_bias_jacobian, matmul3, mrp_compose_
                        shadow_switch, so3_right_jacobian)
 
 
+_BOTTOM = (0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0,
+           0.0, 0.0, 0.0, 0.0, 0.0, 1.0)                  # the rows [0 I] of Phi, flat
+
+
 def _transition_matrix(Phi_ss, Phi_sb):
     """(6, 6) [[Phi_ss, Phi_sb], [0, I]] from two 3x3 nested lists."""
     (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = Phi_ss
     (d0, d1, d2), (e0, e1, e2), (f0, f1, f2) = Phi_sb
-    return np.array([[a0, a1, a2, d0, d1, d2], [b0, b1, b2, e0, e1, e2],
-                     [c0, c1, c2, f0, f1, f2], [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
-                     [0.0, 0.0, 0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 1.0]])
+    return np.fromiter((a0, a1, a2, d0, d1, d2, b0, b1, b2, e0, e1, e2, c0, c1, c2, f0, f1, f2,
+                        *_BOTTOM), float, 36).reshape(6, 6)
 
 
 class AdditiveMrp:

@@ -104,26 +104,32 @@ def mrp_compose_jacobians(a, b):
     b1, b2, b3 = b
     na = a1 * a1 + a2 * a2 + a3 * a3
     nb = b1 * b1 + b2 * b2 + b3 * b3
-    D = 1.0 + na * nb - 2.0 * (a1 * b1 + a2 * b2 + a3 * b3)
+    inv = 1.0 / (1.0 + na * nb - 2.0 * (a1 * b1 + a2 * b2 + a3 * b3))
     x1, x2, x3 = b2 * a3 - b3 * a2, b3 * a1 - b1 * a3, b1 * a2 - b2 * a1          # b x a
-    inv = 1.0 / D
-    c1 = ((1.0 - na) * b1 + (1.0 - nb) * a1 - 2.0 * x1) * inv
-    c2 = ((1.0 - na) * b2 + (1.0 - nb) * a2 - 2.0 * x2) * inv
-    c3 = ((1.0 - na) * b3 + (1.0 - nb) * a3 - 2.0 * x3) * inv
-    c = (c1, c2, c3)
     ia, ib = 1.0 - nb, 1.0 - na
-    # rows i of dN/da and dN/db, less c_i times dD/da and dD/db
-    da = (2.0 * nb * a1 - 2.0 * b1, 2.0 * nb * a2 - 2.0 * b2, 2.0 * nb * a3 - 2.0 * b3)
-    db = (2.0 * na * b1 - 2.0 * a1, 2.0 * na * b2 - 2.0 * a2, 2.0 * na * b3 - 2.0 * a3)
-    Na = [[ia - 2.0 * b1 * a1, -2.0 * b1 * a2 + 2.0 * b3, -2.0 * b1 * a3 - 2.0 * b2],
-          [-2.0 * b2 * a1 - 2.0 * b3, ia - 2.0 * b2 * a2, -2.0 * b2 * a3 + 2.0 * b1],
-          [-2.0 * b3 * a1 + 2.0 * b2, -2.0 * b3 * a2 - 2.0 * b1, ia - 2.0 * b3 * a3]]
-    Nb = [[ib - 2.0 * a1 * b1, -2.0 * a1 * b2 - 2.0 * a3, -2.0 * a1 * b3 + 2.0 * a2],
-          [-2.0 * a2 * b1 + 2.0 * a3, ib - 2.0 * a2 * b2, -2.0 * a2 * b3 - 2.0 * a1],
-          [-2.0 * a3 * b1 - 2.0 * a2, -2.0 * a3 * b2 + 2.0 * a1, ib - 2.0 * a3 * b3]]
-    Ja = [[(Na[i][j] - c[i] * da[j]) * inv for j in range(3)] for i in range(3)]
-    Jb = [[(Nb[i][j] - c[i] * db[j]) * inv for j in range(3)] for i in range(3)]
-    return c, Ja, Jb
+    c1 = (ib * b1 + ia * a1 - 2.0 * x1) * inv
+    c2 = (ib * b2 + ia * a2 - 2.0 * x2) * inv
+    c3 = (ib * b3 + ia * a3 - 2.0 * x3) * inv
+    # dD/da = 2 |b|^2 a - 2 b and dD/db = 2 |a|^2 b - 2 a (as rows), each entry written out:
+    # Ja_ij = (dN/da_ij - c_i dD/da_j) / D, dN/da = (1 - |b|^2) I - 2 b a^T - 2 [b x]
+    p1, p2, p3 = 2.0 * (nb * a1 - b1), 2.0 * (nb * a2 - b2), 2.0 * (nb * a3 - b3)
+    q1, q2, q3 = 2.0 * (na * b1 - a1), 2.0 * (na * b2 - a2), 2.0 * (na * b3 - a3)
+    u1, u2, u3 = 2.0 * b1, 2.0 * b2, 2.0 * b3
+    v1, v2, v3 = 2.0 * a1, 2.0 * a2, 2.0 * a3
+    Ja = [[(ia - u1 * a1 - c1 * p1) * inv, (-u1 * a2 + u3 - c1 * p2) * inv,
+           (-u1 * a3 - u2 - c1 * p3) * inv],
+          [(-u2 * a1 - u3 - c2 * p1) * inv, (ia - u2 * a2 - c2 * p2) * inv,
+           (-u2 * a3 + u1 - c2 * p3) * inv],
+          [(-u3 * a1 + u2 - c3 * p1) * inv, (-u3 * a2 - u1 - c3 * p2) * inv,
+           (ia - u3 * a3 - c3 * p3) * inv]]
+    # dN/db = (1 - |a|^2) I - 2 a b^T + 2 [a x]
+    Jb = [[(ib - v1 * b1 - c1 * q1) * inv, (-v1 * b2 - v3 - c1 * q2) * inv,
+           (-v1 * b3 + v2 - c1 * q3) * inv],
+          [(-v2 * b1 + v3 - c2 * q1) * inv, (ib - v2 * b2 - c2 * q2) * inv,
+           (-v2 * b3 - v1 - c2 * q3) * inv],
+          [(-v3 * b1 - v2 - c3 * q1) * inv, (-v3 * b2 + v1 - c3 * q2) * inv,
+           (ib - v3 * b3 - c3 * q3) * inv]]
+    return (c1, c2, c3), Ja, Jb
 
 
 def so3_right_jacobian(p1, p2, p3):
