@@ -141,7 +141,8 @@ class Assembly:
                              p["css_model_tau"])
         return Photodiodes(n, constellation, self.photodiodes, p["css_noise_std"],
                            p["albedo_rel_std"], p["albedo_error_tau"], p["albedo_var_tau"],
-                           dark_rel_std=p["albedo_dark_rel_std"], dark_tau=p["albedo_dark_tau"])
+                           dark_rel_std=p["albedo_dark_rel_std"], dark_tau=p["albedo_dark_tau"],
+                           var_scale=p["albedo_var_scale"])
 
     def set_step(self, dt):
         """The communication step [s], for the models whose noise depends on it."""

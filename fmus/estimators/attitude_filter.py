@@ -43,7 +43,8 @@ DEFAULTS = dict(method="auto", sensors="tam_css", gyro_noise_std=1e-4, bias_rw_s
                 albedo_scale_std0=0.28, albedo_scale_rw_std=0.012, albedo_model_rel_std=0.126,
                 albedo_model_tau=70.0, albedo_iterations=1, rate_accel_std=6e-4,
                 calibrate="none", css_bias_std0=0.005, css_scale_std0=0.03,
-                css_misalignment_std0_deg=1.0, albedo_dark_rel_std=1.0, albedo_dark_tau=60.0)
+                css_misalignment_std0_deg=1.0, albedo_dark_rel_std=1.0, albedo_dark_tau=60.0,
+                albedo_var_scale=1.0)
 
 
 class AttitudeFilterCore(Stateful):
@@ -85,7 +86,8 @@ class AttitudeFilterCore(Stateful):
             raise TypeError(f"unknown parameter(s) {sorted(unknown)}")
         p = {**DEFAULTS, **parameters}
         numbers = {k: v for k, v in p.items() if k not in (
-            "method", "sensors", "css_measurement", "seed", "albedo_iterations", "calibrate")}
+            "method", "sensors", "css_measurement", "seed", "albedo_iterations", "calibrate",
+            "albedo_var_scale")}
         check(p["method"], p["sensors"], p["css_measurement"], onboard is not None, p["seed"],
               p["albedo_iterations"], p["calibrate"], **numbers)
         self.method = resolve_method(p["method"], onboard is not None)

@@ -64,6 +64,8 @@ _PARAMS = {
                          "times, rho = exp(-step / tau)"),
     "albedo_var_tau": (8.3, "s", "correlation time of the removed albedo's error when "
                        "I_albedo_var comes with it (an estimator's)"),
+    "albedo_var_scale": (1.0, "1", "the removed albedo's error variance over I_albedo_var (the "
+                         "estimator's calibration; negative: I_albedo_var not used)"),
     "rate_accel_std": (6e-4, "rad/s2", "how fast the body rate may change per axis while a "
                        "missing gyro sample is replaced by the last one (process noise)"),
     "gate": (25.0, "1", "innovation gate, squared Mahalanobis distance (0: off)"),

@@ -171,9 +171,10 @@ class Photodiodes(MeasurementModel):
     Used: a finite, positive current whose predicted sun is inside the field of view by more than
     ``margin_sigmas`` times the predicted sun direction's 1-sigma (the current jumps from
     k g cos(fov) to 0 at the edge). R_i = noise^2 + c var_i, with var_i the removed albedo's
-    variance: an estimator's posterior (``removed_var``), its error correlated with the time
-    constant ``albedo_var_tau`` [s], or without one (albedo_rel_std a_i)^2, its error correlated
-    with ``albedo_error_tau`` [s]; c = :func:`white_equivalent` of that time at the step: the
+    variance: an estimator's posterior (``removed_var``) times ``var_scale`` (the ratio of that
+    estimator's actual error to its variance, identified), its error correlated with the time
+    constant ``albedo_var_tau`` [s], or without one (or with ``var_scale`` < 0)
+    (albedo_rel_std a_i)^2, its error correlated with ``albedo_error_tau`` [s]; c = :func:`white_equivalent` of that time at the step: the
     error persists from step to step.
     """
 
@@ -181,7 +182,7 @@ class Photodiodes(MeasurementModel):
 
     def __init__(self, n, constellation, photodiodes, noise_std, albedo_rel_std,
                  albedo_error_tau, albedo_var_tau=0.0, margin_sigmas=3.0, dark_rel_std=1.0,
-                 dark_tau=0.0):
+                 dark_tau=0.0, var_scale=1.0):
         self.n = n
         self.fov = constellation.fov
         self.photodiodes = photodiodes
@@ -189,6 +190,7 @@ class Photodiodes(MeasurementModel):
         self.albedo_rel_std = float(albedo_rel_std)
         self.tau, self.var_tau = float(albedo_error_tau), float(albedo_var_tau)
         self.dark_rel_std, self.dark_tau = float(dark_rel_std), float(dark_tau)
+        self.var_scale = float(var_scale)              # < 0: the variance input is not used
         self.margin_sigmas = float(margin_sigmas)
         fov = constellation.fov
         self.uniform_fov = float(fov[0]) if np.all(fov == fov[0]) else None
@@ -230,10 +232,10 @@ class Photodiodes(MeasurementModel):
         return sample.factor * gain[idx] * (normals[idx] @ s_B) + bias[idx]
 
     def variance(self, state, sample, idx):
-        if sample.removed_var is None:
+        if sample.removed_var is None or self.var_scale < 0.0:
             return self.noise_var + self.correlated * np.square(self.albedo_rel_std
                                                                 * sample.removed[idx])
-        return self.noise_var + self.correlated_var * sample.removed_var[idx]
+        return self.noise_var + (self.correlated_var * self.var_scale) * sample.removed_var[idx]
 
     def rows(self, state, sample, G=None):
         """As the base, with the analytic rows; ``G`` (the propagator's gain) only decides the
@@ -294,10 +296,10 @@ class Photodiodes(MeasurementModel):
         mean, var, slope = clipped_gaussian(bias[idx] + scale * a, math.sqrt(self.noise_var))
         H = np.zeros((idx.size, self.n))
         self.photodiodes.fill_dark(H, state, idx, slope, a)
-        if sample.removed_var is None:
+        if sample.removed_var is None or self.var_scale < 0.0:
             var += self.correlated_dark * np.square(self.dark_rel_std * a)
         else:
-            var += self.correlated_var * sample.removed_var[idx]
+            var += (self.correlated_var * self.var_scale) * sample.removed_var[idx]
         return I[idx] - mean, H, var, idx
 
 
