@@ -124,9 +124,11 @@ def test_cli_montecarlo(tmp_path):
     assert len(list((tmp_path / "cli" / "runs").glob("*.mcap"))) == 2
 
 
-@pytest.mark.skipif(not ALBEDO_DATA.is_dir(), reason="../shared/data/albedo not found")
 def test_reproduce_writes_the_report_figures_and_tables(tmp_path):
     import csv
+
+    from needs_data import require_albedo_data
+    require_albedo_data()                  # the paper's reproduction: failed in CI without it
 
     out = tmp_path / "paper"
     run = subprocess.run([sys.executable, "-m", "cosim.cli", "reproduce", "--out", str(out),

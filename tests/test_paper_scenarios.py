@@ -9,13 +9,14 @@ import pytest
 
 from conftest import ALBEDO_DATA
 from cosim.analysis.tables import table4, table5
+from needs_data import require_albedo_data
 
-pytestmark = pytest.mark.skipif(not ALBEDO_DATA.is_dir(), reason="../shared/data/albedo not found")
 SEEDS = (1, 2, 3)
 
 
 @pytest.fixture(autouse=True)
 def data(monkeypatch, tmp_path_factory):
+    require_albedo_data()                  # skipped on a machine without it; failed in CI
     monkeypatch.setenv("ALBEDO_COSIM_DATA", str(ALBEDO_DATA))
     monkeypatch.setenv("ALBEDO_COSIM_FMU_CACHE", str(tmp_path_factory.getbasetemp() / "fmu_cache"))
 
@@ -76,26 +77,26 @@ def test_table4_every_model_driven_filter_improves_on_its_model_where_the_model_
         assert row["estimation"][0] < 0.5 * row["model_only"][0], (i, row)
 
 
-# Table 5 on both CSS paths with the baselines; each band: the issue's target where one is set
-# (half the paper's EKF rows; the paper's SVD-aided EKF and SVD rows), else about twice around
-# what we measured (seeds 1-3; a truth leak or a broken update falls outside it too)
-BANDS = {
-    ("tam", "none", "ekf", "photodiodes"): (0.3, 0.6),
-    ("tam_css", "model4", "ekf", "photodiodes"): (0.08, 0.27),
-    ("tam_css", "ar", "ekf", "photodiodes"): (0.08, 0.55),
-    ("tam_css", "none", "ekf", "photodiodes"): (0.08, 0.4),
-    ("tam_css", "exact", "ekf", "photodiodes"): (0.08, 0.4),
-    ("tam_css", "model4", "svd_ekf", "photodiodes"): (0.08, 0.58),
-    ("tam_css", "ar", "svd_ekf", "photodiodes"): (0.08, 1.45),
-    ("tam_css", "model4", "svd", "photodiodes"): (1.0, 2.15),
-    ("tam_css", "ar", "svd", "photodiodes"): (1.0, 2.35),
-    ("tam_css", "exact", "svd", "photodiodes"): (1.0, 2.35),
-    ("css", "model4", "ekf", "photodiodes"): (0.8, 5.0),
-    ("css", "ar", "ekf", "photodiodes"): (0.8, 6.0),
-    ("tam_css", "model4", "ekf", "vector"): (0.2, 0.9),
-    ("tam_css", "ar", "ekf", "vector"): (0.15, 0.6),
-    ("tam_css", "model4", "svd", "vector"): (5.0, 20.0),
+# Table 5 on both CSS paths with the baselines, seeds 1-3: each row within +-25 % of the value
+# docs/photodiodes.md documents (a 2x regression, or a truth leak, falls outside)
+DOCUMENTED = {
+    ("tam", "none", "ekf", "photodiodes"): 0.458,
+    ("tam_css", "model4", "ekf", "photodiodes"): 0.190,
+    ("tam_css", "ar", "ekf", "photodiodes"): 0.209,
+    ("tam_css", "none", "ekf", "photodiodes"): 0.203,
+    ("tam_css", "exact", "ekf", "photodiodes"): 0.184,
+    ("tam_css", "model4", "svd_ekf", "photodiodes"): 0.211,
+    ("tam_css", "ar", "svd_ekf", "photodiodes"): 0.202,
+    ("tam_css", "model4", "svd", "photodiodes"): 2.126,
+    ("tam_css", "ar", "svd", "photodiodes"): 2.110,
+    ("tam_css", "exact", "svd", "photodiodes"): 2.070,
+    ("css", "model4", "ekf", "photodiodes"): 2.295,
+    ("css", "ar", "ekf", "photodiodes"): 2.683,
+    ("tam_css", "model4", "ekf", "vector"): 0.457,
+    ("tam_css", "ar", "ekf", "vector"): 0.299,
+    ("tam_css", "model4", "svd", "vector"): 11.237,
 }
+BANDS = {case: (0.75 * value, 1.25 * value) for case, value in DOCUMENTED.items()}
 
 
 @pytest.fixture(scope="module")
@@ -117,6 +118,24 @@ def test_every_css_ekf_row_beats_gyro_and_magnetometer_alone(attitude_table):
     for case, row in attitude_table.items():
         if case[0] == "tam_css" and case[2] == "ekf" and case[3] == "photodiodes":
             assert row["mean_deg"] <= 0.6 * baseline, (case, row["mean_deg"], baseline)
+
+
+@pytest.mark.parametrize("case", [("tam_css", "model4", "svd", "photodiodes"),
+                                  ("tam_css", "ar", "svd", "photodiodes")],
+                         ids=lambda c: "-".join(c))
+def test_the_svd_publishes_a_covariance_that_bounds_its_error(attitude_table, case):
+    """The single-frame SVD's published covariance (Wahba's problem's): the error inside its
+    3 sigma on >= 90 % of the steps after 100 s, and that 3 sigma not more than 8 x the mean
+    error, on every seed (before: the gyro-propagated prior, 3 sigma ~10 deg at 200 s against a
+    1.4 deg error)."""
+    row = attitude_table[case]
+    assert min(row["inside_3sigma"]) >= 0.9, row
+    assert max(row["sigma_ratio"]) <= 8.0, row
+
+
+def test_the_css_only_ekf_bounds_its_error_with_its_3_sigma(attitude_table):
+    row = attitude_table[("css", "model4", "ekf", "photodiodes")]
+    assert min(row["inside_3sigma"]) >= 0.9, row
 
 
 def test_css_only_is_worse_and_mostly_about_the_sun_line(attitude_table):
@@ -172,3 +191,42 @@ def test_ekf_nees_within_its_95_percent_bounds_over_12_seeds(correction, tmp_pat
     inside = float(np.mean((late > lo) & (late < hi)))
     assert lo < late.mean() < hi, (late.mean(), lo, hi)
     assert inside > 0.8, inside
+
+
+def _mean_error(correction, seed, stop_time=1000.0, step=None, faults=None, extra=()):
+    from cosim.analysis import evaluate
+    from cosim.analysis.tables import _run, attitude_scenario, table5_case_overrides
+    from cosim.runtime.faults import parse_faults
+    from cosim.runtime.scenario import set_step_size
+    sc = attitude_scenario(correction, seed=seed, stop_time=stop_time)
+    if step is not None:
+        set_step_size(sc, step)
+    if faults:
+        sc.faults = parse_faults(faults)
+    case = ("tam_css", correction, "ekf", "photodiodes")
+    log = _run(sc.name, seed, table5_case_overrides(case) + list(extra), scenario=sc)
+    return evaluate.attitude_errors(log, until=stop_time)["series_deg"]
+
+
+def test_a_two_second_gyro_dropout_costs_little():
+    """paper-attitude-model4, seed 1, the gyro lost over 30-32 s (a fault table): the mean error
+    over 33-120 s within 1.3 x the run without it (measured 1.03 on seed 1, 1.06 / 0.91 on seeds
+    2 / 3)."""
+    plain = _mean_error("model4", 1, stop_time=120.0)
+    cut = _mean_error("model4", 1, stop_time=120.0, faults=[
+        {"signal": "truth.omega_meas_B", "start": 30.0, "stop": 32.0, "kind": "nan"}])
+    assert cut[33:121].mean() <= 1.3 * plain[33:121].mean(), (cut[33:121].mean(),
+                                                               plain[33:121].mean())
+
+
+def test_half_the_step_with_the_same_noise_density_gives_the_same_error():
+    """paper-attitude-model4, seed 1, at 0.5-s steps with the sensors' noise per sample raised
+    by sqrt 2 (the same noise density: the same information per second) against 1-s steps: the
+    mean error over the first 1000 s within +-25 % (every estimator constant is per second)."""
+    r2 = 2 ** 0.5
+    density = [f"shared.css_noise_std={0.02 * r2}", f"truth.tam_noise_std={300e-9 * r2}",
+               f"filter.tam_noise_std={300e-9 * r2}", f"truth.gyro_noise_std={1e-4 * r2}",
+               f"filter.gyro_noise_std={1e-4 * r2}"]
+    one = _mean_error("model4", 1).mean()
+    half = _mean_error("model4", 1, step=0.5, extra=density).mean()
+    assert 0.75 * one <= half <= 1.25 * one, (half, one)

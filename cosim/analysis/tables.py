@@ -145,23 +145,29 @@ def table5(seeds=(1, 2, 3), until=1000.0, keep_dir=None, cases=None, logs=None, 
     """Mean attitude errors [deg] of the paper's attitude scenarios, averaged over ``seeds``.
 
     ``cases``: (sensors, correction, method, css_measurement) tuples (default TABLE5_CASES).
-    Returns {case: {"mean_deg", "sun_line_mean_deg", "other_mean_deg", "per_seed": [...]}}. With
-    a dict ``logs``, each case's log of seed ``log_seed`` is kept there under its case.
+    Returns {case: {"mean_deg", "sun_line_mean_deg", "other_mean_deg", "per_seed": [...],
+    "inside_3sigma": [...], "sigma_ratio": [...]}} with, per seed, the fraction of the steps
+    after 100 s whose error is inside the filter's published 3 sigma and the mean 3 sigma over
+    the mean error (:func:`evaluate.covariance_bounds`). With a dict ``logs``, each case's log of
+    seed ``log_seed`` is kept there under its case.
     """
     out = {}
     for case in cases or TABLE5_CASES:
-        per = []
+        per, bounds = [], []
         for seed in seeds:
             sc = attitude_scenario(case[1], seed=seed)
             log = _run(sc.name, seed, table5_case_overrides(case), keep_dir=keep_dir, scenario=sc)
             per.append(evaluate.attitude_errors(log, until=until))
+            bounds.append(evaluate.covariance_bounds(log, after=100.0, until=until))
             if logs is not None and seed == log_seed:
                 logs[case] = log
         out[case] = {
             "mean_deg": float(np.mean([p["mean_deg"] for p in per])),
             "sun_line_mean_deg": float(np.mean([p["sun_line_mean_deg"] for p in per])),
             "other_mean_deg": float(np.mean([p["other_mean_deg"] for p in per])),
-            "per_seed": [p["mean_deg"] for p in per]}
+            "per_seed": [p["mean_deg"] for p in per],
+            "inside_3sigma": [b["inside_3sigma"] for b in bounds],
+            "sigma_ratio": [b["ratio"] for b in bounds]}
     return out
 
 

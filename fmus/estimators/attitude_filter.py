@@ -37,14 +37,14 @@ FULL_CHECK = 60           # steps between two factorisations of a covariance of 
 
 DEFAULTS = dict(method="auto", sensors="tam_css", gyro_noise_std=1e-4, bias_rw_std=1e-7,
                 tam_noise_std=300e-9, css_noise_std=0.02, css_model_std=0.256,
-                css_model_tau=289.0, gate=25.0, init_error_deg=5.0, bias_std0=1e-3,
+                css_model_tau=22.4, gate=25.0, init_error_deg=5.0, bias_std0=1e-3,
                 shadow_min=0.05, seed=0, css_measurement="photodiodes", albedo_rel_std=0.61,
-                albedo_error_tau=6.2, albedo_var_tau=8.3,
+                albedo_error_tau=67.0, albedo_var_tau=239.0,
                 albedo_scale_std0=0.28, albedo_scale_rw_std=0.012, albedo_model_rel_std=0.126,
-                albedo_model_tau=70.0, albedo_iterations=1, rate_accel_std=6e-4,
+                albedo_model_tau=22.9, albedo_iterations=1, rate_accel_std=6e-4,
                 calibrate="none", css_bias_std0=0.005, css_scale_std0=0.03,
-                css_misalignment_std0_deg=1.0, albedo_dark_rel_std=1.0, albedo_dark_tau=60.0,
-                albedo_var_scale=1.0)
+                css_misalignment_std0_deg=1.0, albedo_dark_rel_std=0.61, albedo_dark_tau=384.0,
+                albedo_var_scale=0.535)
 
 
 class AttitudeFilterCore(Stateful):

@@ -54,17 +54,17 @@ _PARAMS = {
     "css_noise_std": (0.02, "A", "photodiode noise, 1 sigma"),
     "css_model_std": (0.256, "A", "what the albedo correction leaves in the CSS vector, 1 sigma "
                       "per component (vector path; default: Model 4's, identified)"),
-    "css_model_tau": (289.0, "s", "correlation time of what the albedo correction leaves in the "
+    "css_model_tau": (22.4, "s", "correlation time of what the albedo correction leaves in the "
                       "CSS vector (vector path)"),
     "albedo_rel_std": (0.61, "1", "uncertainty of the albedo current removed from a photodiode, "
                        "relative to it, 1 sigma (photodiode path, when I_albedo_var is not "
                        "given)"),
-    "albedo_error_tau": (6.2, "s", "correlation time of the removed albedo's error (photodiode "
+    "albedo_error_tau": (67.0, "s", "correlation time of the removed albedo's error (photodiode "
                          "path, without I_albedo_var): its variance weighs (1 + rho) / (1 - rho) "
                          "times, rho = exp(-step / tau)"),
-    "albedo_var_tau": (8.3, "s", "correlation time of the removed albedo's error when "
+    "albedo_var_tau": (239.0, "s", "correlation time of the removed albedo's error when "
                        "I_albedo_var comes with it (an estimator's)"),
-    "albedo_var_scale": (1.0, "1", "the removed albedo's error variance over I_albedo_var (the "
+    "albedo_var_scale": (0.535, "1", "the removed albedo's error variance over I_albedo_var (the "
                          "estimator's calibration; negative: I_albedo_var not used)"),
     "rate_accel_std": (6e-4, "rad/s2", "how fast the body rate may change per axis while a "
                        "missing gyro sample is replaced by the last one (process noise)"),
@@ -83,7 +83,7 @@ _PARAMS = {
                           "(Gauss-Newton: the rows taken again at the updated estimate); 1: an EKF"),
     "albedo_model_rel_std": (0.126, "1", "error of the onboard albedo current, relative to it, "
                              "1 sigma (see docs/albedo-signal.md)"),
-    "albedo_model_tau": (70.0, "s", "correlation time of the onboard albedo current's error"),
+    "albedo_model_tau": (22.9, "s", "correlation time of the onboard albedo current's error"),
     "calibrate": ("none", "", "none, bias, bias_scale or full: each photodiode's bias (and scale "
                   "factor, and normal) as filter states (photodiode path, ekf or mekf)"),
     "css_bias_std0": (0.005, "A", "calibrate: initial 1 sigma of each photodiode's bias"),
@@ -91,9 +91,9 @@ _PARAMS = {
                        "error"),
     "css_misalignment_std0_deg": (1.0, "deg", "calibrate = full: initial RMS of each "
                                   "photodiode's normal direction error"),
-    "albedo_dark_rel_std": (1.0, "1", "calibrate: uncertainty of the albedo removed from a "
+    "albedo_dark_rel_std": (0.61, "1", "calibrate: uncertainty of the albedo removed from a "
                             "photodiode the sun does not light, relative to it, 1 sigma"),
-    "albedo_dark_tau": (60.0, "s", "calibrate: correlation time of that error"),
+    "albedo_dark_tau": (384.0, "s", "calibrate: correlation time of that error"),
 }
 
 #: the onboard albedo model's parameters (albedo_in_model): name -> (default, unit, description)
