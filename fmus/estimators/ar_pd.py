@@ -89,6 +89,7 @@ class PhotodiodeAlbedoCore(Stateful):
         self.uniform_fov = float(fov[0]) if np.all(fov == fov[0]) else None
         self._all = np.ones(k, dtype=bool)
         self.kernel = None
+        self.dark_only = False
         self.dt = None
         self.skipped = 0
         self.visible = False
@@ -104,7 +105,13 @@ class PhotodiodeAlbedoCore(Stateful):
         """Use a calibration of the photodiodes (an attitude filter's estimates: scale factors
         (k,), biases (k,) [A], unit normals (k x 3, row-major)) from now on in the measurement
         z_i = I_i - bias_i - k g_i (n_i . s_B); NaN or missing values leave the constellation
-        file's. The sum ``albedo_est_B`` keeps the file's normals (as the onboard vector)."""
+        file's. The sum ``albedo_est_B`` keeps the file's normals (as the onboard vector).
+
+        A calibrated estimator corrects only the photodiodes the sun does not light (the lit
+        ones are predicted): on a lit photodiode whatever the calibration has not yet found of
+        the direct current would be taken for albedo and handed back to the filter that
+        calibrates it, which would then see its own error removed and never find it."""
+        self.dark_only = True
         c = self.constellation
         scale, bias = np.asarray(scale, dtype=float), np.asarray(bias, dtype=float)
         normals = np.asarray(normals, dtype=float).reshape(-1, 3)
@@ -209,6 +216,8 @@ class PhotodiodeAlbedoCore(Stateful):
             sigma = mrp_advance(sigma, omega, lag)
         z, direct, use, extra = self._measurements(I, ~nan if any_nan else None, sigma, s_N,
                                                    flux_factor(shadow, sun_distance), P_sigma)
+        if self.dark_only:
+            use = use & (direct <= 0.0)
         self.visible = sees_sunlit_ground(r_N, s_N)
         count = 0
         if not self.visible:
