@@ -210,16 +210,16 @@ def test_css_only_with_the_albedo_in_its_model_beats_the_same_filter_without(css
         assert with_albedo[:, 0].mean() <= 2.0, with_albedo          # the issue's target
 
 
-def test_the_mekf_keeps_the_error_about_the_sun_line_inside_its_3_sigma(css_only_runs):
-    """The multiplicative EKF, with and without the albedo in its model: the about-sun-line error
-    inside 3 sigma on at least 95 % of the sunlit samples of every seed (measured 100 %). The EKF on
-    MRPs gains information about the sun line that no measurement gave it (seed 2: 77 % without the
-    albedo, 63 % with it): its Jacobians, taken at successive estimates, do not keep that rotation
-    unobservable."""
-    for with_albedo in (False, True):
-        inside = css_only_runs["mekf", with_albedo][:, 2]
-        assert np.all(inside >= 0.95), (with_albedo, inside)
-    assert css_only_runs["ekf", False][:, 2].min() < 0.95, css_only_runs["ekf", False]
+def test_both_filters_keep_the_error_about_the_sun_line_inside_their_3_sigma(css_only_runs):
+    """The EKF on MRPs and the multiplicative EKF, with and without the albedo in the model: the
+    about-sun-line error inside 3 sigma on at least 95 % of the sunlit samples of every seed
+    (measured 100 % for both). With the second-order transition matrix the EKF on MRPs fell to
+    77 % (seed 2, without the albedo) and 63 % (with it): that approximation gave it information
+    about the sun line that no measurement had; the exact matrix does not."""
+    for method in ("ekf", "mekf"):
+        for with_albedo in (False, True):
+            inside = css_only_runs[method, with_albedo][:, 2]
+            assert np.all(inside >= 0.95), (method, with_albedo, inside)
 
 
 @pytest.mark.parametrize("scenario", ["model4", "ar"])

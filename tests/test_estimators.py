@@ -279,7 +279,9 @@ def test_measurement_rows_match_their_finite_difference_jacobian(model, i):
     e, H, R, idx = m.rows(state, sample)
     e_fd, H_fd, R_fd, idx_fd = ms.MeasurementModel.rows(m, state, sample)
     assert np.array_equal(idx, idx_fd) and np.allclose(e, e_fd, atol=1e-13)
-    assert np.abs(H - H_fd).max() < 1e-6 * max(1.0, np.abs(H).max()), (H, H_fd)
+    w = H.shape[1]                         # rows on the attitude only: the rest are zeros
+    assert np.abs(H - H_fd[:, :w]).max() < 1e-6 * max(1.0, np.abs(H).max()), (H, H_fd)
+    assert np.abs(H_fd[:, w:]).max() < 1e-9
     assert np.allclose(R, R_fd)
     if model == "photodiodes":
         assert idx.size >= 3

@@ -98,8 +98,8 @@ def _h(sigma, s_N, factor, i):
 def test_photodiode_rows_match_finite_differences_and_skip_nan_and_edges():
     """The Photodiodes model the filter's update calls: a NaN current is left out, a photodiode
     whose field-of-view edge is within 3 sigma of the predicted sun (here 2 deg) too; the
-    innovation is the current less the removed albedo less the cosine law, the rows on the MRP
-    (times the propagator's gain) central differences of it."""
+    innovation is the current less the removed albedo less the cosine law, the rows (given the
+    propagator's gain, on the MRP) central differences of it."""
     from fmus.estimators.measurements import Photodiodes, Sample
     from fmus.estimators.parts import FilterState, NominalPhotodiodes
     from fmus.estimators.propagation import AdditiveMrp
@@ -128,7 +128,7 @@ def test_photodiode_rows_match_finite_differences_and_skip_nan_and_edges():
             continue
         e, H, R, used = out
         assert 3 not in used
-        H_sigma = H[:, :3] @ G
+        H_sigma = H[:, :3]                    # given G, the rows are on the MRP
         for j, i in enumerate(used):
             c = float(C.normals_B[i] @ (att.mrp_to_dcm(sigma) @ np.asarray(s_N)))
             assert c >= math.cos(C.fov[i] - margin) - 1e-9            # not at the edge

@@ -31,6 +31,7 @@ class PhotodiodesWithAlbedo(MeasurementModel):
     (gain/normals/bias; the albedo scale state), ``onboard`` the onboard albedo model."""
 
     block = False
+    gain_applied = True
 
     def __init__(self, n, constellation, photodiodes, scale, onboard, noise_std, model_rel_std,
                  model_tau, margin_sigmas=3.0):
@@ -106,9 +107,10 @@ class PhotodiodesWithAlbedo(MeasurementModel):
         n_used = normals[idx]
         scale = self.scale.value(state)
         H = np.zeros((idx.size, self.n))
+        Gm = np.array(G or _THETA)            # the rows on the propagator's coordinates
         direct = (kg[idx] * lit[idx])[:, None] * (n_used @ np.array(cross_rows(tuple(s_B),
-                                                                               _THETA)))
-        H[:, :3] = slope[:, None] * (direct + scale * np.cross(n_used, W[idx]))
+                                                                               G or _THETA)))
+        H[:, :3] = slope[:, None] * (direct + scale * (np.cross(n_used, W[idx]) @ Gm))
         H[:, self.scale.offset] = slope * I_alb[idx]
         self.photodiodes.fill(H, state, idx, kg[idx] * lit[idx], c[idx], s_B, slope)
         err = self.model_rel_std * scale * I_alb[idx]

@@ -40,14 +40,16 @@ class MeasurementModel:
     block = True
     size = 3
     kind = "css"
+    gain_applied = False          # True: ``rows`` are on the propagator's coordinates (times G)
 
     def select(self, state, sample):
         """Indices of the measurements used at this state, or None (not measured)."""
         return np.arange(self.size)
 
     def rows(self, state, sample, G=None):
-        """(e (m,), H (m, n), R (m, m) or (m,) variances, idx) or None; ``G``: the propagator's
-        gain (for a model whose choice of rows depends on the attitude's uncertainty)."""
+        """(e (m,), H (m, n), R (m, m) or (m,) variances, idx) or None, the rows on the body-frame
+        rotation (the analytic ``rows`` of a model with ``gain_applied`` give them on the
+        propagator's coordinates, times its gain ``G``, None: the identity)."""
         idx = self.select(state, sample)
         if idx is None or len(idx) == 0:
             return None
@@ -72,6 +74,7 @@ class Magnetometer(MeasurementModel):
     """B_meas = [BN] B_N + e (Eq. 26), e ~ N(0, tam_noise_std^2 I)."""
 
     kind = "tam"
+    gain_applied = True
 
     def __init__(self, n, tam_noise_std):
         self.n = n
@@ -94,8 +97,7 @@ class Magnetometer(MeasurementModel):
             return None
         b = mrp_rotate(tuple(map(float, state.sigma)), sample.B_ref)
         m = sample.B_meas
-        H = np.zeros((3, self.n))
-        H[:, :3] = cross_rows(b, ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)))
+        H = np.array(cross_rows(b, G or _THETA_GAIN))          # on the attitude only
         return np.array((m[0] - b[0], m[1] - b[1], m[2] - b[2])), H, self.R, _ALL3
 
 
@@ -108,6 +110,8 @@ class CssVector(MeasurementModel):
     photodiode noise in the vector) + c ``model_std``^2 I: what the albedo correction leaves per
     component [A], an error correlated with the time constant ``model_tau`` [s] (c =
     :func:`white_equivalent` at the step)."""
+
+    gain_applied = True
 
     def __init__(self, n, constellation, R_noise, model_std=0.0, model_tau=0.0):
         self.n = n
@@ -139,9 +143,7 @@ class CssVector(MeasurementModel):
         s_B = mrp_rotate(tuple(map(float, state.sigma)), sample.s_N)
         h, M = vector_and_jacobian(self.constellation, s_B, sample.factor)
         y = sample.vector
-        H = np.zeros((3, self.n))
-        H[:, :3] = M @ np.array(cross_rows(s_B, ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0),
-                                                (0.0, 0.0, 1.0))))
+        H = np.array(M) @ np.array(cross_rows(s_B, G or _THETA_GAIN))      # on the attitude
         return np.array((y[0] - h[0], y[1] - h[1], y[2] - h[2])), H, self.R, _ALL3
 
 
@@ -149,8 +151,12 @@ def sun_direction_std(P, s_B, G):
     """[rad] 1-sigma of the predicted sun direction in B: the attitude covariance seen across the
     sun line, sqrt(trace([s x] G P G^T [s x]^T)) for the attitude block ``P`` (3, 3) and the
     propagator's gain ``G`` (a rotation about the sun line does not move it)."""
-    S = np.array(cross_rows(s_B, G))
-    return math.sqrt(max(0.0, float(np.einsum("ij,jk,ik->", S, P, S))))
+    (p00, p01, p02), (_, p11, p12), (_, _, p22) = P.tolist()
+    total = 0.0
+    for a, b, c in cross_rows(s_B, G):
+        total += (p00 * a * a + p11 * b * b + p22 * c * c
+                  + 2.0 * (p01 * a * b + p02 * a * c + p12 * b * c))
+    return math.sqrt(max(0.0, total))
 
 
 def white_equivalent(tau, dt):
@@ -179,6 +185,7 @@ class Photodiodes(MeasurementModel):
     """
 
     block = False
+    gain_applied = True
 
     def __init__(self, n, constellation, photodiodes, noise_std, albedo_rel_std,
                  albedo_error_tau, albedo_var_tau=0.0, margin_sigmas=3.0, dark_rel_std=1.0,
@@ -194,6 +201,7 @@ class Photodiodes(MeasurementModel):
         self.margin_sigmas = float(margin_sigmas)
         fov = constellation.fov
         self.uniform_fov = float(fov[0]) if np.all(fov == fov[0]) else None
+        self.any_bias = bool(np.any(constellation.bias != 0.0))
         self.correlated = self.correlated_var = self.correlated_dark = 1.0
         self.dt = None
 
@@ -233,9 +241,14 @@ class Photodiodes(MeasurementModel):
 
     def variance(self, state, sample, idx):
         if sample.removed_var is None or self.var_scale < 0.0:
-            return self.noise_var + self.correlated * np.square(self.albedo_rel_std
-                                                                * sample.removed[idx])
-        return self.noise_var + (self.correlated_var * self.var_scale) * sample.removed_var[idx]
+            var = sample.removed[idx]
+            var *= var
+            var *= self.correlated * self.albedo_rel_std ** 2
+        else:
+            var = sample.removed_var[idx]
+            var *= self.correlated_var * self.var_scale
+        var += self.noise_var
+        return var
 
     def rows(self, state, sample, G=None):
         """As the base, with the analytic rows; ``G`` (the propagator's gain) only decides the
@@ -265,13 +278,20 @@ class Photodiodes(MeasurementModel):
         cosine = c[idx]
         kg = gain[idx]
         kg *= sample.factor
-        e = I[idx] - sample.removed[idx] - bias[idx] - kg * cosine
-        H = np.zeros((idx.size, self.n))
-        # n^T [s x] = (n x s)^T
-        np.multiply(kg[:, None], normals[idx] @ np.array(cross_rows(s_B, _THETA_GAIN)),
-                    out=H[:, :3])
-        self.photodiodes.fill(H, state, idx, kg, cosine, s_B)
-        return e, H, self.variance(state, sample, idx), idx
+        e = (I - sample.removed)[idx]
+        e -= kg * cosine
+        if self.photodiodes.has_bias or self.any_bias:
+            e -= bias[idx]
+        # n^T [s x] G: the rows on the propagator's coordinates (the attitude only, unless the
+        # photodiodes' own states have columns)
+        rows = normals[idx] @ np.array(cross_rows(s_B, G))
+        rows *= kg[:, None]
+        if self.photodiodes.size:
+            H = np.zeros((idx.size, self.n))
+            H[:, :3] = rows
+            self.photodiodes.fill(H, state, idx, kg, cosine, s_B)
+            rows = H
+        return e, rows, self.variance(state, sample, idx), idx
 
     def _dark_rows(self, state, sample, G, values):
         """The photodiodes the sun does not reach (all of them in eclipse): a reading

@@ -42,6 +42,7 @@ class SvdAttitude(MeasurementModel):
     this step, set by the policy."""
 
     kind = "svd"
+    gain_applied = True
 
     def __init__(self, n):
         self.n = n
@@ -67,8 +68,7 @@ class SvdAttitude(MeasurementModel):
         # published: the MRP difference, the SVD's attitude in the set nearer the estimate
         self.mrp_innovation = (shadow if np.linalg.norm(shadow - sigma) < np.linalg.norm(
             z - sigma) else z) - sigma
-        H = np.zeros((3, self.n))
-        H[:, :3] = np.eye(3)
+        H = np.eye(3) if G is None else np.array(G)            # on the attitude only
         return (rotation_vector_between(state.sigma, self.solution[0]), H, self.solution[1],
                 np.arange(3))
 
@@ -94,16 +94,17 @@ class EkfUpdate:
         for model in self.models:
             out = model.rows(state, sample, G)
             if out is not None:
+                if not model.gain_applied and not core.propagator.multiplicative:
+                    out[1][:, :3] = out[1][:, :3] @ np.array(G)     # rows on dtheta: times G
                 found.append((model,) + out)
         if not found:
             return None
         e = np.concatenate([f[1] for f in found]) if len(found) > 1 else found[0][1]
-        H = np.concatenate([f[2] for f in found]) if len(found) > 1 else found[0][2]
-        if not core.propagator.multiplicative:
-            H[:, :3] = H[:, :3] @ np.array(G)
+        H = _stacked([f[2] for f in found], core.state.P.shape[0])
         P = core.state.P
-        HP = H @ P
-        S = HP @ H.T
+        w = H.shape[1]                           # the rows act on the first w states
+        HP = H @ P[:w]
+        S = HP[:, :w] @ H.T
         refused, innov, i = [], {}, 0             # refused: (start, mask of the kept rows)
         for model, e_m, _, R, idx in found:
             m = e_m.size
@@ -159,7 +160,8 @@ class EkfUpdate:
             if rows is None:
                 break
             e, H, HP, S = rows
-            new, P, ok, _ = solve_update(prior.P, HP, S, e if dx is None else e + H @ dx)
+            new, P, ok, _ = solve_update(prior.P, HP, S,
+                                         e if dx is None else e + H @ dx[:H.shape[1]])
             if not ok:
                 core.rejected += 1
                 return self._published(core, innov)
@@ -185,6 +187,23 @@ class EkfUpdate:
         tam = innov.get("tam")
         svd = tuple(self.pseudo.mrp_innovation.tolist()) if "svd" in innov else _ZERO3
         return innov_css, tuple(tam[0].tolist()) if tam else _ZERO3, svd
+
+
+def _stacked(blocks, n):
+    """The rows of the models one above the other: each block acts on the first 3 states (the
+    attitude) or on all n; the narrower ones are padded when the widths differ."""
+    if len(blocks) == 1:
+        return blocks[0]
+    if len({b.shape[1] for b in blocks}) > 1:
+        padded = []
+        for b in blocks:
+            if b.shape[1] < n:
+                full = np.zeros((b.shape[0], n))
+                full[:, :b.shape[1]] = b
+                b = full
+            padded.append(b)
+        blocks = padded
+    return np.concatenate(blocks)
 
 
 def mahalanobis2(S, e):
