@@ -13,7 +13,6 @@ compares the two.)
 """
 
 import argparse
-import os
 import sys
 from pathlib import Path
 
@@ -58,5 +57,3 @@ def main():
 
 if __name__ == "__main__":
     main()
-    sys.stdout.flush()
-    os._exit(0)            # no FMU finalizers at interpreter exit (see the README)

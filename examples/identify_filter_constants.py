@@ -33,7 +33,6 @@ slow part of an error such as Model 4's; it is printed beside.)
 
 import argparse
 import math
-import os
 import sys
 from pathlib import Path
 
@@ -191,5 +190,3 @@ def main():
 
 if __name__ == "__main__":
     main()
-    sys.stdout.flush()
-    os._exit(0)            # no FMU finalizers at interpreter exit (see the README)

@@ -1,7 +1,6 @@
 """The AR albedo estimators: the one kernel (stage 1 RLS, stage 2 companion-form Kalman filter)
 against synthetic AR processes, its two front-ends, and the offline order selection."""
 
-import math
 import os
 import subprocess
 import sys

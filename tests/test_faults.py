@@ -8,10 +8,9 @@ import sys
 import numpy as np
 import pytest
 
-from cosim.runtime.faults import FaultError, parse_faults
 from cosim.runtime.master import run
 from cosim.runtime.mcapread import read_log
-from cosim.runtime.scenario import ScenarioError, load, set_step_size
+from cosim.runtime.scenario import ScenarioError, load
 
 SCENARIO = """name = "faulty"
 epoch_utc = "2018-06-01T00:00:00Z"
@@ -48,19 +47,29 @@ def _scenario(tmp_path, faults=""):
 
 
 @pytest.mark.parametrize("entry, words", [
-    ({"signal": "truth", "start": 1, "stop": 2, "kind": "nan"}, "faults[1]: signal = 'truth'"),
-    ({"signal": "truth.x", "start": 3, "stop": 2, "kind": "nan"}, "0 <= start < stop"),
-    ({"signal": "truth.x", "start": 1, "stop": 2, "kind": "spike"},
-     "kind = 'spike' is not one of nan, stuck, offset"),
-    ({"signal": "truth.x", "start": 1, "stop": 2, "kind": "offset"}, "needs value"),
-    ({"signal": "truth.x", "start": 1, "kind": "nan"}, "faults[1] lacks stop"),
-    ({"signal": "truth.x", "start": 1, "stop": 2, "kind": "nan", "when": 1}, "unknown key"),
-    ({"signal": "truth.x", "start": "1", "stop": 2, "kind": "nan"}, "start = '1' must be"),
+    ('signal = "truth"\nstart = 1\nstop = 2\nkind = "nan"',
+     'faults (item 2).signal must be the "instance.output"'),
+    ('signal = "truth.x"\nstart = 3\nstop = 2\nkind = "nan"',
+     "faults (item 2): stop = 2 s must be after start = 3 s"),
+    ('signal = "truth.x"\nstart = 1\nstop = 2\nkind = "spike"',
+     "faults (item 2).kind must be one of \"nan\", \"stuck\", \"offset\", not a string 'spike'"),
+    ('signal = "truth.x"\nstart = 1\nstop = 2\nkind = "offset"',
+     'faults (item 2): kind = "offset" needs value'),
+    ('signal = "truth.x"\nstart = 1\nkind = "nan"', "faults (item 2) needs stop"),
+    ('signal = "truth.x"\nstart = 1\nstop = 2\nkind = "nan"\nwhen = 1',
+     "unknown key 'when' in [faults (item 2)]"),
+    ('signal = "truth.x"\nstart = "1"\nstop = 2\nkind = "nan"',
+     "faults (item 2).start must be the fault's start in seconds, >= 0, not a string '1'"),
+    ('signal = "nobody.x"\nstart = 1\nstop = 2\nkind = "nan"',
+     "faults (item 2).signal 'nobody.x' names instance 'nobody'"),
 ])
-def test_a_bad_fault_entry_is_refused_naming_it(entry, words):
-    with pytest.raises(FaultError, match=words.replace("[", r"\[").replace("]", r"\]")):
-        parse_faults([{"signal": "orbit.B_N", "start": 0, "stop": 1, "kind": "nan"}, entry]
-                     if "[1]" not in words else [entry])
+def test_a_bad_fault_entry_is_refused_at_load_naming_it(tmp_path, entry, words):
+    """The [[faults]] tables go through the scenario's validation (cosim.runtime.validate)."""
+    path = _scenario(tmp_path, '\n[[faults]]\nsignal = "orbit.B_N"\nstart = 0\nstop = 1\n'
+                     'kind = "nan"\n[[faults]]\n' + entry + "\n")
+    with pytest.raises(ScenarioError) as info:
+        load(path)
+    assert words in str(info.value), str(info.value)
 
 
 def test_the_master_applies_each_kind_to_what_the_readers_receive(tmp_path):
@@ -115,8 +124,10 @@ value = 0.01
 def test_a_fault_on_an_unknown_output_is_refused_and_one_nobody_reads_is_noted(tmp_path):
     sc = load(_scenario(tmp_path, '\n[[faults]]\nsignal = "truth.omega"\nstart = 1.0\nstop = 2.0'
                                   '\nkind = "nan"\n'))
-    with pytest.raises(FaultError, match="instance 'truth' has no output 'omega'"):
+    with pytest.raises(ScenarioError, match="faults \\(item 1\\).signal = 'truth.omega': instance "
+                       "'truth' has no output 'omega'"):
         run(sc, tmp_path / "a.mcap", say=lambda line: None)
+    assert not (tmp_path / "a.mcap").exists()
     sc = load(_scenario(tmp_path, '\n[[faults]]\nsignal = "truth.q_BN"\nstart = 1.0\nstop = 2.0'
                                   '\nkind = "nan"\n'))
     notes = []
@@ -125,13 +136,12 @@ def test_a_fault_on_an_unknown_output_is_refused_and_one_nobody_reads_is_noted(t
 
 
 def test_step_size_is_checked_and_replaces_the_scenarios(tmp_path):
-    sc = load(_scenario(tmp_path))
-    with pytest.raises(ScenarioError, match="not a whole number of steps"):
-        set_step_size(sc, 0.7)
-    with pytest.raises(ScenarioError, match="finite number > 0"):
-        set_step_size(sc, 0.0)
-    set_step_size(sc, 0.5)
-    assert sc.steps == 24
+    with pytest.raises(ScenarioError, match="--step-size 0.7: stop time 12 s is not a whole number "
+                       "of steps of 0.7 s"):
+        load(_scenario(tmp_path), step_size=0.7)
+    with pytest.raises(ScenarioError, match="--step-size 0.0: step_size must be"):
+        load(_scenario(tmp_path), step_size=0.0)
+    assert load(_scenario(tmp_path), step_size=0.5).steps == 24
 
 
 def test_the_cli_runs_at_another_step_size_and_refuses_a_bad_one_with_exit_2(tmp_path):

@@ -196,13 +196,9 @@ def test_ekf_nees_within_its_95_percent_bounds_over_12_seeds(correction, tmp_pat
 def _mean_error(correction, seed, stop_time=1000.0, step=None, faults=None, extra=()):
     from cosim.analysis import evaluate
     from cosim.analysis.tables import _run, attitude_scenario, table5_case_overrides
-    from cosim.runtime.faults import parse_faults
-    from cosim.runtime.scenario import set_step_size
-    sc = attitude_scenario(correction, seed=seed, stop_time=stop_time)
-    if step is not None:
-        set_step_size(sc, step)
+    sc = attitude_scenario(correction, seed=seed, stop_time=stop_time, step_size=step)
     if faults:
-        sc.faults = parse_faults(faults)
+        sc.faults = faults                  # [[faults]] tables, as a scenario file gives them
     case = ("tam_css", correction, "ekf", "photodiodes")
     log = _run(sc.name, seed, table5_case_overrides(case) + list(extra), scenario=sc)
     return evaluate.attitude_errors(log, until=stop_time)["series_deg"]

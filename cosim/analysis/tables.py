@@ -22,14 +22,14 @@ CORRECTIONS = {
 }
 
 
-def attitude_scenario(correction, seed=None, stop_time=None):
+def attitude_scenario(correction, seed=None, stop_time=None, step_size=None):
     """The paper's attitude scenario with the CSS albedo ``correction`` (a key of CORRECTIONS):
     'model4' and 'ar' are the built-in scenarios; 'none' and 'exact' are paper-attitude-model4
     with the filter's albedo inputs left unconnected or fed from the CSS's true albedo."""
     if correction not in CORRECTIONS:
         raise ValueError(f"correction={correction!r}: choose one of {', '.join(CORRECTIONS)}")
     name, source = CORRECTIONS[correction]
-    sc = load(name, seed=seed, stop_time=stop_time)
+    sc = load(name, seed=seed, stop_time=stop_time, step_size=step_size)
     if correction in ("model4", "ar"):
         return sc
     kept = [c for c in sc.connections if "model4" not in (c.source, c.target)]

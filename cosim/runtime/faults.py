@@ -22,11 +22,10 @@ before the window (the first in the window if it starts at 0), ``offset`` adds `
 import math
 from dataclasses import dataclass
 
-KINDS = ("nan", "stuck", "offset")
-
 
 class FaultError(ValueError):
-    """A fault table is wrong; the message names the entry, its key and what to do."""
+    """A fault names an output the wiring does not have (the validation layer,
+    :mod:`cosim.runtime.validate`, refuses that first: a scenario that passed it never sees this)."""
 
 
 @dataclass
@@ -45,48 +44,16 @@ class Fault:
                 "value": self.value}
 
 
-def parse_faults(table, where="scenario"):
-    """The ``faults`` array of a scenario (a list of tables) as [Fault], checked; a FaultError
-    names the entry ``faults[i]`` and its key."""
-    if not isinstance(table, list):
-        raise FaultError(f"{where}: faults must be an array of tables ([[faults]] ...), got "
-                         f"{type(table).__name__}")
+def parse_faults(tables):
+    """[Fault] of a scenario's ``faults`` array, tables that :func:`cosim.runtime.validate.
+    check_data` has checked (keys, types, 0 <= start < stop, kind, an offset's value)."""
     out = []
-    for i, entry in enumerate(table, start=1):
-        name = f"{where}: faults[{i}]"
-        if not isinstance(entry, dict):
-            raise FaultError(f"{name} must be a table with signal, start, stop, kind")
-        unknown = set(entry) - {"signal", "start", "stop", "kind", "value"}
-        if unknown:
-            raise FaultError(f"{name} has unknown key(s) {sorted(unknown)}; known: signal, "
-                             "start, stop, kind, value")
-        for key in ("signal", "start", "stop", "kind"):
-            if key not in entry:
-                raise FaultError(f"{name} lacks {key}")
-        signal = entry["signal"]
-        if not isinstance(signal, str) or signal.count(".") < 1 or not all(
-                signal.split(".", 1)):
-            raise FaultError(f"{name}: signal = {signal!r} must read 'INSTANCE.OUTPUT'")
-        start, stop = _number(name, "start", entry["start"]), _number(name, "stop", entry["stop"])
-        if not (0.0 <= start < stop):
-            raise FaultError(f"{name} ({signal}): start = {start:g} s and stop = {stop:g} s must "
-                             "satisfy 0 <= start < stop")
-        kind = entry["kind"]
-        if kind not in KINDS:
-            raise FaultError(f"{name} ({signal}): kind = {kind!r} is not one of "
-                             f"{', '.join(KINDS)}")
-        if kind == "offset" and "value" not in entry:
-            raise FaultError(f"{name} ({signal}): kind = 'offset' needs value = the offset to add")
-        value = _number(name, "value", entry.get("value", 0.0))
+    for entry in tables:
+        signal = entry["signal"].strip()
         instance, output = signal.split(".", 1)
-        out.append(Fault(signal, instance, output, start, stop, kind, value))
+        out.append(Fault(signal, instance, output, float(entry["start"]), float(entry["stop"]),
+                         entry["kind"], float(entry.get("value", 0.0))))
     return out
-
-
-def _number(name, key, value):
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise FaultError(f"{name}: {key} = {value!r} must be a finite number")
-    return float(value)
 
 
 class FaultPlan:

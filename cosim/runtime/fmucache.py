@@ -2,7 +2,9 @@
 
 The cache key is a SHA-256 over the ``fmus`` package's files, ``cosim/runtime/build.py``, the FMI
 version and its builder's version (pythonfmu or pythonfmu3, :func:`cosim.runtime.build.source_digest`),
-the constellation text and the albedo map's content. The cache lives in ``$ALBEDO_COSIM_FMU_CACHE``, else
+the compiled loader and the Python environment an FMU records for hosts without Python
+(:func:`cosim.runtime.hostless.loader_digest`: an FMU built in one environment is not reused in
+another), the constellation text and the albedo map's content. The cache lives in ``$ALBEDO_COSIM_FMU_CACHE``, else
 ``$XDG_CACHE_HOME/albedo-cosim/fmus`` (default ``~/.cache/albedo-cosim/fmus``).
 """
 
@@ -23,11 +25,36 @@ def cache_root():
     return Path(base) / "albedo-cosim" / "fmus"
 
 
+_KEYS = {}
+
+
+def _stamp(path):
+    """(mtime, size) of an existing file, else the name itself (a bundled or catalogue name)."""
+    try:
+        st = os.stat(path)
+        return (st.st_mtime_ns, st.st_size)
+    except (OSError, TypeError, ValueError):
+        return path
+
+
 def _key(constellation, albedo_map, fmi_version=2):
+    """The cache key, computed once per process for the same options and input files (hashing the
+    sources took about 16 ms, for every instance of every run)."""
+    memo = (constellation, albedo_map, fmi_version, _stamp(constellation), _stamp(albedo_map),
+            os.environ.get("ALBEDO_COSIM_DATA"))
+    if memo not in _KEYS:
+        _KEYS[memo] = _compute_key(constellation, albedo_map, fmi_version)
+    return _KEYS[memo]
+
+
+def _compute_key(constellation, albedo_map, fmi_version=2):
     from fmus.css_albedo.constellation import Constellation
     from fmus.css_albedo.data import resolve
 
+    from .hostless import loader_digest
+
     digest = hashlib.sha256(source_digest(fmi_version).encode())  # sources, build.py, builder
+    digest.update(loader_digest(fmi_version))
     source = Constellation.from_toml(constellation) if constellation else Constellation.default()
     digest.update(source.to_toml().encode())
     if albedo_map:

@@ -12,6 +12,7 @@ carrying the instance, the time and the FMU's own log lines; instances are freed
 """
 
 import math
+import os
 import platform
 import signal
 import sys
@@ -24,8 +25,11 @@ from fmus.common.utc import UtcEpoch
 
 from .fmi import FmuError, open_instance
 from .mcaplog import McapLog, quaternion_of
-from .faults import FaultPlan
+from .faults import FaultPlan, parse_faults
+from .outputs import OutputFile
 from .scenario import ScenarioError, suggest
+from .stopping import NAMES, stop_flag
+from .validate import albedo_map, check_parameter, preflight
 
 
 class RunError(RuntimeError):
@@ -37,11 +41,13 @@ class RunError(RuntimeError):
 
 
 class Interrupted(KeyboardInterrupt):
-    """Ctrl-C during a run; ``summary`` tells how far it got (the log is finished cleanly)."""
+    """A run stopped by SIGINT (Ctrl-C), SIGTERM or SIGHUP; ``summary`` tells how far it got (the
+    log is finished cleanly; None if it stopped before stepping) and ``signum`` which signal."""
 
-    def __init__(self, summary):
+    def __init__(self, summary, signum=signal.SIGINT):
         super().__init__("interrupted")
         self.summary = summary
+        self.signum = signum
 
 
 @dataclass
@@ -68,9 +74,10 @@ def package_versions():
     return out
 
 
-def resolve_fmu(scenario, spec, fmi_version=2):
+def resolve_fmu(scenario, spec, fmi_version=2, albedo_map=None):
     """Path of the FMU an instance names: a project model (built or reused, as an FMI
-    ``fmi_version`` FMU) or a file (whichever FMI version it is)."""
+    ``fmi_version`` FMU, with the scenario's ``[build]`` options; ``albedo_map`` bundles that map
+    instead of the scenario's) or a file (whichever FMI version it is)."""
     from .fmucache import is_project_fmu, project_fmu
 
     if is_project_fmu(spec):
@@ -78,14 +85,16 @@ def resolve_fmu(scenario, spec, fmi_version=2):
         constellation = build.get("constellation") or None
         if constellation and constellation.endswith(".toml") and not Path(constellation).is_absolute():
             constellation = str((scenario.path.parent / constellation).resolve())
-        return project_fmu(spec, constellation, build.get("albedo_map") or None, fmi_version)
+        return project_fmu(spec, constellation, albedo_map or build.get("albedo_map") or None,
+                           fmi_version)
     path = Path(spec)
     if not path.is_absolute():
         here = scenario.path.parent / path
         path = here if here.exists() else Path.cwd() / path
     if not path.is_file():
         from .build import SLAVES
-        raise ScenarioError(f"FMU {spec!r} is neither a project FMU{suggest(spec, SLAVES)} "
+        raise ScenarioError(f"{scenario.source or scenario.path}: FMU {spec!r} is neither a "
+                            f"project FMU{suggest(spec, SLAVES)} "
                             f"({', '.join(SLAVES)}) nor a file")
     return path
 
@@ -193,19 +202,35 @@ class Master:
                 and "seed" not in spec.parameters:
             values["seed"] = sc.instance_seed(name)
         for param, value in {**sc.shared_for(name), **spec.parameters}.items():
-            for scalar, item in _expand(param, value, fmu.variables).items():
-                var = fmu.variables.get(scalar)
-                if var is None:
-                    settable = [v.name for v in fmu.variables.values()
-                                if v.causality in ("parameter", "input")]
-                    raise ScenarioError(f"{name}.{scalar}: instance {name!r} "
-                                        f"({fmu.model_description.modelName}) has no such "
-                                        f"variable{suggest(scalar, settable)}")
-                if var.causality not in ("parameter", "input"):
-                    raise ScenarioError(f"{name}.{scalar} is an {var.causality} and cannot be set")
-                values[scalar] = check_value(name, var, item)
-        self._albedo_map_fallback(name, fmu, values)
+            try:
+                values.update(self._parameter(name, fmu, param, value))
+            except ScenarioError as exc:
+                raise ScenarioError(f"{sc.origin(name, param)}: {exc}") from None
+        albedo_map(self, name, fmu, values)
         return values
+
+    @staticmethod
+    def _parameter(name, fmu, param, value):
+        """{scalar variable: value} of one parameter, checked against the FMU's variables: name,
+        causality, type, size, and any declared range or allowed values."""
+        out = {}
+        if isinstance(value, list) and _shape(param, fmu.variables) is None \
+                and param in fmu.variables:
+            var = fmu.variables[param]
+            raise ScenarioError(f"{name}.{param} is a scalar {var.type}; {value!r} is an array")
+        for scalar, item in _expand(param, value, fmu.variables).items():
+            var = fmu.variables.get(scalar)
+            if var is None:
+                settable = sorted({v.name.split("[")[0] for v in fmu.variables.values()
+                                   if v.causality in ("parameter", "input")})
+                raise ScenarioError(f"{name}.{scalar}: instance {name!r} "
+                                    f"({fmu.model_description.modelName}) has no such "
+                                    f"variable{suggest(scalar.split('[')[0], settable)}")
+            if var.causality not in ("parameter", "input"):
+                raise ScenarioError(f"{name}.{scalar} is an {var.causality} and cannot be set")
+            out[scalar] = check_value(name, var, item)
+            check_parameter(f"{name}.{scalar}", var, item)
+        return out
 
     def _shared_check(self, params):
         """{shared name: {"instance.param": value}}, and a note where the targets disagree (a
@@ -219,25 +244,6 @@ class Master:
                     f"{t} = {v!r}" for t, v in applied.items()) + f" (shared value "
                     f"{spec['value']!r}); the instances do not assume the same value")
         return out
-
-    def _albedo_map_fallback(self, name, fmu, values):
-        from fmus.css_albedo.data import DataError, resolve
-
-        given = values.get("albedo_map_file")
-        if not given:
-            return
-        try:
-            resolve(given)
-        except DataError as exc:
-            # the embedded map stands in only for the scenario's own map, never for a file the
-            # user named with --set
-            if not self.scenario.allow_embedded_map or \
-                    (name, "albedo_map_file") in self.scenario.overridden:
-                raise ScenarioError(f"{name}.albedo_map_file: {exc}") from None
-            values["albedo_map_file"] = ""
-            self.note(f"{name}: albedo map {given} is not at hand; this scenario allows the "
-                      "embedded map, which is used instead (run 'albedo-cosim data fetch "
-                      f"{given}' or set ALBEDO_COSIM_DATA for the real one)")
 
     def _connections(self):
         """[(source, [source vars], target, [target vars], text)] with vectors expanded."""
@@ -307,38 +313,36 @@ class Master:
 
     # --- the run -----------------------------------------------------------------------------------
     def run(self):
-        """Run the scenario; Ctrl-C (SIGINT) stops it between two steps, the log finished."""
-        stop = {"asked": False}
-
-        def on_sigint(signum, frame):
+        """Run the scenario; SIGINT (Ctrl-C), SIGTERM or SIGHUP stops it between two steps, the
+        log finished with its end record."""
+        with stop_flag() as stop:
             # only a flag: a KeyboardInterrupt raised inside an FMU's Python code would become
             # an FMI fatal error and kill that instance
-            stop["asked"] = True
-
-        try:
-            previous = signal.signal(signal.SIGINT, on_sigint)
-        except ValueError:                      # not the main thread: no handler
-            previous = None
-        try:
             return self._run(stop)
-        finally:
-            if previous is not None:
-                signal.signal(signal.SIGINT, previous)
+
+    def _output(self):
+        """The OutputFile of the log (from a path: a new file, an existing one refused)."""
+        if self.log_path is None or isinstance(self.log_path, OutputFile):
+            return self.log_path
+        return OutputFile(self.log_path, option=None)
 
     def _run(self, stop):
         sc = self.scenario
         h = sc.step_size
         h_ns = int(round(h * 1e9))
-        if abs(h_ns - h * 1e9) > 1e-3:
+        if h_ns < 1 or abs(h_ns - h * 1e9) > 1e-3:
             raise ScenarioError(f"step_size {h} s is not a whole number of nanoseconds")
         t0_ns = UtcEpoch.parse(sc.epoch_utc, "epoch_utc").unix_ns()
         steps = sc.steps
+        output = self._output()
         log = summary = end = None          # end: (status, reason) of a run that stopped early
         started = time.perf_counter()
+        for line in getattr(sc, "notes", ()):
+            self.note(line)
         try:
             paths, params, wiring = self._set_up()
-            if self.log_path is not None:
-                log = McapLog(self.log_path)
+            if output is not None:
+                log = McapLog(os.dup(output.open()))
                 record = self._log_layout(log, wiring, t0_ns, h_ns)
                 log.metadata("albedo-cosim", self._metadata(paths, params, wiring))
             else:
@@ -348,6 +352,8 @@ class Master:
                 record(0, wiring["values"])
             summary = RunSummary(str(self.log_path), 0, steps, wiring["order"], wiring["delayed"],
                                  self.notes)
+            if stop["asked"]:                   # a signal during the set-up: the log holds t = 0
+                raise KeyboardInterrupt
             self._step_all(wiring, record, summary, stop)
             return summary
         except FmuError as exc:
@@ -357,21 +363,36 @@ class Master:
                 log.metadata("albedo-cosim-failure", {"instance": exc.instance, "call": exc.call,
                                                       "time_s": repr(exc.time), "step": str(done),
                                                       "fmu_log": exc.log[-50:]})
+            kept = "kept" if summary is not None else "not written"
             raise RunError(f"{exc} (after {done} of {steps} steps; the log up to t = "
-                           f"{done * h:g} s is kept)", exc.instance, exc.time, done, exc.log) from None
-        except KeyboardInterrupt:
+                           f"{done * h:g} s is {kept})", exc.instance, exc.time,
+                           done if summary is not None else None, exc.log) from None
+        except KeyboardInterrupt as exc:
             if summary is not None:
                 summary.interrupted = True
-            end = ("interrupted", "Ctrl-C (SIGINT)")
-            raise Interrupted(summary) from None
+            signum = stop["signum"] or getattr(exc, "signum", signal.SIGINT)
+            end = ("interrupted", stop["asked"] or NAMES.get(signum, "Ctrl-C (SIGINT)"))
+            raise Interrupted(summary, signum) from None
         finally:
-            for n in reversed(list(self.instances)):
-                self.instances[n].close()
+            self.close()
             if log is not None:
                 self._log_end(log, summary, end, steps, h)
                 log.finish()
+            if output is not None:
+                self._settle(output, summary, end, steps)
             if summary is not None:
                 summary.seconds = time.perf_counter() - started
+
+    @staticmethod
+    def _settle(output, summary, end, steps):
+        """The log into place: complete at the target; a run that stepped and stopped early kept
+        (beside an old file, which stays); one that never stepped not written at all."""
+        if summary is None:
+            output.discard()
+        elif end is None and summary.steps == steps:
+            summary.path = str(output.commit())
+        else:
+            summary.path = str(output.set_aside(end[0] if end else "failed"))
 
     # --- the steps of a run ------------------------------------------------------------------------
     def _set_up(self):
@@ -380,9 +401,10 @@ class Master:
         sc = self.scenario
         paths = {name: resolve_fmu(sc, spec.fmu, self.fmi_version)
                  for name, spec in sc.instances.items()}
+        # every check against the model descriptions before any FMU is instantiated
+        params = preflight(self, paths)
         for name, path in paths.items():
             self.instances[name] = self.instance_factory(path, name, logging_on=True)
-        params = {name: self._parameters(name, fmu) for name, fmu in self.instances.items()}
         self.shared = self._shared_check(params)
         connections = self._connections()
         order, delayed = self._order(connections)
@@ -399,10 +421,11 @@ class Master:
         for src, src_vars, dst, dst_vars, _ in connections:
             feeds[dst].append((src, [index[src][v] for v in src_vars]))
             inputs[dst].extend(dst_vars)
-        plan = FaultPlan(sc.faults, outputs, feeds, order, sc.step_size,
-                         self.stepping == "jacobi") if sc.faults else None
-        for signal in plan.unread() if plan else ():
-            self.note(f"fault on {signal}: no input reads this output; the fault changes nothing")
+        # the [[faults]] tables (checked by the validation layer at load) placed on the wiring
+        plan = FaultPlan(parse_faults(sc.faults), outputs, feeds, order,
+                         sc.step_size, self.stepping == "jacobi") if sc.faults else None
+        for faulted in plan.unread() if plan else ():
+            self.note(f"fault on {faulted}: no input reads this output; the fault changes nothing")
         wiring = {"order": order, "delayed": delayed, "outputs": outputs, "index": index,
                   "feeds": feeds, "values": {}, "faults": plan,
                   "readers": {n: self.instances[n].reader(outputs[n]) for n in order},
@@ -476,7 +499,7 @@ class Master:
                 "fmi_versions": {n: self.instances[n].model_description.fmiVersion for n in order},
                 "versions": package_versions(), "order": order, "delayed": wiring["delayed"],
                 "faults": [{**f.describe(), "readers": wiring["faults"].readers[f.signal]}
-                           for f in sc.faults],
+                           for f in wiring["faults"].faults] if wiring["faults"] else [],
                 "notes": list(self.notes)}
 
     def _initialise(self, params, wiring):
@@ -498,27 +521,12 @@ class Master:
 
     def _step_all(self, wiring, record, summary, stop):
         """The stepping loop: at step k every instance advances from k h to (k + 1) h."""
-        sc = self.scenario
-        h, steps = sc.step_size, sc.steps
-        order, values = wiring["order"], wiring["values"]
-        readers, writers, gather = wiring["readers"], wiring["writers"], self._gather
+        steps = self.scenario.steps
+        values, advance = wiring["values"], self.advance
         report_every = max(1, steps // 200)
-        jacobi = self.stepping == "jacobi"
         loop_start = time.perf_counter()
         for k in range(steps):
-            t = k * h
-            if jacobi:
-                for n in writers:
-                    writers[n](gather(wiring, n, k))
-            for n in order:
-                if n in writers and not jacobi:
-                    writers[n](gather(wiring, n, k))
-                self.instances[n].step(t, h)
-                if not jacobi:
-                    values[n] = readers[n]()[:]
-            if jacobi:
-                for n in order:
-                    values[n] = readers[n]()[:]
+            advance(wiring, k)
             if record:
                 record(k + 1, values)
             summary.steps = k + 1
@@ -527,6 +535,47 @@ class Master:
             if stop["asked"]:
                 raise KeyboardInterrupt
         summary.loop_seconds = time.perf_counter() - loop_start
+
+    def advance(self, wiring, k):
+        """Communication step ``k``: every instance advances from t = k h to (k + 1) h, each
+        with its inputs from its sources' outputs at that moment (Gauss-Seidel) or at the start of
+        the step (Jacobi); ``wiring["values"]`` then holds every instance's outputs at (k + 1) h."""
+        h = self.scenario.step_size
+        t = k * h
+        order, values = wiring["order"], wiring["values"]
+        readers, writers, gather = wiring["readers"], wiring["writers"], self._gather
+        instances = self.instances
+        if self.stepping == "jacobi":
+            for n in writers:
+                writers[n](gather(wiring, n, k))
+            for n in order:
+                instances[n].step(t, h)
+            for n in order:
+                values[n] = readers[n]()[:]
+            return
+        for n in order:
+            if n in writers:
+                writers[n](gather(wiring, n, k))
+            instances[n].step(t, h)
+            values[n] = readers[n]()[:]
+
+    # --- a host that steps the system itself (the system FMU) --------------------------------------
+    def start(self):
+        """Instantiate, wire and initialise every instance, without a log, for a host that steps
+        the system itself with :meth:`advance` (the system FMU, :mod:`cosim.runtime.system_slave`);
+        returns the wiring. :meth:`close` frees the instances."""
+        try:
+            _, params, wiring = self._set_up()
+            self._initialise(params, wiring)
+        except BaseException:
+            self.close()
+            raise
+        return wiring
+
+    def close(self):
+        """Free every instance (last first). Idempotent."""
+        for n in reversed(list(self.instances)):
+            self.instances[n].close()
 
     @staticmethod
     def _log_end(log, summary, end, steps, h):
@@ -540,10 +589,22 @@ class Master:
                                           "end_time_s": repr(done * h)})
 
 
+def check(scenario, fmi_version=2):
+    """Every check a run of ``scenario`` makes before it instantiates an FMU (the project's FMUs
+    are built if they are not cached), without running it; returns the master's notes. Raises
+    ScenarioError naming what is wrong."""
+    notes = []
+    master = Master(scenario, None, say=notes.append, fmi_version=fmi_version)
+    paths = {name: resolve_fmu(scenario, spec.fmu, fmi_version)
+             for name, spec in scenario.instances.items()}
+    preflight(master, paths)
+    return notes
+
+
 def run(scenario, out=None, progress=None, say=None, stepping="gauss-seidel", fmi_version=2):
     """Run a loaded scenario, logging to ``out`` (an .mcap path, or None); returns RunSummary.
     ``fmi_version``: the project FMUs as FMI 2.0 (default) or FMI 3.0 FMUs."""
     return Master(scenario, out, progress, say, stepping=stepping, fmi_version=fmi_version).run()
 
 
-__all__ = ["Master", "RunError", "RunSummary", "Interrupted", "run"]
+__all__ = ["Master", "RunError", "RunSummary", "Interrupted", "check", "run"]

@@ -47,6 +47,19 @@ DEFAULTS = dict(method="auto", sensors="tam_css", gyro_noise_std=1e-4, bias_rw_s
                 albedo_var_scale=0.535)
 
 
+def check_parameters(parameters, albedo_in_model):
+    """Refuse (ConfigError naming the parameters) a set of the core's parameters (a dict, the
+    keys of DEFAULTS; the missing ones take their default) that cannot be built, with the albedo
+    in the measurement model or not. The scenario's validation layer calls it before any FMU is
+    instantiated; the core again when it is built."""
+    p = {**DEFAULTS, **{k: v for k, v in parameters.items() if k in DEFAULTS}}
+    numbers = {k: v for k, v in p.items() if k not in (
+        "method", "sensors", "css_measurement", "seed", "albedo_iterations", "calibrate",
+        "albedo_var_scale")}
+    check(p["method"], p["sensors"], p["css_measurement"], bool(albedo_in_model), p["seed"],
+          p["albedo_iterations"], p["calibrate"], **numbers)
+
+
 class AttitudeFilterCore(Stateful):
     """One attitude estimator: ``AttitudeFilterCore(constellation, onboard=None, **parameters)``.
 
@@ -85,11 +98,7 @@ class AttitudeFilterCore(Stateful):
         if unknown:
             raise TypeError(f"unknown parameter(s) {sorted(unknown)}")
         p = {**DEFAULTS, **parameters}
-        numbers = {k: v for k, v in p.items() if k not in (
-            "method", "sensors", "css_measurement", "seed", "albedo_iterations", "calibrate",
-            "albedo_var_scale")}
-        check(p["method"], p["sensors"], p["css_measurement"], onboard is not None, p["seed"],
-              p["albedo_iterations"], p["calibrate"], **numbers)
+        check_parameters(p, onboard is not None)
         self.method = resolve_method(p["method"], onboard is not None)
         self.sensors, self.css_measurement = p["sensors"], p["css_measurement"]
         self.constellation, self.onboard = constellation, onboard

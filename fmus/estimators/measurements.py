@@ -17,7 +17,6 @@ import math
 import numpy as np
 
 from ..common.attitude import mrp_rotate
-from ..css_albedo.constellation import in_field_of_view
 from .css_model import vector_and_jacobian
 from .readings import clipped_gaussian
 from .rotation import cross_rows
