@@ -1,0 +1,168 @@
+"""The paper-level numbers of issues 22 and 23 ("What it must show"), each beside its baseline:
+long runs that do not belong in the test suite (run them under the shared lock).
+
+    ALBEDO_COSIM_DATA=../shared/data python benchmarks/estimator_targets.py table5 --seeds 1,2,3
+    ... dropout --seeds 1,2,3          # a 2-s gyro dropout (fault nan at 30-32 s) against none
+    ... step --seeds 1,2,3             # --step-size 0.5 against 1.0 (model4, ar)
+    ... miscal --seeds 1,2,3           # paper-attitude-miscal, calibrate none / bias / full
+    ... ar-miscal --seeds 1,2,3        # the AR albedo estimate on the same photodiodes
+    ... nees --seeds 1,...,12          # the full state's NEES of calibrate = full
+
+Each prints one line per row (means over the seeds, per seed in brackets). ``--stop-time``
+shortens the miscalibrated runs (default: the scenario's 18000 s; the window is the last third).
+"""
+
+import argparse
+import time
+
+import numpy as np
+from scipy.stats import chi2
+
+from cosim.analysis import evaluate
+from cosim.analysis.tables import (_run, attitude_scenario, ar_miscal_table, miscal_scenario,
+                                   miscal_table, table5, table5_case_overrides)
+
+#: the Table 5 rows the issues name, with their baselines
+TABLE5 = [("tam", "none", "ekf", "photodiodes"),
+          ("tam_css", "none", "ekf", "photodiodes"),
+          ("tam_css", "exact", "ekf", "photodiodes"),
+          ("tam_css", "model4", "ekf", "photodiodes"),
+          ("tam_css", "ar", "ekf", "photodiodes"),
+          ("tam_css", "model4", "svd", "photodiodes"),
+          ("tam_css", "ar", "svd", "photodiodes"),
+          ("css", "model4", "ekf", "photodiodes"),
+          ("css", "ar", "ekf", "photodiodes"),
+          ("css", "model4", "mekf", "photodiodes"),
+          ("css", "model4", "ekf", "photodiodes+albedo"),
+          ("css", "model4", "mekf", "photodiodes+albedo")]
+
+
+def _fmt(values, digits=3):
+    return ", ".join(f"{v:.{digits}f}" for v in values)
+
+
+def cmd_table5(seeds, args):
+    rows = table5(seeds, cases=TABLE5)
+    print(f"Table 5, seeds {list(seeds)}, mean error over the first 1000 s [deg]; after 100 s: "
+          "fraction inside the published 3 sigma, mean 3 sigma / mean error")
+    for case, row in rows.items():
+        print(f"{'-'.join(case):42s} {row['mean_deg']:.3f} ({_fmt(row['per_seed'])})  sun line "
+              f"{row['sun_line_mean_deg']:.3f}  inside 3s ({_fmt(row['inside_3sigma'], 3)})  "
+              f"3s/err ({_fmt(row['sigma_ratio'], 2)})")
+
+
+def _series(correction, seed, stop_time, step=None, faults=None, extra=()):
+    sc = attitude_scenario(correction, seed=seed, stop_time=stop_time, step_size=step)
+    if faults:
+        sc.faults = faults
+    case = ("tam_css", correction, "ekf", "photodiodes")
+    log = _run(sc.name, seed, table5_case_overrides(case) + list(extra), scenario=sc)
+    series = evaluate.attitude_errors(log, until=stop_time)["series_deg"]
+    return log.instance("truth")["time"][:series.size], series
+
+
+def cmd_dropout(seeds, args):
+    fault = [{"signal": "truth.omega_meas_B", "start": 30.0, "stop": 32.0, "kind": "nan"}]
+    ratios = []
+    for seed in seeds:
+        t, plain = _series("model4", seed, 120.0)
+        _, cut = _series("model4", seed, 120.0, faults=fault)
+        window = (t > 33.0 - 1e-9) & (t <= 120.0 + 1e-9)
+        ratios.append(cut[window].mean() / plain[window].mean())
+        print(f"seed {seed}: mean error 33-120 s {cut[window].mean():.3f} deg with the dropout, "
+              f"{plain[window].mean():.3f} without: {ratios[-1]:.3f} x; at 32-34 s "
+              f"{_fmt(cut[(t > 31.5) & (t < 34.5)], 2)} deg")
+    print(f"dropout / none over 33-120 s: {_fmt(ratios)} (target <= 1.3)")
+
+
+def cmd_step(seeds, args):
+    r2 = 2 ** 0.5
+    density = [f"shared.css_noise_std={0.02 * r2}", f"truth.tam_noise_std={300e-9 * r2}",
+               f"filter.tam_noise_std={300e-9 * r2}", f"truth.gyro_noise_std={1e-4 * r2}",
+               f"filter.gyro_noise_std={1e-4 * r2}"]
+    for correction in ("model4", "ar"):
+        one, half, same = [], [], []
+        for seed in seeds:
+            one.append(_series(correction, seed, 1000.0)[1].mean())
+            half.append(_series(correction, seed, 1000.0, step=0.5)[1].mean())
+            same.append(_series(correction, seed, 1000.0, step=0.5, extra=density)[1].mean())
+        print(f"paper-attitude-{correction}, TAM+CSS EKF, first 1000 s [deg]: 1 s {np.mean(one):.3f}"
+              f" ({_fmt(one)}); 0.5 s {np.mean(half):.3f} ({_fmt(half)}) = "
+              f"{np.mean(half) / np.mean(one):.3f} x; 0.5 s with the same noise density (sensor "
+              f"noise per sample x sqrt 2) {np.mean(same):.3f} ({_fmt(same)}) = "
+              f"{np.mean(same) / np.mean(one):.3f} x")
+
+
+def _window(stop):
+    return (stop * 2.0 / 3.0, stop)
+
+
+def cmd_miscal(seeds, args):
+    stop = args.stop_time or 18000.0
+    table = miscal_table(seeds, window=_window(stop), stop_time=stop)
+    perfect = table["perfect"]["mean_deg"]
+    print(f"TAM+CSS EKF, mean error over {_window(stop)} s [deg], seeds {list(seeds)}; "
+          "calibration RMS over the photodiodes at the end")
+    for row, v in table.items():
+        line = (f"{row:16s} {v['mean_deg']:.3f} ({_fmt(v['per_seed'])}) = "
+                f"{v['mean_deg'] / perfect:.2f} x perfect")
+        if "scale_rms" in v:
+            line += (f"; scale {100 * v['scale_rms']:.2f} % ({_fmt(100 * np.array(v['scale_rms_per_seed']), 2)})"
+                     f", bias {1e3 * v['bias_rms']:.2f} mA ({_fmt(1e3 * np.array(v['bias_rms_per_seed']), 2)})"
+                     f", normal {v['normal_rms_deg']:.2f} deg ({_fmt(v['normal_rms_deg_per_seed'], 2)})")
+        print(line, flush=True)
+
+
+def cmd_ar_miscal(seeds, args):
+    stop = args.stop_time or 18000.0
+    table = ar_miscal_table(seeds, window=_window(stop), stop_time=stop)
+    base = table["perfect"]["rms_A"]
+    print(f"paper-attitude-ar, RMS norm of the AR albedo vector error over {_window(stop)} s [A], "
+          f"seeds {list(seeds)}")
+    for row, v in table.items():
+        print(f"{row:14s} {v['rms_A']:.4f} ({_fmt(v['per_seed'], 4)}) = {v['rms_A'] / base:.2f} x "
+              f"perfect; filter {v['filter_deg']:.3f} deg")
+
+
+def cmd_nees(seeds, args):
+    from cosim.analysis.replay import nees_series
+    stop = args.stop_time or 18000.0
+    series = []
+    for seed in seeds:
+        sc = miscal_scenario("miscal", seed=seed, stop_time=stop, calibrate="full")
+        log = _run(f"{sc.name}-full", seed, [], scenario=sc)
+        t, nees = nees_series(log, every=args.every)
+        series.append(nees)
+        n = None
+        print(f"seed {seed}: mean NEES {nees[t > 100].mean():.1f}", flush=True)
+    series = np.array(series)
+    from cosim.analysis.replay import replay_filter
+    for _, core in replay_filter(log, every=10 ** 9):
+        n = core.state.P.shape[0]
+        break
+    runs = len(seeds)
+    lo, hi = chi2.ppf([0.025, 0.975], n * runs) / runs
+    late = series[:, t > 100.0].mean(axis=0)
+    inside = float(np.mean((late > lo) & (late < hi)))
+    print(f"full state ({n} states), {runs} seeds, {stop:g} s: NEES averaged over the seeds, mean "
+          f"over t > 100 s {late.mean():.1f}; 95 % bounds {lo:.1f} .. {hi:.1f}; inside at "
+          f"{100 * inside:.0f} % of the samples (every {args.every} steps)")
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("what", choices=("table5", "dropout", "step", "miscal", "ar-miscal",
+                                         "nees"))
+    parser.add_argument("--seeds", default="1,2,3")
+    parser.add_argument("--stop-time", type=float, default=None)
+    parser.add_argument("--every", type=int, default=60, help="nees: every this many steps")
+    args = parser.parse_args()
+    seeds = tuple(int(s) for s in args.seeds.split(","))
+    t0 = time.perf_counter()
+    {"table5": cmd_table5, "dropout": cmd_dropout, "step": cmd_step, "miscal": cmd_miscal,
+     "ar-miscal": cmd_ar_miscal, "nees": cmd_nees}[args.what](seeds, args)
+    print(f"({time.perf_counter() - t0:.0f} s)")
+
+
+if __name__ == "__main__":
+    main()
