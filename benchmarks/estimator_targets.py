@@ -99,7 +99,8 @@ def _window(stop):
 
 def cmd_miscal(seeds, args):
     stop = args.stop_time or 18000.0
-    table = miscal_table(seeds, window=_window(stop), stop_time=stop)
+    table = miscal_table(seeds, window=_window(stop), stop_time=stop,
+                         modes=tuple(args.modes.split(",")))
     perfect = table["perfect"]["mean_deg"]
     print(f"TAM+CSS EKF, mean error over {_window(stop)} s [deg], seeds {list(seeds)}; "
           "calibration RMS over the photodiodes at the end")
@@ -156,6 +157,7 @@ def main():
     parser.add_argument("--seeds", default="1,2,3")
     parser.add_argument("--stop-time", type=float, default=None)
     parser.add_argument("--every", type=int, default=60, help="nees: every this many steps")
+    parser.add_argument("--modes", default="none,bias,full", help="miscal: the calibrate modes")
     args = parser.parse_args()
     seeds = tuple(int(s) for s in args.seeds.split(","))
     t0 = time.perf_counter()

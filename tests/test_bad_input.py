@@ -495,8 +495,9 @@ def test_scenarios_lists_whole_first_sentences():
         else:
             current = [line]
             entries.append(current)
-    assert [e[0].split()[0] for e in entries][:4] == ["demo", "paper-albedo",
-                                                      "paper-attitude-ar", "paper-attitude-model4"]
+    assert [e[0].split()[0] for e in entries][:5] == ["demo", "paper-albedo", "paper-attitude-ar",
+                                                      "paper-attitude-miscal",
+                                                      "paper-attitude-model4"]
     from cosim.runtime.scenario import load
     for entry in entries:
         name, text = entry[0].split()[0], " ".join(" ".join(entry).split()[5:])

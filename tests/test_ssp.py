@@ -110,13 +110,22 @@ if host == "libcosim":
     observer = CosimObserver.create_last_value()
     execution.add_observer(observer)
     ok = execution.simulate_until(200 * 10**9)
-    values = []
+    values, nan = [], set()
+    slaves = {s.index: s.name.decode() if isinstance(s.name, bytes) else s.name
+              for s in execution.slave_infos()}
     for index in range(execution.num_slaves()):
-        refs = [v.reference for v in execution.slave_variables(index)
-                if v.causality == 2]                    # outputs
-        values += observer.last_real_values(index, refs)
-    print(json.dumps({"ok": bool(ok), "finite": all(math.isfinite(v) for v in values),
-                      "n": len(values)}))
+        outputs = [v for v in execution.slave_variables(index) if v.causality == 2]
+        got = observer.last_real_values(index, [v.reference for v in outputs])
+        values += got
+        for v, x in zip(outputs, got):
+            name = v.name.decode() if isinstance(v.name, bytes) else v.name
+            if not math.isfinite(x):
+                nan.add(slaves[index] + "." + name.split("[")[0])
+    # an ArAlbedoEstimator on the summed vector does not estimate the per-photodiode albedo: its
+    # I_albedo_est and I_albedo_var are NaN by declaration (docs/models.md)
+    vector = {n for n in nan if n.split(".")[1] in ("I_albedo_est", "I_albedo_var")}
+    print(json.dumps({"ok": bool(ok), "finite": not (nan - vector), "n": len(values),
+                      "nan": sorted(nan)}))
 else:
     from fmpy.ssp.simulation import simulate_ssp
     result = simulate_ssp(ssp, stop_time=200.0, step_size=1.0)
@@ -140,3 +149,7 @@ def test_every_builtin_scenario_runs_200_s_as_ssp_in_another_host(name, host, tm
     assert done.returncode == 0, (done.returncode, done.stderr[-3000:])
     result = json.loads(done.stdout.strip().splitlines()[-1])
     assert result["ok"] and result["finite"] and result["n"] > 0, result
+    vector_ars = {n for n, spec in load(name).instances.items()
+                  if spec.fmu == "ArAlbedoEstimator" and spec.parameters.get("measurement")
+                  == "vector"}
+    assert {n.split(".")[0] for n in result.get("nan", [])} <= vector_ars, result

@@ -49,13 +49,19 @@ def exported(tmp_path_factory):
 
 
 def run_values(log, names, row=-1):
-    """The logged values of ``instance.variable[i]`` names at message ``row``."""
+    """The logged values of ``instance.variable[i]`` (or ``[i,j]``, of a k x 3 matrix) names at
+    message ``row``."""
     out = []
     for name in names:
         instance, variable = name.split(".", 1)
         base, _, index = variable.partition("[")
         value = log.instance(instance)[base][row]
-        out.append(float(value[int(index[:-1]) - 1] if index else value))
+        if "," in index:                                  # a matrix element name[i,j]
+            i, j = (int(x) for x in index[:-1].split(","))
+            value = np.asarray(value).reshape(-1, 3)[i - 1, j - 1]
+        elif index:
+            value = value[int(index[:-1]) - 1]
+        out.append(float(value))
     return np.array(out)
 
 
@@ -75,7 +81,11 @@ def test_the_checker_runs_it_without_python_or_data_and_gets_the_runs_numbers(ex
     assert values.shape[0] == STOP + 1 and values[-1, 0] == STOP
     assert np.isfinite(values).all()
     names = header[1:]
-    assert len(names) == 174 and "filter.sigma_BN_est[1]" in names and "css.I[24]" in names
+    # 174 outputs before the calibration ones (css: scale_true, bias_true, normals_true_B; filter:
+    # css_scale_est, css_bias_est and their sigmas, css_normal_std, css_normals_est_B; ar:
+    # I_albedo_var): 174 + 24 * 8 + 72 * 2 = 510 (24 photodiodes; 72 elements of each normals matrix)
+    assert len(names) == 510 and "filter.sigma_BN_est[1]" in names and "css.I[24]" in names
+    assert "css.normals_true_B[24,3]" in names and "filter.css_normals_est_B[1,1]" in names
     for row in (1, STOP // 2, STOP):
         expected = run_values(log, names, row)
         worst = np.max(np.abs(values[row, 1:] - expected) / np.maximum(1.0, np.abs(expected)))

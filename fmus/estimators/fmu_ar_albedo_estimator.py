@@ -35,19 +35,26 @@ class ArAlbedoEstimator(CoreSlave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.constellation = bundled_constellation(self.resources)
+        self._add_params()
+        self._add_variables()
+
+    def _add_params(self):
         self.add_param("measurement", "photodiodes", description="photodiodes (an AR filter on "
                        "each photodiode's current, input I) or vector (on the three components "
-                       "of y_css_B, the paper's Eq. 25); mode model needs vector")
+                       "of y_css_B, the paper's Eq. 25); mode model needs vector",
+                       choices=("photodiodes", "vector"))
         self.add_param("mode", "ar", description="ar (the AR model, Fig. 16b) or model (a KF "
-                       "driven by the albedo_model_B input, Fig. 16a)")
+                       "driven by the albedo_model_B input, Fig. 16a)", choices=("ar", "model"))
         self.add_param("ar_order", 2, description="AR order p (see cosim.analysis.ar_order."
                        "aic_order)")
         self.add_param("rls_forgetting", 1.0, "1", "RLS forgetting factor per second in (0, 1] "
                        "(lam^step per step); 1 = Eq. 30-32")
         self.add_param("rls_input", "estimate", description="what stage 1 learns from: estimate "
-                       "(stage 2's filtered values) or measurement (z itself)")
+                       "(stage 2's filtered values) or measurement (z itself)",
+                       choices=("estimate", "measurement"))
         self.add_param("ar_frame", "inertial", description="frame the components are filtered "
-                       "in: inertial (N) or body (B, as the paper writes it)")
+                       "in: inertial (N) or body (B, as the paper writes it)",
+                       choices=("inertial", "body"))
         self.add_param("rls_gamma0", 0.1, "1", "initial RLS covariance (prior on phi = [1, 0 ..])")
         self.add_param("q", 1e-5, "A2/s", "process noise of each component, variance per second "
                        "(vector path)")
@@ -72,6 +79,8 @@ class ArAlbedoEstimator(CoreSlave):
                        "attitude_lag_steps communication steps")
         self.add_param("attitude_lag_steps", 0, description="age of the attitude input in "
                        "communication steps (1: a filter estimate fed back around the loop)")
+
+    def _add_variables(self):
         k = len(self.constellation)
         self.add_input("I", k, "A", "measured photodiode current (photodiode path)", axes=False)
         self.add_input("y_css_B", 3, "A", "measured CSS vector (Eq. 25), in B (vector path)")
