@@ -72,7 +72,9 @@ def instance_schema(model_description, groups):
         if len(variables) == 1 and not first.name.endswith("]"):
             props[key] = {"type": "number", "description": text}
         else:
-            base = text.rsplit(",", 1)[0] if "," in text else text
+            # the element's label off: ', x' or ', element 3' (FMI 2), ', element [2,3]' (FMI 3)
+            base = text[:text.rindex(", element ")] if ", element " in text else \
+                text.rsplit(",", 1)[0] if "," in text else text
             props[key] = {"type": "array", "items": {"type": "number"},
                           "minItems": len(variables), "maxItems": len(variables),
                           "description": base or f"[{unit_of(first)}] {key}"}
