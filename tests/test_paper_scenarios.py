@@ -78,20 +78,22 @@ def test_table4_every_model_driven_filter_improves_on_its_model_where_the_model_
 
 
 # Table 5 on both CSS paths with the baselines, seeds 1-3: each row within +-25 % of the value
-# docs/photodiodes.md documents (a 2x regression, or a truth leak, falls outside)
+# docs/photodiodes.md documents (a 2x regression, or a truth leak, falls outside); the photodiode
+# rows of benchmarks/estimator_targets.py table5 measured after issue 22 and the RK4 truth merge
+# (the svd_ekf and vector rows from before)
 DOCUMENTED = {
     ("tam", "none", "ekf", "photodiodes"): 0.458,
-    ("tam_css", "model4", "ekf", "photodiodes"): 0.190,
-    ("tam_css", "ar", "ekf", "photodiodes"): 0.209,
-    ("tam_css", "none", "ekf", "photodiodes"): 0.203,
-    ("tam_css", "exact", "ekf", "photodiodes"): 0.184,
+    ("tam_css", "model4", "ekf", "photodiodes"): 0.185,
+    ("tam_css", "ar", "ekf", "photodiodes"): 0.205,
+    ("tam_css", "none", "ekf", "photodiodes"): 0.209,
+    ("tam_css", "exact", "ekf", "photodiodes"): 0.185,
     ("tam_css", "model4", "svd_ekf", "photodiodes"): 0.211,
     ("tam_css", "ar", "svd_ekf", "photodiodes"): 0.202,
-    ("tam_css", "model4", "svd", "photodiodes"): 2.126,
-    ("tam_css", "ar", "svd", "photodiodes"): 2.110,
+    ("tam_css", "model4", "svd", "photodiodes"): 2.118,
+    ("tam_css", "ar", "svd", "photodiodes"): 2.064,
     ("tam_css", "exact", "svd", "photodiodes"): 2.070,
-    ("css", "model4", "ekf", "photodiodes"): 2.295,
-    ("css", "ar", "ekf", "photodiodes"): 2.683,
+    ("css", "model4", "ekf", "photodiodes"): 2.274,
+    ("css", "ar", "ekf", "photodiodes"): 3.156,
     ("tam_css", "model4", "ekf", "vector"): 0.457,
     ("tam_css", "ar", "ekf", "vector"): 0.299,
     ("tam_css", "model4", "svd", "vector"): 11.237,
@@ -206,8 +208,8 @@ def _mean_error(correction, seed, stop_time=1000.0, step=None, faults=None, extr
 
 def test_a_two_second_gyro_dropout_costs_little():
     """paper-attitude-model4, seed 1, the gyro lost over 30-32 s (a fault table): the mean error
-    over 33-120 s within 1.3 x the run without it (measured 1.03 on seed 1, 1.06 / 0.91 on seeds
-    2 / 3)."""
+    over 33-120 s within 1.3 x the run without it (measured 1.054 on seed 1, 1.062 / 0.904 on
+    seeds 2 / 3: benchmarks/estimator_targets.py dropout)."""
     plain = _mean_error("model4", 1, stop_time=120.0)
     cut = _mean_error("model4", 1, stop_time=120.0, faults=[
         {"signal": "truth.omega_meas_B", "start": 30.0, "stop": 32.0, "kind": "nan"}])
