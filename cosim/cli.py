@@ -134,7 +134,8 @@ def _cmd_run(args):
     from .runtime.outputs import OutputFile
     from .runtime.validate import input_files
 
-    sc = scenario.load(args.scenario, seed=args.seed, stop_time=args.stop_time)
+    sc = scenario.load(args.scenario, seed=args.seed, stop_time=args.stop_time,
+                       step_size=args.step_size)
     scenario.apply_overrides(sc, args.set)
     out = OutputFile(args.out, force=args.force, inputs=input_files(sc))
     out.check()                             # refused before any work: nothing written
@@ -443,6 +444,9 @@ def _add_scenario_options(p, what):
 def _add_run(sub):
     p = sub.add_parser("run", help="run a scenario and log every signal to MCAP")
     _add_scenario_options(p, "this run")
+    p.add_argument("--step-size", type=_number("--step-size"), metavar="H",
+                   help="override the scenario's communication step [s]; the stop time must be "
+                   "a whole number of steps (every estimator constant is per second)")
     p.add_argument("--out", required=True, metavar="FILE.mcap", help="the MCAP file to write")
     p.add_argument("--checkpoint-every", type=_number("--checkpoint-every"), metavar="S",
                    help="store every FMU's state and the master's in the log every S simulated "
@@ -536,7 +540,8 @@ def _add_reproduce(sub):
     p.add_argument("--workers", type=_number("--workers", int), default=2, metavar="W",
                    help="Dask worker processes (default 2)")
     p.add_argument("--orbits", type=_number("--orbits"), default=3.0, metavar="K",
-                   help="orbits in Fig. 17 (default 3)")
+                   help="orbits in Fig. 17, and of 6000 s in the runs on real photodiodes "
+                   "(default 3)")
     p.add_argument("--force", action="store_true", help="write into a folder that holds other "
                    "files (files of the same names are replaced; campaigns resume)")
     p.set_defaults(func=_cmd_reproduce)

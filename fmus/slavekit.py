@@ -68,7 +68,10 @@ if FMI_VERSION != 3:
         """FMI 2.0 variables: a vector ``name`` of n is n Reals ``name[1]`` .. ``name[n]``."""
 
         @staticmethod
-        def _names(name, size):
+        def _names(name, size, shape=None):
+            if shape is not None:                 # a matrix, row-major: name[i,j]
+                return [f"{name}[{i + 1},{j + 1}]" for i in range(shape[0])
+                        for j in range(shape[1])]
             if size == 1:
                 return [name]
             return [f"{name}[{i + 1}]" for i in range(size)]
@@ -81,21 +84,25 @@ if FMI_VERSION != 3:
             if settable:
                 self._real_inputs[variable.value_reference] = (values, i)
 
-        def add_output(self, name, size, unit, description, axes=True):
-            """Outputs ``name`` (size 1) or ``name[1..size]`` [unit], read from
-            ``self.outputs[name]`` (a list that :meth:`publish` fills in place)."""
+        def add_output(self, name, size, unit, description, axes=True, shape=None):
+            """Outputs ``name`` (size 1) or ``name[1..size]`` [unit] (with ``shape`` (n, m) a
+            matrix ``name[i,j]`` of n m values, row-major), read from ``self.outputs[name]`` (a
+            list that :meth:`publish` fills in place)."""
+            size = size if shape is None else shape[0] * shape[1]
             self.outputs[name] = values = [0.0] * size
-            for i, full in enumerate(self._names(name, size)):
+            for i, full in enumerate(self._names(name, size, shape)):
                 self._register_real(Real(
                     full, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
                     description=f"[{unit}] {element_label(description, size, i, axes)}",
                     getter=(lambda i=i: values[i])), values, i, False)
 
-        def add_input(self, name, size, unit, description, start=0.0, axes=True):
-            """Continuous Real inputs ``name[1..size]`` [unit] into ``self.inputs[name]``."""
+        def add_input(self, name, size, unit, description, start=0.0, axes=True, shape=None):
+            """Continuous Real inputs ``name[1..size]`` [unit] (with ``shape`` (n, m) a matrix
+            ``name[i,j]``, row-major) into ``self.inputs[name]``."""
+            size = size if shape is None else shape[0] * shape[1]
             starts = list(start) if isinstance(start, (list, tuple)) else [start] * size
             self.inputs[name] = values = [float(v) for v in starts]
-            for i, full in enumerate(self._names(name, size)):
+            for i, full in enumerate(self._names(name, size, shape)):
                 self._register_real(Real(
                     full, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
                     description=f"[{unit}] {element_label(description, size, i, axes)}",
@@ -327,6 +334,8 @@ class CoreSlave(Declarations, SlaveBase):
         for name, vals in values.items():
             target = out.get(name)
             if target is not None:
+                if getattr(vals, "ndim", 1) > 1:           # a matrix output, row-major
+                    vals = vals.reshape(-1)
                 if len(vals) != len(target):
                     raise ValueError(f"{self.modelName} '{self.instance_name}': the core gave "
                                      f"{len(vals)} values for {name}, which has {len(target)}")

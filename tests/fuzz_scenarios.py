@@ -30,8 +30,30 @@ import tomllib
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-BASES = ["demo", "paper-attitude-model4", "paper-attitude-ar"]
-WEIGHTS = [4, 3, 3]
+BASES = ["demo", "paper-attitude-model4", "paper-attitude-ar", "paper-attitude-miscal",
+         "demo-faults"]
+WEIGHTS = [4, 3, 3, 1, 2]
+#: demo-faults: the demo scenario with [[faults]] tables (one of each kind) to mutate
+FAULTS = """
+[[faults]]
+signal = "truth.sigma_BN"
+start = 1.0
+stop = 2.0
+kind = "stuck"
+
+[[faults]]
+signal = "orbit.r_SN_N[1]"
+start = 0.0
+stop = 3.0
+kind = "offset"
+value = 1.0e6
+
+[[faults]]
+signal = "css.I[3]"
+start = 2.0
+stop = 4.0
+kind = "nan"
+"""
 
 #: values of every TOML type, for the type swaps
 VALUES = ['"text"', '""', "3", "-1", "0", "0.5", "1e-300", "1e12", "nan", "inf", "true", "false",
@@ -185,7 +207,9 @@ def main():
     args = parser.parse_args()
     rng = random.Random(args.seed)
     folder = Path(args.out)
-    texts = {name: (ROOT / "cosim" / "scenarios" / f"{name}.toml").read_text() for name in BASES}
+    texts = {name: (ROOT / "cosim" / "scenarios" / f"{name}.toml").read_text()
+             for name in BASES if name != "demo-faults"}
+    texts["demo-faults"] = texts["demo"] + FAULTS
     failures, counts, seen = [], {}, set()
     started = time.perf_counter()
     from cosim.runtime.build import SLAVES

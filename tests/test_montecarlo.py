@@ -124,9 +124,11 @@ def test_cli_montecarlo(tmp_path):
     assert len(list((tmp_path / "cli" / "runs").glob("*.mcap"))) == 2
 
 
-@pytest.mark.skipif(not ALBEDO_DATA.is_dir(), reason="../shared/data/albedo not found")
 def test_reproduce_writes_the_report_figures_and_tables(tmp_path):
     import csv
+
+    from needs_data import require_albedo_data
+    require_albedo_data()                  # the paper's reproduction: failed in CI without it
 
     out = tmp_path / "paper"
     run = subprocess.run([sys.executable, "-m", "cosim.cli", "reproduce", "--out", str(out),
@@ -134,11 +136,12 @@ def test_reproduce_writes_the_report_figures_and_tables(tmp_path):
                          capture_output=True, text=True, timeout=1200)
     assert run.returncode == 0, run.stderr
     report = (out / "report.md").read_text()
-    for needle in ("Table 6", "NRMS", "Assumptions", "Where and why", "Ref 2"):
+    for needle in ("Table 6", "NRMS", "Assumptions", "Where and why", "Ref 2",
+                   "Real photodiodes: calibration in flight"):
         assert needle in report, needle
     pngs = sorted(p.name for p in out.glob("fig*.png"))
     for prefix in ("fig14", "fig15", "fig17", "fig18", "fig20a", "fig20b", "fig21a", "fig21b",
-                   "fig21c"):
+                   "fig21c", "fig_calibration"):
         assert any(name.startswith(prefix) for name in pngs), (prefix, pngs)
     for png in out.glob("fig*.png"):
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", png

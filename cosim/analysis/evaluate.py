@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from fmus.estimators.attitude_filter import _rotation_gain, attitude_error
+from fmus.estimators.rotation import attitude_error, rotation_gain as _rotation_gain
 
 
 def _dcm_many(sigma):
@@ -63,16 +63,16 @@ def attitude_error_many(sigma_est, sigma_true):
     return angle, q[:, :3] * scale[:, None]
 
 
-def _window(data, until):
+def _window(data, until, after=0.0):
     t = data["time"]
-    return (t > 0.0) & (t <= until + 1e-9)
+    return (t > after + 1e-9) & (t <= until + 1e-9)
 
 
-def albedo_errors(log, reference="css", estimates=(), until=1000.0):
+def albedo_errors(log, reference="css", estimates=(), until=1000.0, after=0.0):
     """{name: {"rms_norm": .., "rms_component": ..}} for signals "instance.field" against the
-    reference instance's albedo_B."""
+    reference instance's albedo_B, over after < t <= until."""
     ref = log.instance(reference)
-    keep = _window(ref, until)
+    keep = _window(ref, until, after)
     truth = ref["albedo_B"][keep]
     out = {}
     for spec in estimates:
@@ -152,6 +152,50 @@ def consistency(log, estimate="filter", truth="truth", css="css", until=None):
 SUMMARY_MODELS = ("AttitudeTruth", "CssAlbedo", "AttitudeFilter", "ArAlbedoEstimator")
 
 
+def covariance_bounds(log, estimate="filter", truth="truth", after=100.0, until=1000.0):
+    """How the filter's published covariance bounds its error, over after < t <= until:
+    {"inside_3sigma": fraction of the steps whose rotation error (body frame, each axis) is
+    within 3 sigma of that axis, "mean_3sigma_deg": the mean of 3 sqrt(trace(P_theta) / 3), the
+    3-sigma of the RMS axis, "mean_error_deg", "ratio": mean_3sigma / mean_error} with P_theta =
+    G P_sigma G^T the published MRP covariance seen as a rotation (G the MRP's rotation gain)."""
+    est, tru = log.instance(estimate), log.instance(truth)
+    t = est["time"]
+    inside, bound, error = [], [], []
+    for k in np.flatnonzero((t > after + 1e-9) & (t <= until + 1e-9)):
+        e = np.asarray(est["sigma_BN_est"][k], dtype=float)
+        angle, vec = attitude_error(e, tru["sigma_BN"][k])
+        G = np.array(_rotation_gain(*e.tolist()))
+        P = G @ mrp_covariance(est, k) @ G.T
+        sigma = np.sqrt(np.maximum(np.diag(P), 0.0))
+        inside.append(bool(np.all(np.abs(vec) <= 3.0 * sigma)))
+        bound.append(math.degrees(3.0 * math.sqrt(max(0.0, float(np.trace(P))) / 3.0)))
+        error.append(math.degrees(angle))
+    mean_bound, mean_error = float(np.mean(bound)), float(np.mean(error))
+    return {"inside_3sigma": float(np.mean(inside)), "mean_3sigma_deg": mean_bound,
+            "mean_error_deg": mean_error, "ratio": mean_bound / mean_error}
+
+
+def calibration_errors(log, estimate="filter", css="css"):
+    """The filter's calibration of the photodiodes against the truth CssAlbedo's, per logged
+    step: {"time": (n,), "scale_rms": (n,) [1], "bias_rms": (n,) [A], "normal_rms_deg": (n,),
+    and the same of the filter's own 1-sigma ("scale_sigma_rms", "bias_sigma_rms",
+    "normal_sigma_rms_deg")}: RMS over the photodiodes of the scale-factor error, the bias error
+    and the angle between the estimated and the true normal."""
+    est, tru = log.instance(estimate), log.instance(css)
+    k = tru["scale_true"].shape[1]
+    n_est = est["css_normals_est_B"].reshape(-1, k, 3)
+    n_true = tru["normals_true_B"].reshape(-1, k, 3)
+    cosine = np.clip(np.sum(n_est * n_true, axis=2), -1.0, 1.0)
+
+    def rms(a):
+        return np.sqrt(np.mean(np.square(a), axis=1))
+    return {"time": est["time"], "scale_rms": rms(est["css_scale_est"] - tru["scale_true"]),
+            "bias_rms": rms(est["css_bias_est"] - tru["bias_true"]),
+            "normal_rms_deg": np.degrees(rms(np.arccos(cosine))),
+            "scale_sigma_rms": rms(est["css_scale_std"]), "bias_sigma_rms": rms(est["css_bias_std"]),
+            "normal_sigma_rms_deg": np.degrees(rms(est["css_normal_std"]))}
+
+
 def summary_lines(log, until=None):
     """Short result lines for a finished run: every attitude filter against the truth, every
     albedo estimator against the CSS instance's albedo (when those instances are in the log)."""
@@ -171,6 +215,14 @@ def summary_lines(log, until=None):
             if "sun_line_mean_deg" in e:
                 text += f" (about the sun line {e['sun_line_mean_deg']:.3f} deg)"
             lines.append(text)
+            filt = log.instance(name)
+            if css and "css_bias_std" in filt and np.any(filt["css_bias_std"][-1] > 0.0) \
+                    and "scale_true" in log.instance(css):
+                c = calibration_errors(log, name, css)
+                lines.append(f"{name}: photodiode calibration at {end:g} s, RMS error: scale "
+                             f"{100 * c['scale_rms'][-1]:.2f} %, bias "
+                             f"{1e3 * c['bias_rms'][-1]:.2f} mA, normal "
+                             f"{c['normal_rms_deg'][-1]:.2f} deg")
         elif model == "ArAlbedoEstimator" and css and end > 0:
             err = albedo_errors(log, css, [f"{name}.albedo_est_B", f"{name}.albedo_meas_B"], end)
             est, raw = err[f"{name}.albedo_est_B"], err[f"{name}.albedo_meas_B"]

@@ -26,6 +26,7 @@ from fmus.common.utc import UtcEpoch
 from .fmi import FmuError, open_instance
 from .mcaplog import McapLog, quaternion_of
 from . import scene
+from .faults import FaultPlan, parse_faults
 from .outputs import OutputFile
 from .scenario import ScenarioError, suggest
 from .stopping import NAMES, stop_flag
@@ -263,11 +264,9 @@ class Master:
                 fmu = self.instances[inst]
                 if var in fmu.variables:
                     names = [var]
-                else:
-                    names, i = [], 1
-                    while f"{var}[{i}]" in fmu.variables:
-                        names.append(f"{var}[{i}]")
-                        i += 1
+                else:                             # a vector var[i] or a matrix var[i,j]
+                    names = [v for v in fmu.variables if v.startswith(var + "[")
+                             and _shape(var, [v]) is not None]
                 if not names:
                     bases = sorted({v.name.split("[")[0] for v in fmu.variables.values()
                                     if v.causality == causality})
@@ -434,20 +433,27 @@ class Master:
         for src, src_vars, dst, dst_vars, _ in connections:
             feeds[dst].append((src, [index[src][v] for v in src_vars]))
             inputs[dst].extend(dst_vars)
+        # the [[faults]] tables (checked by the validation layer at load) placed on the wiring
+        plan = FaultPlan(parse_faults(sc.faults), outputs, feeds, order,
+                         sc.step_size, self.stepping == "jacobi") if sc.faults else None
+        for faulted in plan.unread() if plan else ():
+            self.note(f"fault on {faulted}: no input reads this output; the fault changes nothing")
         wiring = {"order": order, "delayed": delayed, "outputs": outputs, "index": index,
-                  "feeds": feeds, "values": {},
+                  "feeds": feeds, "values": {}, "faults": plan,
                   "readers": {n: self.instances[n].reader(outputs[n]) for n in order},
                   "writers": {n: self.instances[n].writer(inputs[n]) for n in order if inputs[n]}}
         return paths, params, wiring
 
     @staticmethod
-    def _gather(wiring, name):
-        """The input values of ``name``, from its sources' current outputs."""
+    def _gather(wiring, name, k=None):
+        """The input values of ``name``, from its sources' current outputs, with the scenario's
+        faults applied for step ``k`` (None: initialisation)."""
         values, row = wiring["values"], []
         for src, picks in wiring["feeds"][name]:
             buf = values[src]
             row.extend(buf[i] for i in picks)
-        return row
+        plan = wiring.get("faults")
+        return plan.apply(name, row, k) if plan else row
 
     #: whether a log gets the /timing topic (the benchmark of its cost turns it off)
     timing = True
@@ -520,6 +526,8 @@ class Master:
                 "shared": self.shared, "fmus": {n: str(p) for n, p in paths.items()},
                 "fmi_versions": {n: self.instances[n].model_description.fmiVersion for n in order},
                 "versions": package_versions(), "order": order, "delayed": wiring["delayed"],
+                "faults": [{**f.describe(), "readers": wiring["faults"].readers[f.signal]}
+                           for f in wiring["faults"].faults] if wiring["faults"] else [],
                 "notes": list(self.notes)}
 
     def _initialise(self, params, wiring):
@@ -584,10 +592,10 @@ class Master:
         jacobi = self.stepping == "jacobi"
         if jacobi:
             for n in writers:
-                writers[n](gather(wiring, n))
+                writers[n](gather(wiring, n, k))
         for i, n in enumerate(order):
             if n in writers and not jacobi:
-                writers[n](gather(wiring, n))
+                writers[n](gather(wiring, n, k))
             if seconds is None:
                 instances[n].step(t, h)
             else:

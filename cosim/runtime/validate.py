@@ -504,6 +504,7 @@ def preflight(master, paths):
     _check_connection_units(sc, connections, described)
     _check_log_signals(sc, described)
     _check_orbits(sc, params, described)
+    _check_estimators(sc, params, described, connections)
     return params
 
 
@@ -576,6 +577,57 @@ def _check_orbits(sc, params, described):
             check_tle_age(line1, sc.epoch_utc, sc.stop_time, limit)
         except ConfigError as exc:
             raise ScenarioError(f"{sc.origin(name, 'tle_line1')}: {name}: {exc}") from None
+
+
+def _values(described, params, name):
+    """{scalar parameter: value} an instance will have: its start values, then the scenario's."""
+    out = {}
+    for v in described[name].variables.values():
+        if v.causality != "parameter" or v.start is None:
+            continue
+        text = str(v.start)
+        out[v.name] = (text.lower() in ("true", "1") if v.type == "Boolean" else
+                       int(text) if v.type == "Integer" else
+                       float(text) if v.type == "Real" else text)
+    out.update(params.get(name, {}))
+    return out
+
+
+def _check_estimators(sc, params, described, connections):
+    """The attitude filter's parameter combinations (the core's own check,
+    :func:`fmus.estimators.attitude_filter.check_parameters`), and a filter on photodiodes fed
+    I_albedo by an ArAlbedoEstimator on the summed vector (which does not estimate it)."""
+    from fmus.common.errors import ConfigError
+    from fmus.estimators.attitude_filter import check_parameters
+
+    def model(name):
+        return described[name].model_description.modelName
+
+    def fail(name, keys, exc):
+        where = "; ".join(dict.fromkeys(sc.origin(name, k) for k in keys)) or sc.source
+        raise ScenarioError(f"{where}: {name}: {exc}") from None
+
+    for name in described:
+        if model(name) != "AttitudeFilter":
+            continue
+        values = _values(described, params, name)
+        try:
+            check_parameters(values, values.get("albedo_in_model", False))
+        except ConfigError as exc:
+            given = [k for k in values if k in str(exc) and k in sc.instances[name].parameters
+                     or (name, k) in sc.origins and k in str(exc)]
+            fail(name, given, exc)
+        photodiodes = values.get("css_measurement") == "photodiodes" and \
+            values.get("sensors") != "tam" and not values.get("albedo_in_model", False)
+        for src, src_vars, dst, dst_vars, _ in connections:
+            if dst != name or not photodiodes or model(src) != "ArAlbedoEstimator" or not any(
+                    v.startswith("I_albedo[") for v in dst_vars):
+                continue
+            if _values(described, params, src).get("measurement") == "vector":
+                fail(name, ["css_measurement"], ConfigError(
+                    f"css_measurement='photodiodes' removes {src}.I_albedo_est from each "
+                    f"photodiode, but {src}.measurement='vector' does not estimate it (NaN): set "
+                    f"{src}.measurement='photodiodes', or {name}.css_measurement='vector'"))
 
 
 def bundles_map(path):

@@ -5,6 +5,7 @@ maps variables; the filters are in :mod:`fmus.estimators.attitude_filter`.
 """
 
 from fmus.common.constants import AU
+from fmus.common.errors import ConfigError
 from fmus.css_albedo.fmu_css_albedo import bundled_constellation
 from fmus.estimators.attitude_filter import AttitudeFilterCore
 from fmus.estimators.onboard_albedo import OnboardAlbedo, onboard_map
@@ -28,6 +29,13 @@ OUTPUTS = {
     "css_used": (1, "1", "photodiodes used in this step's update (photodiode path)"),
     "css_skipped": (1, "1", "photodiode samples skipped for a NaN current or albedo"),
     "css_rejected": (1, "1", "photodiode samples refused by the innovation gate"),
+    "css_scale_est": (-1, "1", "estimated scale factor of each photodiode (calibrate; the "
+                      "constellation file's otherwise)"),
+    "css_bias_est": (-1, "A", "estimated bias of each photodiode (calibrate)"),
+    "css_scale_std": (-1, "1", "1 sigma of css_scale_est (0: not estimated)"),
+    "css_bias_std": (-1, "A", "1 sigma of css_bias_est (0: not estimated)"),
+    "css_normal_std": (-1, "rad", "1 sigma of the direction of each photodiode's estimated normal "
+                       "(calibrate = full; 0: not estimated)"),
     "albedo_scale_est": (1, "1", "estimated scale of the onboard albedo model (albedo_in_model; "
                          "1 otherwise)"),
     "P_albedo_scale": (1, "1", "variance of albedo_scale_est (albedo_in_model; 0 otherwise)"),
@@ -44,10 +52,22 @@ _PARAMS = {
     "bias_rw_std": (1e-7, "rad/s/s0.5", "gyro bias random walk density"),
     "tam_noise_std": (300e-9, "T", "magnetometer noise, 1 sigma per axis"),
     "css_noise_std": (0.02, "A", "photodiode noise, 1 sigma"),
-    "css_model_std": (0.03, "A", "what the albedo correction leaves in the CSS vector, 1 sigma "
-                      "per component (vector path)"),
-    "albedo_rel_std": (1.0, "1", "uncertainty of the albedo current removed from a photodiode, "
-                       "relative to it, 1 sigma (photodiode path)"),
+    "css_model_std": (0.256, "A", "what the albedo correction leaves in the CSS vector, 1 sigma "
+                      "per component (vector path; default: Model 4's, identified)"),
+    "css_model_tau": (22.4, "s", "correlation time of what the albedo correction leaves in the "
+                      "CSS vector (vector path)"),
+    "albedo_rel_std": (0.61, "1", "uncertainty of the albedo current removed from a photodiode, "
+                       "relative to it, 1 sigma (photodiode path, when I_albedo_var is not "
+                       "given)"),
+    "albedo_error_tau": (67.0, "s", "correlation time of the removed albedo's error (photodiode "
+                         "path, without I_albedo_var): its variance weighs (1 + rho) / (1 - rho) "
+                         "times, rho = exp(-step / tau)"),
+    "albedo_var_tau": (239.0, "s", "correlation time of the removed albedo's error when "
+                       "I_albedo_var comes with it (an estimator's)"),
+    "albedo_var_scale": (0.535, "1", "the removed albedo's error variance over I_albedo_var (the "
+                         "estimator's calibration; negative: I_albedo_var not used)"),
+    "rate_accel_std": (6e-4, "rad/s2", "how fast the body rate may change per axis while a "
+                       "missing gyro sample is replaced by the last one (process noise)"),
     "gate": (25.0, "1", "innovation gate, squared Mahalanobis distance (0: off)"),
     "init_error_deg": (5.0, "deg", "initial attitude error about a seeded random axis"),
     "bias_std0": (1e-3, "rad/s", "initial gyro bias uncertainty, 1 sigma"),
@@ -57,12 +77,23 @@ _PARAMS = {
                         "path; method auto picks mekf): "
                         "each photodiode's current predicted with the onboard albedo model at the "
                         "estimated attitude, its scale a state; I_albedo is then not used"),
-    "albedo_scale_std0": (0.3, "1", "initial uncertainty of the onboard albedo's scale, 1 sigma"),
+    "albedo_scale_std0": (0.28, "1", "initial uncertainty of the onboard albedo's scale, 1 sigma"),
     "albedo_scale_rw_std": (0.012, "1/s0.5", "random walk density of the onboard albedo's scale"),
     "albedo_iterations": (1, "", "albedo_in_model: the update is iterated up to this many times "
                           "(Gauss-Newton: the rows taken again at the updated estimate); 1: an EKF"),
-    "albedo_model_rel_std": (1.68, "1", "error of the onboard albedo current, relative to it, 1 "
-                             "sigma white-noise equivalent (see docs/albedo-signal.md)"),
+    "albedo_model_rel_std": (0.126, "1", "error of the onboard albedo current, relative to it, "
+                             "1 sigma (see docs/albedo-signal.md)"),
+    "albedo_model_tau": (22.9, "s", "correlation time of the onboard albedo current's error"),
+    "calibrate": ("none", "", "none, bias, bias_scale or full: each photodiode's bias (and scale "
+                  "factor, and normal) as filter states (photodiode path, ekf or mekf)"),
+    "css_bias_std0": (0.005, "A", "calibrate: initial 1 sigma of each photodiode's bias"),
+    "css_scale_std0": (0.03, "1", "calibrate: initial 1 sigma of each photodiode's scale factor "
+                       "error"),
+    "css_misalignment_std0_deg": (1.0, "deg", "calibrate = full: initial RMS of each "
+                                  "photodiode's normal direction error"),
+    "albedo_dark_rel_std": (0.61, "1", "calibrate: uncertainty of the albedo removed from a "
+                            "photodiode the sun does not light, relative to it, 1 sigma"),
+    "albedo_dark_tau": (384.0, "s", "calibrate: correlation time of that error"),
 }
 
 #: the onboard albedo model's parameters (albedo_in_model): name -> (default, unit, description)
@@ -95,6 +126,9 @@ class AttitudeFilter(CoreSlave):
         self.add_input("I", k, "A", "measured photodiode current (photodiode path)", axes=False)
         self.add_input("I_albedo", k, "A", "albedo current to remove from each photodiode (a "
                        "model's or an estimator's; photodiode path)", axes=False)
+        self.add_input("I_albedo_var", k, "A2", "variance of I_albedo (an estimator's posterior; "
+                       "negative, the start value: not given, albedo_rel_std applies)",
+                       start=-1.0, axes=False)
         self.add_input("y_corr_B", 3, "A", "corrected CSS vector, in B (vector path)")
         self.add_input("albedo_B", 3, "A", "albedo vector to subtract from y_corr_B (a model's), in B")
         self.add_input("B_meas_B", 3, "T", "magnetometer measurement, in B", start=[2e-5, 0.0, 0.0])
@@ -109,7 +143,10 @@ class AttitudeFilter(CoreSlave):
         self.add_input("sigma_BN_ref", 3, "1", "reference attitude for the start (the truth in "
                        "the paper's scenarios), read at initialisation only")
         for name, (size, unit, text) in OUTPUTS.items():
-            self.add_output(name, size, unit, text)
+            self.add_output(name, k if size < 0 else size, unit, text, axes=size > 0)
+        self.add_output("css_normals_est_B", 0, "1", "estimated unit normal of each photodiode, "
+                        "in B (calibrate = full; the constellation file's otherwise)",
+                        shape=(k, 3))
 
     def make_core(self):
         p = dict(self.params)
@@ -124,6 +161,13 @@ class AttitudeFilter(CoreSlave):
         return AttitudeFilterCore(self.constellation, onboard=onboard_model, **p)
 
     def initial_outputs(self):
+        p = self.params
+        if p["css_measurement"] == "photodiodes" and p["sensors"] != "tam" \
+                and not p["albedo_in_model"] and all(v != v for v in self.inputs["I_albedo"]):
+            raise ConfigError("css_measurement='photodiodes' removes the I_albedo input from each "
+                              "photodiode, but I_albedo is NaN (an ArAlbedoEstimator with "
+                              "measurement='vector' does not estimate it): set that estimator's "
+                              "measurement='photodiodes', or css_measurement='vector'")
         self.publish(self.core.start(self.inputs["sigma_BN_ref"], self.inputs["omega_meas_B"]))
 
     def step_outputs(self, t_end, step_size):
@@ -131,4 +175,4 @@ class AttitudeFilter(CoreSlave):
         self.publish(self.core.step(step_size, i["omega_meas_B"], i["y_corr_B"], i["B_meas_B"],
                                     i["sHat_N"], i["B_N"], i["shadow"][0], i["sun_distance"][0],
                                     i["albedo_B"], i["I"], i["I_albedo"], i["r_BN_N"],
-                                    i["gmst"][0]))
+                                    i["gmst"][0], i["I_albedo_var"]))

@@ -1,0 +1,29 @@
+"""The reading of a real photodiode, whose current cannot be negative: the moments of a clipped
+Gaussian, shared by the attitude filters and the AR albedo estimator."""
+
+import math
+
+import numpy as np
+from scipy.special import ndtr as _ndtr
+
+_SQRT2PI = math.sqrt(2.0 * math.pi)
+
+
+def clipped_gaussian(mu, std):
+    """(mean, variance, d mean / d mu) of max(0, X) for X ~ N(mu, std^2): the reading of a
+    photodiode whose current cannot be negative, for an expected current ``mu`` [A] (a float or
+    an array) and noise ``std`` > 0 [A]. mean = mu Phi(a) + std phi(a), a = mu / std;
+    variance = E[max(0, X)^2] - mean^2 = std^2 Phi(a) + mean (mu - mean);
+    d mean / d mu = Phi(a)."""
+    a = np.array(mu, dtype=float, ndmin=1) * (1.0 / std)
+    cdf = _ndtr(a)
+    a *= a
+    a *= -0.5
+    mean = np.exp(a, out=a)                        # the density, then the mean, in place
+    mean *= std / _SQRT2PI
+    mean += mu * cdf
+    var = (std * std) * cdf + mean * (mu - mean)
+    np.maximum(var, 1e-12 * std * std, out=var)
+    if np.ndim(mu) == 0:
+        return float(mean[0]), float(var[0]), float(cdf[0])
+    return mean, var, cdf
