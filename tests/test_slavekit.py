@@ -50,7 +50,9 @@ def test_get_and_set_real_give_what_pythonfmus_loop_gives(cls):
     assert Fmi2Slave.get_real(slave, order) == [float(v) for v in values]
     assert all(type(v) is float for v in slave.get_real(reals))
     assert all(type(v) is float for values in slave.inputs.values() for v in values)
-    # the outputs are the lists the core publishes into, read through the table
+    # the outputs are the lists the core publishes into, read through the table (a new instance:
+    # the arbitrary values above are no valid parameters, e.g. an albedo of 3.25)
+    slave = _slave(cls)
     if not isinstance(slave.params.get("albedo_model"), str):
         return
     slave.params["albedo_model"] = "constant"

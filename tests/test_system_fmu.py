@@ -92,18 +92,43 @@ def test_the_checker_runs_it_without_python_or_data_and_gets_the_runs_numbers(ex
         assert worst <= 1e-12, f"t = {row} s: largest relative difference {worst:.3g}"
 
 
+def in_fresh_python(code, *args):
+    """Run ``code`` in a new Python process (argv[1:] = ``args``) and return what it printed as
+    JSON. The system FMU is hosted by FMPy in a process of its own here: hosted in the test
+    process, after other test files' FMUs, it crashed twice in about ten suite runs inside
+    exitInitializationMode (docs/other-tools.md)."""
+    import json
+
+    done = subprocess.run([sys.executable, "-c", code, *map(str, args)], capture_output=True,
+                          text=True, timeout=900)
+    assert done.returncode == 0, done.stderr[-3000:]
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+SIMULATE = """
+import json, sys
+from fmpy import simulate_fmu
+fmu, stop, step, inputs, names = sys.argv[1], float(sys.argv[2]), float(sys.argv[3]), \
+    json.loads(sys.argv[4]), json.loads(sys.argv[5])
+result = simulate_fmu(fmu, stop_time=stop, step_size=step, output_interval=step, output=names,
+                      start_values=inputs)
+print(json.dumps({n: float(result[n][-1]) for n in names}))
+"""
+
+
 def simulate(fmu, inputs=None, step=1.0, stop=STOP):
-    from fmpy import simulate_fmu
+    """({name: last value}, names) of FMPy's simulate_fmu of ``fmu``, in a fresh process."""
+    import json
 
     names = [f"filter.sigma_BN_est[{i}]" for i in (1, 2, 3)] + ["truth.omega_BN_B[1]"]
-    return simulate_fmu(str(fmu), stop_time=stop, step_size=step, output_interval=step,
-                        output=names, start_values=inputs or {}), names
+    return in_fresh_python(SIMULATE, fmu, stop, step, json.dumps(inputs or {}),
+                           json.dumps(names)), names
 
 
 def test_fmpy_gets_the_filter_estimate_of_the_run(exported):
     fmu, log, _ = exported
     result, names = simulate(fmu)
-    got = np.array([result[n][-1] for n in names])
+    got = np.array([result[n] for n in names])
     assert np.max(np.abs(got - run_values(log, names))) <= 1e-9, (got, run_values(log, names))
 
 
@@ -111,40 +136,51 @@ def test_an_unconnected_input_acts_as_a_set_value_does_in_a_run(exported):
     fmu, log, torqued = exported
     torque = {"truth.torque_B[1]": 2e-5, "truth.torque_B[2]": -1e-5}
     result, names = simulate(fmu, torque)
-    got = np.array([result[n][-1] for n in names])
+    got = np.array([result[n] for n in names])
     assert np.max(np.abs(got - run_values(torqued, names))) <= 1e-9
     assert np.max(np.abs(got - run_values(log, names))) > 1e-4      # the torque mattered
+
+
+STEPPER = """
+import json, sys
+from fmpy import read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import FMU2Slave
+from cosim.runtime.fmi import safe_extract
+
+fmu, folder = sys.argv[1], sys.argv[2]
+md = read_model_description(fmu)
+refs = {v.name: v.valueReference for v in md.modelVariables}
+safe_extract(fmu, folder)
+slave = FMU2Slave(guid=md.guid, unzipDirectory=folder,
+                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName="system")
+slave.instantiate(loggingOn=True, callbacks=None)
+try:
+    slave.setupExperiment(startTime=0.0)
+    slave.enterInitializationMode()
+    slave.exitInitializationMode()
+    try:
+        slave.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.5)
+        half = "accepted"
+    except FMICallException as exc:
+        half = str(exc)
+    for k in range(5):
+        slave.doStep(currentCommunicationPoint=2.0 * k, communicationStepSize=2.0)
+    got = slave.getReal([refs["filter.sigma_BN_est[1]"]])[0]
+    slave.terminate()
+finally:
+    slave.freeInstance()
+print(json.dumps({"half": half, "got": got}))
+"""
 
 
 def test_a_step_that_is_not_whole_scenario_steps_is_refused(exported, tmp_path):
     """Half a scenario step is discarded with the reason in the log; two steps at once are
     two of the master's steps."""
-    from fmpy import read_model_description
-    from fmpy.fmi1 import FMICallException
-    from fmpy.fmi2 import FMU2Slave
-
-    from cosim.runtime.fmi import safe_extract
-
     fmu, log, _ = exported
-    md = read_model_description(str(fmu))
-    refs = {v.name: v.valueReference for v in md.modelVariables}
-    safe_extract(fmu, tmp_path / "x")
-    slave = FMU2Slave(guid=md.guid, unzipDirectory=str(tmp_path / "x"),
-                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName="system")
-    slave.instantiate(loggingOn=True, callbacks=None)
-    try:
-        slave.setupExperiment(startTime=0.0)
-        slave.enterInitializationMode()
-        slave.exitInitializationMode()
-        with pytest.raises(FMICallException, match="status 2"):
-            slave.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.5)
-        for k in range(5):
-            slave.doStep(currentCommunicationPoint=2.0 * k, communicationStepSize=2.0)
-        got = slave.getReal([refs["filter.sigma_BN_est[1]"]])[0]
-        slave.terminate()
-    finally:
-        slave.freeInstance()
-    assert got == run_values(log, ["filter.sigma_BN_est[1]"], row=10)[0]
+    done = in_fresh_python(STEPPER, fmu, tmp_path / "x")
+    assert "status 2" in done["half"], done                    # fmi2Discard
+    assert done["got"] == run_values(log, ["filter.sigma_BN_est[1]"], row=10)[0]
 
 
 def test_export_refuses_what_it_cannot_write(tmp_path):
@@ -171,4 +207,4 @@ def test_a_scenario_that_fell_back_to_the_embedded_map_exports_and_runs(tmp_path
                          env=env)
     assert status == 0 and "is not at hand" in err, err
     result, names = simulate(fmu, stop=5.0)
-    assert np.all(np.isfinite([result[n][-1] for n in names]))
+    assert np.all(np.isfinite([result[n] for n in names]))

@@ -165,15 +165,7 @@ class CssAlbedoCore(Stateful):
             albedo *= AU * AU / (s @ s)
         else:
             albedo = c.no_current
-        # scale 1 and bias 0 (the usual case, no calibration errors drawn) leave every value as
-        # it is: skipped
-        if self.calibrated or not c.unit_scale:
-            albedo = self.scale_true * albedo
-            current = self.scale_true * direct + albedo
-        else:
-            current = direct + albedo
-        if self.calibrated or not c.no_bias:
-            current = current + self.bias_true
+        current, albedo = self._scaled(direct, albedo)
         if self.noise_std > 0.0:
             draw = self.rng.standard_normal(len(c))
             if self.noise_model == "relative":
@@ -191,6 +183,20 @@ class CssAlbedoCore(Stateful):
         out["albedo_B"] = c.vector(albedo).tolist()
         out["sHat_B"] = sHat_B.tolist()
         return out
+
+    def _scaled(self, direct, albedo):
+        """([A] (k,) currents, [A] (k,) albedo currents) through the true scale and bias; scale 1
+        and bias 0 (the usual case, no calibration errors drawn) leave every value as it is:
+        skipped."""
+        c = self.constellation
+        if self.calibrated or not c.unit_scale:
+            albedo = self.scale_true * albedo
+            current = self.scale_true * direct + albedo
+        else:
+            current = direct + albedo
+        if self.calibrated or not c.no_bias:
+            current = current + self.bias_true
+        return current, albedo
 
     def _direct(self, sHat_B, shadow, d_sun):
         """[A] (k,) the direct-sun currents through the true normals (Eq. 5)."""

@@ -127,8 +127,7 @@ class ArAlbedoEstimator(CoreSlave):
                 clipped=p["clipped"])
         # the vector path estimates no photodiode's albedo: a reader of I_albedo_est gets NaN
         k = len(self.constellation)
-        self.outputs["I_albedo_est"] = [math.nan] * k
-        self.outputs["I_albedo_var"] = [math.nan] * k
+        self.publish({"I_albedo_est": [math.nan] * k, "I_albedo_var": [math.nan] * k})
         return AlbedoEstimatorCore(
             self.constellation, mode=p["mode"], ar_order=p["ar_order"],
             rls_forgetting=p["rls_forgetting"], q=p["q"], r=(p["r"] or None),
