@@ -287,6 +287,8 @@ def raw_topics(path):
 
 #: topics that hold wall-clock times: different in every run of the same scenario and seed
 WALL_CLOCK_TOPICS = frozenset({"/timing"})
+#: topics with one message a step from step 1 on (none at t = 0); every other topic starts at 0
+FROM_STEP_ONE_TOPICS = frozenset({"/timing"})
 
 
 def run_topics(path):

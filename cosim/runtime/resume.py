@@ -17,7 +17,7 @@ from pathlib import Path
 
 from .checkpoint import (NAME, CheckpointError, Checkpoints, checkpoints_of, differences,
                          restore)
-from .mcapread import scan_log
+from .mcapread import FROM_STEP_ONE_TOPICS, scan_log
 
 
 def choose(path, at=None):
@@ -127,10 +127,10 @@ class Resume(Checkpoints):
             if t <= cp.log_time_ns:
                 topics.setdefault(cid, set()).add(t)
         expected = {t0 + j * h for j in range(cp.step + 1)}
-        stepped = expected - {t0}                 # /timing: one message a step, from step 1
+        stepped = expected - {t0}
         for cid, times in topics.items():
             topic = self.scan.channels[cid].topic if cid in self.scan.channels else cid
-            wanted = stepped if topic == "/timing" else expected
+            wanted = stepped if topic in FROM_STEP_ONE_TOPICS else expected
             if times != wanted:
                 lost = sorted(wanted - times)
                 what = (f"from t = {(lost[0] - t0) / 1e9:g} s on" if lost else "at other times")
