@@ -22,9 +22,10 @@ def numbers(message):
             sub_keys, sub_values = numbers(value)
             keys += [f"{key}.{k}" for k in sub_keys]
             values += sub_values
-        elif isinstance(value, list):
-            keys += [f"{key}[{i}]" for i in range(len(value))]
-            values += [float(v) for v in value]
+        elif isinstance(value, list):          # numbers, or messages (the review scene's)
+            sub_keys, sub_values = numbers({f"{key}[{i}]": v for i, v in enumerate(value)})
+            keys += sub_keys
+            values += sub_values
         elif isinstance(value, (int, float)) and not isinstance(value, bool):
             keys.append(key)
             values.append(float(value))

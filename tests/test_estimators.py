@@ -102,7 +102,9 @@ def test_transition_matrix_is_the_derivative_of_the_propagation_to_1e6(method, i
     sigma, bias = att.random_mrp(gen) * 0.95, gen.standard_normal(3) * 1e-3
     w0 = tuple(RATE + gen.standard_normal(3) * 0.01)
     w1 = tuple(np.array(w0) + gen.standard_normal(3) * 1e-3)
-    _, Phi, _ = P.transition(tuple(sigma), tuple(bias), w0, w1, 1.0)
+    _, rows, _ = P.transition(tuple(sigma), tuple(bias), w0, w1, 1.0)
+    Phi = np.eye(6)
+    Phi[:3] = rows                                  # the bias rows are [0 I]
     numeric = _fd(_flow(P, sigma, bias, w0, w1, 1.0), np.zeros(6))
     assert np.abs(Phi - numeric).max() < 1e-6, np.abs(Phi - numeric).max()
 

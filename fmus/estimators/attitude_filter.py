@@ -118,6 +118,7 @@ class AttitudeFilterCore(Stateful):
         self.state = FilterState(self.parts.layout.size)
         self.q_rates = self.parts.layout.rates()
         self.omega_prev, self.held_for, self.steps = None, 0.0, 0
+        self._dt = None                        # the step the models' noise was set for
         self.skipped = self.rejected = self.repairs = 0
         self.css_skipped = self.css_rejected = self.css_used = 0
         self.values = {name: [0.0] * 3 for name in (
@@ -177,7 +178,9 @@ class AttitudeFilterCore(Stateful):
         sample = self._sample(y_corr_B, albedo_B, currents, albedo_currents, albedo_variances,
                               B_meas_B, sHat_N, B_N, float(shadow), float(sun_distance), r_BN_N,
                               gmst)
-        self.parts.set_step(float(dt))
+        if dt != self._dt:
+            self._dt = float(dt)
+            self.parts.set_step(self._dt)
         innov_css, innov_tam, innov_sigma = self.policy.update(self, sample)
         # a large covariance (calibration) is factorised every FULL_CHECK steps, its diagonal
         # checked at the others
@@ -240,12 +243,14 @@ class AttitudeFilterCore(Stateful):
         I = np.array(currents, dtype=float)
         removed = np.zeros(I.size) if albedo_currents is None or self.onboard is not None \
             else np.array(albedo_currents, dtype=float)
-        if not math.isfinite(float(_sum(I) + _sum(removed))):
+        net = I - removed
+        if not math.isfinite(float(_sum(net))):
             bad = ~(np.isfinite(I) & np.isfinite(removed))
             self.css_skipped += int(bad.sum())
             I = np.where(bad, np.nan, I)
             removed = np.where(bad, np.nan, removed)
-        sample.currents, sample.removed = I, removed
+            net = I - removed
+        sample.currents, sample.removed, sample.net = I, removed, net
         if albedo_variances is not None:
             var = np.array(albedo_variances, dtype=float)
             if var.size == I.size and np.all(var >= 0.0):
@@ -272,10 +277,11 @@ class AttitudeFilterCore(Stateful):
         b = s.bias.tolist()
         out["omega_est_B"] = [float(w[0]) - b[0], float(w[1]) - b[1], float(w[2]) - b[2]]
         out["gyro_bias_est_B"] = b
-        P = self.mrp_covariance()
-        out["P_sigma_diag"] = [float(P[0, 0]), float(P[1, 1]), float(P[2, 2])]
-        out["P_bias_diag"] = s.P.diagonal()[3:6].tolist()
-        out["P_sigma_offdiag"] = [float(P[0, 1]), float(P[0, 2]), float(P[1, 2])]
+        P6 = s.P[:6, :6].tolist()
+        out["P_bias_diag"] = [P6[3][3], P6[4][4], P6[5][5]]
+        P = P6 if not self.multiplicative else self.mrp_covariance().tolist()
+        out["P_sigma_diag"] = [P[0][0], P[1][1], P[2][2]]
+        out["P_sigma_offdiag"] = [P[0][1], P[0][2], P[1][2]]
         out["innov_css_B"] = list(map(float, innov_css))
         out["innov_tam_B"] = list(map(float, innov_tam))
         out["innov_sigma"] = list(map(float, innov_sigma))

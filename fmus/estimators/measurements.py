@@ -26,11 +26,24 @@ class Sample:
     """What one step measured, as the models read it: ``s_N`` (unit sun vector in N), ``factor``
     (shadow fraction times (AU / d)^2; 0 without a sun update), ``B_meas`` [T] (in B) and
     ``B_ref`` [T] (in N) or None, ``vector`` [A] (the CSS vector less the albedo vector) or None,
-    ``currents``, ``removed`` [A] (k,) and ``removed_var`` [A^2] (k,) or None, ``geometry``
+    ``currents``, ``removed`` [A] (k,), ``net`` [A] (k,) the currents less the removed albedo,
+    and ``removed_var`` [A^2] (k,) or None, ``geometry``
     (r_BN_N [m], r_SN_N [m], gmst [rad]) for the onboard albedo model."""
 
     s_N = factor = B_meas = B_ref = vector = currents = removed = removed_var = None
     geometry = None
+    _net = None
+
+    @property
+    def net(self):
+        """[A] (k,) the currents less the removed albedo (formed once)."""
+        if self._net is None:
+            self._net = self.currents - self.removed
+        return self._net
+
+    @net.setter
+    def net(self, value):
+        self._net = value
 
 
 class MeasurementModel:
@@ -86,7 +99,7 @@ class Magnetometer(MeasurementModel):
         return np.array(sample.B_meas)
 
     def predict(self, state, sample, idx):
-        return np.array(mrp_rotate(tuple(map(float, state.sigma)), sample.B_ref))
+        return np.array(mrp_rotate(state.sigma.tolist(), sample.B_ref))
 
     def variance(self, state, sample, idx):
         return self.R
@@ -94,7 +107,7 @@ class Magnetometer(MeasurementModel):
     def rows(self, state, sample, G=None):
         if sample.B_meas is None:
             return None
-        b = mrp_rotate(tuple(map(float, state.sigma)), sample.B_ref)
+        b = mrp_rotate(state.sigma.tolist(), sample.B_ref)
         m = sample.B_meas
         H = np.array(cross_rows(b, G or _THETA_GAIN))          # on the attitude only
         return np.array((m[0] - b[0], m[1] - b[1], m[2] - b[2])), H, self.R, _ALL3
@@ -130,7 +143,7 @@ class CssVector(MeasurementModel):
         return np.array(sample.vector)
 
     def predict(self, state, sample, idx):
-        s_B = mrp_rotate(tuple(map(float, state.sigma)), sample.s_N)
+        s_B = mrp_rotate(state.sigma.tolist(), sample.s_N)
         return np.array(vector_and_jacobian(self.constellation, s_B, sample.factor)[0])
 
     def variance(self, state, sample, idx):
@@ -139,7 +152,7 @@ class CssVector(MeasurementModel):
     def rows(self, state, sample, G=None):
         if self.select(state, sample) is None:
             return None
-        s_B = mrp_rotate(tuple(map(float, state.sigma)), sample.s_N)
+        s_B = mrp_rotate(state.sigma.tolist(), sample.s_N)
         h, M = vector_and_jacobian(self.constellation, s_B, sample.factor)
         y = sample.vector
         H = np.array(M) @ np.array(cross_rows(s_B, G or _THETA_GAIN))      # on the attitude
@@ -150,9 +163,14 @@ def sun_direction_std(P, s_B, G):
     """[rad] 1-sigma of the predicted sun direction in B: the attitude covariance seen across the
     sun line, sqrt(trace([s x] G P G^T [s x]^T)) for the attitude block ``P`` (3, 3) and the
     propagator's gain ``G`` (a rotation about the sun line does not move it)."""
+    return _std_across(P, cross_rows(s_B, G))
+
+
+def _std_across(P, rows):
+    """sqrt(trace(A P A^T)) for the 3x3 covariance ``P`` and the rows ``A`` (nested list)."""
     (p00, p01, p02), (_, p11, p12), (_, _, p22) = P.tolist()
     total = 0.0
-    for a, b, c in cross_rows(s_B, G):
+    for a, b, c in rows:
         total += (p00 * a * a + p11 * b * b + p22 * c * c
                   + 2.0 * (p01 * a * b + p02 * a * c + p12 * b * c))
     return math.sqrt(max(0.0, total))
@@ -212,10 +230,11 @@ class Photodiodes(MeasurementModel):
             self.correlated_var = white_equivalent(self.var_tau, dt)
             self.correlated_dark = white_equivalent(self.dark_tau, dt)
 
-    def _edge(self, state, s_B, G):
+    def _edge(self, state, s_B, G, rows=None):
         """cos of the field-of-view edge less the margin: a photodiode is used when n . s_B reaches
-        it (a float when every photodiode has the same field of view, else (k,))."""
-        margin = self.margin_sigmas * sun_direction_std(state.P[:3, :3], s_B, G)
+        it (a float when every photodiode has the same field of view, else (k,)); ``rows``:
+        [s_B x] G if already formed."""
+        margin = self.margin_sigmas * _std_across(state.P[:3, :3], rows or cross_rows(s_B, G))
         if self.uniform_fov is not None:
             edge = math.cos(min(math.pi, max(0.0, self.uniform_fov - margin)))
             return edge if edge > 0.0 else 1e-300          # and n . s_B > 0
@@ -224,17 +243,17 @@ class Photodiodes(MeasurementModel):
     def select(self, state, sample, G=None):
         if sample.currents is None or not sample.factor > 0.0 or self.photodiodes.has_bias:
             return None                  # (with dark rows: only the analytic rows, checked)
-        s_B = mrp_rotate(tuple(map(float, state.sigma)), sample.s_N)
+        s_B = mrp_rotate(state.sigma.tolist(), sample.s_N)
         _, normals, _ = self.photodiodes.values(state)
         c = normals @ np.array(s_B)
         return np.flatnonzero((sample.currents > 0.0) & (c >= self._edge(state, s_B, G or
                                                                           _THETA_GAIN)))
 
     def measure(self, sample, idx):
-        return sample.currents[idx] - sample.removed[idx]
+        return sample.net[idx]
 
     def predict(self, state, sample, idx):
-        s_B = np.array(mrp_rotate(tuple(map(float, state.sigma)), sample.s_N))
+        s_B = np.array(mrp_rotate(state.sigma.tolist(), sample.s_N))
         gain, normals, bias = self.photodiodes.values(state)
         return sample.factor * gain[idx] * (normals[idx] @ s_B) + bias[idx]
 
@@ -267,24 +286,29 @@ class Photodiodes(MeasurementModel):
         return tuple(np.concatenate(parts) for parts in zip(lit, dark))
 
     def _lit_rows(self, state, sample, G, values):
-        s_B = mrp_rotate(tuple(map(float, state.sigma)), sample.s_N)
+        s1, s2, s3 = s_B = mrp_rotate(state.sigma.tolist(), sample.s_N)
         gain, normals, bias = values
-        c = normals @ s_B
-        I = sample.currents
-        idx = np.flatnonzero((I > 0.0) & (c >= self._edge(state, s_B, G)))
+        # one product gives each photodiode's cosine n . s_B and its row n^T [s x] G on the
+        # propagator's coordinates (the attitude only, unless the photodiodes' own states
+        # have columns)
+        cr = cross_rows(s_B, G)
+        (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = cr
+        NZ = normals @ np.array(((s1, a0, a1, a2), (s2, b0, b1, b2), (s3, c0, c1, c2)))
+        ok = sample.currents > 0.0
+        ok &= NZ[:, 0] >= self._edge(state, s_B, G, cr)
+        idx = ok.nonzero()[0]
         if idx.size == 0:
             return None
-        cosine = c[idx]
+        used = NZ[idx]
+        cosine = used[:, 0].copy() if self.photodiodes.size else None
         kg = gain[idx]
         kg *= sample.factor
-        e = (I - sample.removed)[idx]
-        e -= kg * cosine
+        used *= kg[:, None]                   # k g (n . s_B) and k g n^T [s x] G
+        e = sample.net[idx]
+        e -= used[:, 0]
         if self.photodiodes.has_bias or self.any_bias:
             e -= bias[idx]
-        # n^T [s x] G: the rows on the propagator's coordinates (the attitude only, unless the
-        # photodiodes' own states have columns)
-        rows = normals[idx] @ np.array(cross_rows(s_B, G))
-        rows *= kg[:, None]
+        rows = used[:, 1:]
         if self.photodiodes.size:
             H = np.zeros((idx.size, self.n))
             H[:, :3] = rows
@@ -302,7 +326,7 @@ class Photodiodes(MeasurementModel):
         use = np.isfinite(I) & np.isfinite(sample.removed)
         gain, normals, bias = values
         if sample.factor > 0.0:
-            s_B = mrp_rotate(tuple(map(float, state.sigma)), sample.s_N)
+            s_B = mrp_rotate(state.sigma.tolist(), sample.s_N)
             margin = self.margin_sigmas * sun_direction_std(state.P[:3, :3], s_B, G)
             far = np.cos(np.minimum(self.fov + margin, math.pi))
             use &= (normals @ s_B) <= far

@@ -99,18 +99,22 @@ class EkfUpdate:
                 found.append((model,) + out)
         if not found:
             return None
-        e = np.concatenate([f[1] for f in found]) if len(found) > 1 else found[0][1]
-        H = _stacked([f[2] for f in found], core.state.P.shape[0])
+        if len(found) > 1:
+            e = np.concatenate([f[1] for f in found])
+            H = _stacked([f[2] for f in found], core.state.P.shape[0])
+        else:
+            e, H = found[0][1], found[0][2]
         P = core.state.P
         w = H.shape[1]                           # the rows act on the first w states
         HP = H @ P[:w]
         S = HP[:, :w] @ H.T
+        diagonal = S.reshape(-1)[::e.size + 1]   # a view of S's diagonal
         refused, innov, i = [], {}, 0             # refused: (start, mask of the kept rows)
         for model, e_m, _, R, idx in found:
             m = e_m.size
             j = i + m
-            block = S[i:j, i:j]
             if model.block:
+                block = S[i:j, i:j]
                 block += R
                 ok = self.gate <= 0.0 or mahalanobis2(block, e_m) <= self.gate
                 if ok:
@@ -119,12 +123,11 @@ class EkfUpdate:
                     core.rejected += 1 if count else 0
                     refused.append((i, np.zeros(m, dtype=bool)))
             else:
-                diagonal = block.flat[::m + 1]
-                diagonal += R
-                block.flat[::m + 1] = diagonal
+                d = diagonal[i:j]
+                d += R
                 used = m
                 if self.gate > 0.0:
-                    ok = e_m * e_m <= self.gate * diagonal
+                    ok = e_m * e_m <= self.gate * d
                     used = int(np.count_nonzero(ok))
                     if used < m:
                         refused.append((i, ok))
@@ -165,6 +168,9 @@ class EkfUpdate:
             if not ok:
                 core.rejected += 1
                 return self._published(core, innov)
+            if self.iterations == 1:
+                dx = new
+                break
             step = float(np.abs(new[:3] - (0.0 if dx is None else dx[:3])).max())
             dx = new
             if step < 1e-6:

@@ -34,16 +34,13 @@ from .rotation import (IDENTITY3, increment_bias_jacobian, matmul3, mrp_compose_
                        shadow_switch, so3_right_jacobian)
 
 
-_BOTTOM = (0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0,
-           0.0, 0.0, 0.0, 0.0, 0.0, 1.0)                  # the rows [0 I] of Phi, flat
-
-
-def _transition_matrix(Phi_ss, Phi_sb):
-    """(6, 6) [[Phi_ss, Phi_sb], [0, I]] from two 3x3 nested lists."""
+def _attitude_rows(Phi_ss, Phi_sb):
+    """(3, 6) [Phi_ss Phi_sb], the attitude rows of the transition matrix (its bias rows are
+    [0 I]), from two 3x3 nested lists."""
     (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = Phi_ss
     (d0, d1, d2), (e0, e1, e2), (f0, f1, f2) = Phi_sb
-    return np.fromiter((a0, a1, a2, d0, d1, d2, b0, b1, b2, e0, e1, e2, c0, c1, c2, f0, f1, f2,
-                        *_BOTTOM), float, 36).reshape(6, 6)
+    return np.fromiter((a0, a1, a2, d0, d1, d2, b0, b1, b2, e0, e1, e2, c0, c1, c2, f0, f1, f2),
+                       float, 18).reshape(3, 6)
 
 
 class AdditiveMrp:
@@ -54,20 +51,23 @@ class AdditiveMrp:
 
     @staticmethod
     def transition(sigma, bias, omega_start, omega_end, dt):
-        """(sigma_k+1 (3 floats, not switched), Phi (6, 6), L (3, 3) nested list = d sigma_k+1 /
-        d phi) of a step of ``dt`` [s] with the gyro samples at both ends [rad/s]."""
+        """(sigma_k+1 (3 floats, not switched), the attitude rows (3, 6) [Phi_ss Phi_sb] of the
+        transition matrix Phi (its bias rows are [0 I]), L (3, 3)
+        nested list = d sigma_k+1 / d phi) of a step of ``dt`` [s] with the gyro samples at
+        both ends [rad/s]."""
         phi, _ = rotation_increment(bias, omega_start, omega_end, dt)
         m, dm = mrp_of_rotation_vector_jacobian(*phi)
         s_new, Ja, Jb = mrp_compose_jacobians(sigma, m)
         L = matmul3(Jb, dm)
-        return s_new, _transition_matrix(Ja, matmul3(L, increment_bias_jacobian(
+        return s_new, _attitude_rows(Ja, matmul3(L, increment_bias_jacobian(
             omega_start, omega_end, dt))), L
 
     @staticmethod
     def gain(sigma):
         """G = d theta / d sigma (nested list): the factor that turns a measurement's rows on the
         body-frame rotation into rows on the MRP."""
-        return rotation_gain(*sigma)
+        return rotation_gain(*sigma.tolist()) if isinstance(sigma, np.ndarray) \
+            else rotation_gain(*sigma)
 
     @staticmethod
     def plus(sigma, d):
@@ -99,13 +99,14 @@ class Multiplicative(AdditiveMrp):
 
     @staticmethod
     def transition(sigma, bias, omega_start, omega_end, dt):
-        """(sigma_k+1 (3 floats, |sigma| <= 1), Phi (6, 6), L = J_r(phi) (nested list))."""
+        """(sigma_k+1 (3 floats, |sigma| <= 1), the attitude rows (3, 6) of Phi, L = J_r(phi)
+        (nested list))."""
         phi, _ = rotation_increment(bias, omega_start, omega_end, dt)
         m, _ = mrp_of_rotation_vector_jacobian(*phi)
         s_new = mrp_compose_tuple(tuple(sigma), m)
         Jr = so3_right_jacobian(*phi)
         C = mrp_to_dcm(m).tolist()
-        return s_new, _transition_matrix(C, matmul3(Jr, increment_bias_jacobian(
+        return s_new, _attitude_rows(C, matmul3(Jr, increment_bias_jacobian(
             omega_start, omega_end, dt))), Jr
 
     @staticmethod
@@ -143,24 +144,39 @@ def propagate(propagator, sigma, bias, P, omega_start, omega_end, dt, gyro_noise
     bias) and P = Phi P Phi^T + Q on the attitude and bias blocks; the states after them (n > 6)
     are constant, their cross-covariances carried, and ``q_rates`` (n - 6,) [variance per s] their
     random walks. ``hold_var`` [rad^2]: the extra angle variance per axis of a held gyro sample."""
-    s_new, Phi, L = propagator.transition(tuple(map(float, sigma)), tuple(map(float, bias)),
-                                          omega_start, omega_end, dt)
-    La = np.array(L)
-    La *= math.sqrt((gyro_noise_std * dt) ** 2 + hold_var)
-    if P.shape[0] == 6:
-        P = Phi @ P @ Phi.T
+    s_new, M, L = propagator.transition(_floats(sigma), _floats(bias), omega_start, omega_end,
+                                        dt)
+    # Phi P Phi^T with Phi = [[M], [0 I]] (M = [Phi_ss Phi_sb]): only the attitude rows and
+    # columns change, P[:3] <- M P[:6] then P[:, :3] <- P[:, :6] M^T
+    n = P.shape[0]
+    if n == 6:
+        P = P.copy()
+        P[:3] = M @ P
+        P[:, :3] = P @ M.T
     else:                                 # in place: the filter's own covariance
-        P[:6] = Phi @ P[:6]
-        P[:, :6] = P[:, :6] @ Phi.T
+        P[:3] = M @ P[:6]
+        P[:, :3] = P[:, :6] @ M.T
         if q_rates is not None:
-            n = P.shape[0]
             P.flat[6 * (n + 1)::n + 1] += q_rates * dt
-    P[:3, :3] += La @ La.T
-    P.flat[_BIAS_DIAGONAL * (P.shape[0] + 1)] += bias_rw_std * bias_rw_std * dt
+    # the gyro noise through L: Q = c L L^T, c = (sigma_g dt)^2 + hold_var
+    c = (gyro_noise_std * dt) ** 2 + hold_var
+    (l0, l1, l2), (l3, l4, l5), (l6, l7, l8) = L
+    q01 = c * (l0 * l3 + l1 * l4 + l2 * l5)
+    q02 = c * (l0 * l6 + l1 * l7 + l2 * l8)
+    q12 = c * (l3 * l6 + l4 * l7 + l5 * l8)
+    P[:3, :3] += np.array(((c * (l0 * l0 + l1 * l1 + l2 * l2), q01, q02),
+                           (q01, c * (l3 * l3 + l4 * l4 + l5 * l5), q12),
+                           (q02, q12, c * (l6 * l6 + l7 * l7 + l8 * l8))))
+    q_bias = bias_rw_std * bias_rw_std * dt
+    P[3, 3] += q_bias
+    P[4, 4] += q_bias
+    P[5, 5] += q_bias
     return propagator.finish(s_new, P)
 
 
-_BIAS_DIAGONAL = np.array([3, 4, 5])
+def _floats(v):
+    """A 3-vector as a tuple of Python floats (their arithmetic is cheaper than numpy's scalars)."""
+    return tuple(v.tolist()) if isinstance(v, np.ndarray) else tuple(map(float, v))
 
 
 def hold_variance(rate_accel_std, held_for, dt):
