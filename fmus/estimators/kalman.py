@@ -40,8 +40,8 @@ def solve_update(P, HP, S, innovation, gate=0.0):
         return np.zeros(P.shape[0]), P, False, d2
     W = solved[:, :-1]                           # S^-1 H P, so K = W^T
     P = P - HP.T @ W                             # P - K S K^T = (I - K H) P
-    P += P.T                                     # kept symmetric
-    P *= 0.5
+    P = P + P.T                                  # kept symmetric (a new array: P += P.T
+    P *= 0.5                                     # copies P.T first, as they overlap)
     return innovation @ W, P, True, d2
 
 

@@ -15,7 +15,8 @@ def clipped_gaussian(mu, std):
     an array) and noise ``std`` > 0 [A]. mean = mu Phi(a) + std phi(a), a = mu / std;
     variance = E[max(0, X)^2] - mean^2 = std^2 Phi(a) + mean (mu - mean);
     d mean / d mu = Phi(a)."""
-    a = np.array(mu, dtype=float, ndmin=1) * (1.0 / std)
+    array = isinstance(mu, np.ndarray) and mu.ndim > 0
+    a = (mu if array else np.array(mu, dtype=float, ndmin=1)) * (1.0 / std)
     cdf = _ndtr(a)
     a *= a
     a *= -0.5
@@ -24,6 +25,6 @@ def clipped_gaussian(mu, std):
     mean += mu * cdf
     var = (std * std) * cdf + mean * (mu - mean)
     np.maximum(var, 1e-12 * std * std, out=var)
-    if np.ndim(mu) == 0:
+    if not array and np.ndim(mu) == 0:
         return float(mean[0]), float(var[0]), float(cdf[0])
     return mean, var, cdf
