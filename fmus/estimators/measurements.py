@@ -91,6 +91,7 @@ class Magnetometer(MeasurementModel):
     def __init__(self, n, tam_noise_std):
         self.n = n
         self.R = np.eye(3) * float(tam_noise_std) ** 2
+        self.R_diagonal = self.R.diagonal().copy()       # R is diagonal: the policy adds this
 
     def select(self, state, sample):
         return None if sample.B_meas is None else np.arange(3)

@@ -114,8 +114,12 @@ class EkfUpdate:
             m = e_m.size
             j = i + m
             if model.block:
-                block = S[i:j, i:j]
-                block += R
+                if getattr(model, "R_diagonal", None) is not None:
+                    diagonal[i:j] += model.R_diagonal      # (R = diag: the same sums)
+                    block = S[i:j, i:j]
+                else:
+                    block = S[i:j, i:j]
+                    block += R
                 ok = self.gate <= 0.0 or mahalanobis2(block, e_m) <= self.gate
                 if ok:
                     innov[model.kind] = (e_m, idx)
@@ -200,7 +204,7 @@ def _stacked(blocks, n):
     attitude) or on all n; the narrower ones are padded when the widths differ."""
     if len(blocks) == 1:
         return blocks[0]
-    if len({b.shape[1] for b in blocks}) > 1:
+    if any(b.shape[1] != blocks[0].shape[1] for b in blocks):
         padded = []
         for b in blocks:
             if b.shape[1] < n:
