@@ -152,10 +152,11 @@ def shadow_switch(sigma, P):
     """(sigma (3,), P) after switching to the shadow set when |sigma| > 1, with the covariance
     mapped by J = d sigma_s / d sigma = (2 sigma sigma^T - |sigma|^2 I) / |sigma|^4 (Karlgaard and
     Schaub 2009) on the attitude rows and columns; else unchanged (sigma as an array)."""
-    s1, s2, s3 = sigma
+    array = isinstance(sigma, np.ndarray)
+    s1, s2, s3 = sigma.tolist() if array else sigma      # (Python floats: cheaper arithmetic)
     ss = s1 * s1 + s2 * s2 + s3 * s3
     if ss <= 1.0:
-        return (sigma if isinstance(sigma, np.ndarray) else np.array((s1, s2, s3))), P
+        return (sigma if array else np.array((s1, s2, s3))), P
     s = np.array([s1, s2, s3])
     J = (2.0 * np.outer(s, s) - ss * np.eye(3)) / (ss * ss)
     P = P.copy()
