@@ -79,8 +79,8 @@ def test_table4_every_model_driven_filter_improves_on_its_model_where_the_model_
 
 # Table 5 on both CSS paths with the baselines, seeds 1-3: each row within +-25 % of the value
 # docs/photodiodes.md documents (a 2x regression, or a truth leak, falls outside); the photodiode
-# rows of benchmarks/estimator_targets.py table5 measured after issue 22 and the RK4 truth merge
-# (the svd_ekf and vector rows from before)
+# rows of benchmarks/estimator_targets.py table5 measured after issue 22 and the RK4 truth merge,
+# the vector rows after issue 22's merge (the svd_ekf rows from before)
 DOCUMENTED = {
     ("tam", "none", "ekf", "photodiodes"): 0.458,
     ("tam_css", "model4", "ekf", "photodiodes"): 0.185,
@@ -94,7 +94,7 @@ DOCUMENTED = {
     ("tam_css", "exact", "svd", "photodiodes"): 2.070,
     ("css", "model4", "ekf", "photodiodes"): 2.274,
     ("css", "ar", "ekf", "photodiodes"): 3.156,
-    ("tam_css", "model4", "ekf", "vector"): 0.457,
+    ("tam_css", "model4", "ekf", "vector"): 0.448,
     # measured with css_model_tau = 16.6 s (the integrated autocorrelation, issue 22); 0.299 was
     # this row with the lag-1 time of 3.0 s before it (docs/photodiodes.md, "Table 5")
     ("tam_css", "ar", "ekf", "vector"): 0.386,
@@ -135,6 +135,15 @@ def test_the_svd_publishes_a_covariance_that_bounds_its_error(attitude_table, ca
     row = attitude_table[case]
     assert min(row["inside_3sigma"]) >= 0.9, row
     assert max(row["sigma_ratio"]) <= 8.0, row
+
+
+@pytest.mark.parametrize("case", [("tam_css", "model4", "ekf", "vector"),
+                                  ("tam_css", "ar", "ekf", "vector")], ids=lambda c: "-".join(c))
+def test_the_vector_path_ekf_bounds_its_error_with_its_3_sigma(attitude_table, case):
+    """The summed vector weighed by what the correction leaves in it (css_model_std with the
+    white-noise equivalent of css_model_tau): the error inside 3 sigma on >= 90 % of the steps
+    after 100 s on every seed (measured 99.7-100 %)."""
+    assert min(attitude_table[case]["inside_3sigma"]) >= 0.9, attitude_table[case]
 
 
 def test_the_css_only_ekf_bounds_its_error_with_its_3_sigma(attitude_table):
