@@ -84,11 +84,9 @@ class EkfUpdate:
         self.solver = solver                       # the SVD of the SVD-aided EKF, or None
         self.pseudo = next((m for m in models if isinstance(m, SvdAttitude)), None)
 
-    def _rows(self, core, state, sample, count):
-        """(e, H, HP, S, innovations) of the rows of every model that pass their gates at
-        ``state`` (None if none), with H P and S = H P H^T + R formed once for the gates and the
-        update; the gates use the prior's covariance; the refusals are counted in the core with
-        ``count``."""
+    def _model_rows(self, core, state, sample):
+        """[(model, e, H, R, idx)] of the models that measured, their rows on the propagator's
+        coordinates."""
         G = core.propagator.gain(state.sigma)
         found = []
         for model in self.models:
@@ -97,6 +95,14 @@ class EkfUpdate:
                 if not model.gain_applied and not core.propagator.multiplicative:
                     out[1][:, :3] = out[1][:, :3] @ np.array(G)     # rows on dtheta: times G
                 found.append((model,) + out)
+        return found
+
+    def _rows(self, core, state, sample, count):
+        """(e, H, HP, S, innovations) of the rows of every model that pass their gates at
+        ``state`` (None if none), with H P and S = H P H^T + R formed once for the gates and the
+        update; the gates use the prior's covariance; the refusals are counted in the core with
+        ``count``."""
+        found = self._model_rows(core, state, sample)
         if not found:
             return None
         if len(found) > 1:
