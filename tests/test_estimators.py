@@ -109,6 +109,38 @@ def test_transition_matrix_is_the_derivative_of_the_propagation_to_1e6(method, i
     assert np.abs(Phi - numeric).max() < 1e-6, np.abs(Phi - numeric).max()
 
 
+@pytest.mark.parametrize("method", ["ekf", "mekf"])
+@pytest.mark.parametrize("n", [6, 10])
+def test_covariance_propagation_is_phi_p_phi_t_plus_q(method, n):
+    """propagate() updates only the attitude rows and columns (P[:3] <- M P, P[:, :3] <- P M^T
+    with M the attitude rows of Phi): the same as the whole Phi P Phi^T + Q, Phi = [[M], [0 I]]
+    (and the identity on the parts' states after the bias), to rounding."""
+    gen = np.random.default_rng(80 + n)
+    A = gen.standard_normal((n, n))
+    P0 = A @ A.T * 1e-6 + np.eye(n) * 1e-8
+    sigma, bias = np.array([0.2, -0.1, 0.4]), gen.standard_normal(3) * 1e-3
+    w0, w1 = tuple(RATE), tuple(RATE + 1e-3)
+    q_rates = np.full(n - 6, 1e-9) if n > 6 else None
+    prop = pg.PROPAGATORS[method]
+    _, rows, L = prop.transition(tuple(sigma), tuple(bias), w0, w1, 1.0)
+    Phi = np.eye(n)
+    Phi[:3, :6] = rows
+    Q = np.zeros((n, n))
+    L = np.array(L)
+    Q[:3, :3] = (1e-4 ** 2 + 2e-8) * L @ L.T
+    Q[3:6, 3:6] = np.eye(3) * 1e-7 ** 2
+    if n > 6:
+        Q[6:, 6:] = np.diag(q_rates)
+    expected = Phi @ P0 @ Phi.T + Q
+    given = P0.copy()
+    _, P1 = pg.propagate(prop, sigma, bias, given, w0, w1, 1.0, 1e-4, 1e-7, q_rates,
+                         hold_var=2e-8)
+    assert np.abs(P1 - expected).max() <= 1e-14 * np.abs(expected).max(), \
+        np.abs(P1 - expected).max()
+    if n == 6:                                   # a 6-state covariance is not changed in place
+        assert np.array_equal(given, P0)
+
+
 def test_propagation_of_the_mrp_matches_the_exact_constant_rate_rotation():
     sigma = np.array([0.2, -0.1, 0.4])
     s, _ = pg.propagate(pg.AdditiveMrp, sigma, np.zeros(3), np.eye(6) * 1e-6, tuple(RATE),
