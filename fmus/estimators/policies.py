@@ -84,11 +84,9 @@ class EkfUpdate:
         self.solver = solver                       # the SVD of the SVD-aided EKF, or None
         self.pseudo = next((m for m in models if isinstance(m, SvdAttitude)), None)
 
-    def _rows(self, core, state, sample, count):
-        """(e, H, HP, S, innovations) of the rows of every model that pass their gates at
-        ``state`` (None if none), with H P and S = H P H^T + R formed once for the gates and the
-        update; the gates use the prior's covariance; the refusals are counted in the core with
-        ``count``."""
+    def _model_rows(self, core, state, sample):
+        """[(model, e, H, R, idx)] of the models that measured, their rows on the propagator's
+        coordinates."""
         G = core.propagator.gain(state.sigma)
         found = []
         for model in self.models:
@@ -97,21 +95,37 @@ class EkfUpdate:
                 if not model.gain_applied and not core.propagator.multiplicative:
                     out[1][:, :3] = out[1][:, :3] @ np.array(G)     # rows on dtheta: times G
                 found.append((model,) + out)
+        return found
+
+    def _rows(self, core, state, sample, count):
+        """(e, H, HP, S, innovations) of the rows of every model that pass their gates at
+        ``state`` (None if none), with H P and S = H P H^T + R formed once for the gates and the
+        update; the gates use the prior's covariance; the refusals are counted in the core with
+        ``count``."""
+        found = self._model_rows(core, state, sample)
         if not found:
             return None
-        e = np.concatenate([f[1] for f in found]) if len(found) > 1 else found[0][1]
-        H = _stacked([f[2] for f in found], core.state.P.shape[0])
+        if len(found) > 1:
+            e = np.concatenate([f[1] for f in found])
+            H = _stacked([f[2] for f in found], core.state.P.shape[0])
+        else:
+            e, H = found[0][1], found[0][2]
         P = core.state.P
         w = H.shape[1]                           # the rows act on the first w states
         HP = H @ P[:w]
         S = HP[:, :w] @ H.T
+        diagonal = S.reshape(-1)[::e.size + 1]   # a view of S's diagonal
         refused, innov, i = [], {}, 0             # refused: (start, mask of the kept rows)
         for model, e_m, _, R, idx in found:
             m = e_m.size
             j = i + m
-            block = S[i:j, i:j]
             if model.block:
-                block += R
+                if getattr(model, "R_diagonal", None) is not None:
+                    diagonal[i:j] += model.R_diagonal      # (R = diag: the same sums)
+                    block = S[i:j, i:j]
+                else:
+                    block = S[i:j, i:j]
+                    block += R
                 ok = self.gate <= 0.0 or mahalanobis2(block, e_m) <= self.gate
                 if ok:
                     innov[model.kind] = (e_m, idx)
@@ -119,12 +133,11 @@ class EkfUpdate:
                     core.rejected += 1 if count else 0
                     refused.append((i, np.zeros(m, dtype=bool)))
             else:
-                diagonal = block.flat[::m + 1]
-                diagonal += R
-                block.flat[::m + 1] = diagonal
+                d = diagonal[i:j]
+                d += R
                 used = m
                 if self.gate > 0.0:
-                    ok = e_m * e_m <= self.gate * diagonal
+                    ok = e_m * e_m <= self.gate * d
                     used = int(np.count_nonzero(ok))
                     if used < m:
                         refused.append((i, ok))
@@ -165,6 +178,9 @@ class EkfUpdate:
             if not ok:
                 core.rejected += 1
                 return self._published(core, innov)
+            if self.iterations == 1:
+                dx = new
+                break
             step = float(np.abs(new[:3] - (0.0 if dx is None else dx[:3])).max())
             dx = new
             if step < 1e-6:
@@ -194,7 +210,7 @@ def _stacked(blocks, n):
     attitude) or on all n; the narrower ones are padded when the widths differ."""
     if len(blocks) == 1:
         return blocks[0]
-    if len({b.shape[1] for b in blocks}) > 1:
+    if any(b.shape[1] != blocks[0].shape[1] for b in blocks):
         padded = []
         for b in blocks:
             if b.shape[1] < n:
