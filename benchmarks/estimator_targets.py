@@ -13,13 +13,15 @@ shortens the miscalibrated runs (default: the scenario's 18000 s; the window is 
 """
 
 import argparse
+import os
 import time
 
 import numpy as np
 from scipy.stats import chi2
 
 from cosim.analysis import evaluate
-from cosim.analysis.tables import (_run, attitude_scenario, ar_miscal_table, miscal_scenario,
+from cosim.runtime.mcapread import read_log
+from cosim.analysis.tables import (_log_name, _run, attitude_scenario, ar_miscal_table, miscal_scenario,
                                    miscal_table, table5, table5_case_overrides)
 
 #: the Table 5 rows the issues name, with their baselines
@@ -100,7 +102,7 @@ def _window(stop):
 def cmd_miscal(seeds, args):
     stop = args.stop_time or 18000.0
     table = miscal_table(seeds, window=_window(stop), stop_time=stop,
-                         modes=tuple(args.modes.split(",")))
+                         modes=tuple(args.modes.split(",")), keep_dir=args.keep_dir)
     perfect = table["perfect"]["mean_deg"]
     print(f"TAM+CSS EKF, mean error over {_window(stop)} s [deg], seeds {list(seeds)}; "
           "calibration RMS over the photodiodes at the end")
@@ -116,7 +118,7 @@ def cmd_miscal(seeds, args):
 
 def cmd_ar_miscal(seeds, args):
     stop = args.stop_time or 18000.0
-    table = ar_miscal_table(seeds, window=_window(stop), stop_time=stop)
+    table = ar_miscal_table(seeds, window=_window(stop), stop_time=stop, keep_dir=args.keep_dir)
     base = table["perfect"]["rms_A"]
     print(f"paper-attitude-ar, RMS norm of the AR albedo vector error over {_window(stop)} s [A], "
           f"seeds {list(seeds)}")
@@ -125,29 +127,41 @@ def cmd_ar_miscal(seeds, args):
               f"perfect; filter {v['filter_deg']:.3f} deg")
 
 
+def _kept_or_run(sc, name, seed, keep_dir):
+    """The log of ``sc`` run as ``name``: read from ``keep_dir`` when a complete one is kept
+    there (the same scenario, seed and parameters), else run (and kept there when given)."""
+    if keep_dir:
+        path = os.path.join(keep_dir, _log_name(name, seed, []))
+        if os.path.exists(path):
+            return read_log(path)
+    sc.scene = False                      # read for its numbers only
+    return _run(name, seed, [], scenario=sc, keep_dir=keep_dir)
+
+
 def cmd_nees(seeds, args):
     from cosim.analysis.replay import nees_series
     stop = args.stop_time or 18000.0
-    series = []
+    series, n, dims = {}, None, None
     for seed in seeds:
         sc = miscal_scenario("miscal", seed=seed, stop_time=stop, calibrate="full")
-        log = _run(f"{sc.name}-full", seed, [], scenario=sc)
-        t, nees = nees_series(log, every=args.every)
-        series.append(nees)
-        n = None
-        print(f"seed {seed}: mean NEES {nees[t > 100].mean():.1f}", flush=True)
-    series = np.array(series)
-    from cosim.analysis.replay import replay_filter
-    for _, core in replay_filter(log, every=10 ** 9):
-        n = core.state.P.shape[0]
-        break
+        log = _kept_or_run(sc, f"{sc.name}-full", seed, args.keep_dir)
+        t, nees, dims = nees_series(log, every=args.every, blocks=True)
+        del log
+        for name, v in nees.items():
+            series.setdefault(name, []).append(v)
+        print(f"seed {seed}: mean NEES over t > 100 s " + ", ".join(
+            f"{name} {v[t > 100].mean():.1f} ({dims[name]})" for name, v in nees.items()),
+            flush=True)
     runs = len(seeds)
-    lo, hi = chi2.ppf([0.025, 0.975], n * runs) / runs
-    late = series[:, t > 100.0].mean(axis=0)
-    inside = float(np.mean((late > lo) & (late < hi)))
-    print(f"full state ({n} states), {runs} seeds, {stop:g} s: NEES averaged over the seeds, mean "
-          f"over t > 100 s {late.mean():.1f}; 95 % bounds {lo:.1f} .. {hi:.1f}; inside at "
-          f"{100 * inside:.0f} % of the samples (every {args.every} steps)")
+    for name, per in series.items():
+        n = dims[name]
+        lo, hi = chi2.ppf([0.025, 0.975], n * runs) / runs
+        late = np.array(per)[:, t > 100.0].mean(axis=0)
+        inside = float(np.mean((late > lo) & (late < hi)))
+        label = f"full state ({n} states)" if name == "full" else f"{name} block ({n})"
+        print(f"{label}, {runs} seeds, {stop:g} s: NEES averaged over the seeds, mean over "
+              f"t > 100 s {late.mean():.1f}; 95 % bounds {lo:.1f} .. {hi:.1f}; inside at "
+              f"{100 * inside:.0f} % of the samples (every {args.every} steps)")
 
 
 def main():
@@ -158,6 +172,8 @@ def main():
     parser.add_argument("--stop-time", type=float, default=None)
     parser.add_argument("--every", type=int, default=60, help="nees: every this many steps")
     parser.add_argument("--modes", default="none,bias,full", help="miscal: the calibrate modes")
+    parser.add_argument("--keep-dir", default=None,
+                        help="miscal, ar-miscal, nees: keep the runs' logs in this folder")
     args = parser.parse_args()
     seeds = tuple(int(s) for s in args.seeds.split(","))
     t0 = time.perf_counter()

@@ -143,3 +143,32 @@ def test_the_filter_calibrates_the_photodiodes_without_albedo():
     assert scale < 0.005 and bias < 0.0015 and normal < 0.3, (scale, bias, normal)
     assert scale < 2 * np.sqrt(np.mean(np.square(out["css_scale_std"])))
     assert bias < 2 * np.sqrt(np.mean(np.square(out["css_bias_std"])))
+
+
+def test_a_calibrating_run_replays_and_its_nees_splits_by_block(tmp_path, monkeypatch):
+    """paper-attitude-miscal (calibrate = full) for 40 s through the co-simulation, its logs kept:
+    the rows of one scenario with different parameters keep a log each; the replay of the
+    filter gives the logged estimates at every step; the full state's NEES is the same with and
+    without the split, and the blocks are the attitude, the gyro bias and the 96 calibration
+    states (24 biases, 24 scales, 48 tilts)."""
+    from conftest import ALBEDO_DATA
+    from cosim.analysis.replay import nees_series, replay_filter
+    from cosim.analysis.tables import _run, miscal_scenario
+
+    monkeypatch.setenv("ALBEDO_COSIM_DATA", str(ALBEDO_DATA))
+    logs = {}
+    for mode in ("none", "full"):
+        sc = miscal_scenario("miscal", seed=1, stop_time=40.0, calibrate=mode)
+        logs[mode] = _run(f"{sc.name}-{mode}", 1, [], keep_dir=str(tmp_path), scenario=sc)
+    kept = sorted(p.name for p in tmp_path.glob("*.mcap"))
+    assert len(kept) == 2 and kept[0].startswith("paper-attitude-miscal-full_seed1_"), kept
+    log = logs["full"]
+    steps = [k for k, _ in replay_filter(log, every=1)]           # ReplayError if it departs
+    assert steps[-1] == len(log.instance("filter")["time"]) - 1
+    t, full = nees_series(log, every=10)
+    tb, blocks, dims = nees_series(log, every=10, blocks=True)
+    assert np.array_equal(t, tb) and np.allclose(blocks["full"], full, rtol=1e-12), (full,
+                                                                                     blocks)
+    assert dims == {"full": 102, "attitude": 3, "gyro bias": 3, "calibration": 96,
+                    "pd bias": 24, "pd scale": 24, "pd tilts": 48}, dims
+    assert np.all(np.isfinite(full)) and np.all(full > 0.0), full

@@ -36,11 +36,14 @@ def _signals(log, instance):
             wiring["albedo_B"] = "model4.albedo_B" if source == "model4" else None
         if f"{source}.I_albedo_var -> {instance}.I_albedo_var" in text:
             wiring["I_albedo_var"] = f"{source}.I_albedo_var"
-    out = {}
+    out, decoded = {}, {}
     for name, spec in wiring.items():
         if spec is None:
             continue
-        values = log.signal(spec)[1]
+        inst, _, var = spec.partition(".")
+        if inst not in decoded:                     # each topic decoded once
+            decoded[inst] = log.instance(inst)
+        values = decoded[inst][var]
         out[name] = values if values.ndim == 2 else values[:, None]
     return out
 
@@ -73,11 +76,17 @@ def replay_filter(log, instance="filter", every=None):
         yield k, core
 
 
-def state_error(core, log, k, css="css", truth="truth"):
+def state_error(core, log, k, css="css", truth="truth", decoded=None):
     """(n,) the filter's error in its own coordinates at step k: attitude (the MRP difference on
     MRPs, the rotation vector in the multiplicative filter), gyro bias, and the photodiodes'
-    calibration (bias, scale, the normal's tilts in the filter's parameterisation)."""
-    tru = log.instance(truth)
+    calibration (bias, scale, the normal's tilts in the filter's parameterisation).
+    ``decoded``: a dict in which the truth's and the CSS's signals are kept from call to call
+    (decoding a long log's topic takes seconds)."""
+    decoded = {} if decoded is None else decoded
+    for name in (truth, css):
+        if name not in decoded and f"/{name}" in log.topics:
+            decoded[name] = log.instance(name)
+    tru = decoded[truth]
     state = core.state
     sigma_true = np.asarray(tru["sigma_BN"][k], dtype=float)
     if core.multiplicative:
@@ -90,7 +99,7 @@ def state_error(core, log, k, css="css", truth="truth"):
     parts = [att, state.bias - tru["gyro_bias_true_B"][k]]
     part = core.parts.photodiodes
     if part.size:
-        c = log.instance(css)
+        c = decoded[css]
         x = state.extra[part.offset - 6:part.offset - 6 + part.size]
         kk = part.k
         truth_x = [c["bias_true"][k] - part.bias0]
@@ -104,15 +113,39 @@ def state_error(core, log, k, css="css", truth="truth"):
     return np.concatenate(parts)
 
 
-def nees_series(log, instance="filter", every=60):
+def state_blocks(core):
+    """{block: slice} of the filter's state: "full", "attitude", "gyro bias" and, when the
+    photodiodes are calibrated, "calibration" and its parts "pd bias", "pd scale", "pd tilts"."""
+    n = core.state.P.shape[0]
+    out = {"full": slice(0, n), "attitude": slice(0, 3), "gyro bias": slice(3, 6)}
+    part = core.parts.photodiodes
+    if part.size:
+        k, start = part.k, part.offset
+        out["calibration"] = slice(start, start + part.size)
+        for name, size in (("pd bias", k), ("pd scale", k), ("pd tilts", 2 * k)):
+            if start + size <= part.offset + part.size:
+                out[name] = slice(start, start + size)
+            start += size
+    return out
+
+
+def nees_series(log, instance="filter", every=60, blocks=False):
     """(times (m,), nees (m,)) of the full state along the replayed filter, every ``every``
-    steps (its dimension: core.state.P.shape[0])."""
-    times, nees = [], []
+    steps (its dimension: core.state.P.shape[0]); with ``blocks``, (times, {block: (m,)},
+    {block: dimension}) of each block of :func:`state_blocks` on its own marginal covariance."""
+    times, nees = [], {}
     t = log.instance(instance)["time"]
+    decoded, parts = {}, None
     for k, core in replay_filter(log, instance, every=every):
         if k % every:
             continue
-        e = state_error(core, log, k)
-        nees.append(float(e @ np.linalg.solve(core.state.P, e)))
+        e = state_error(core, log, k, decoded=decoded)
+        P = core.state.P
+        parts = parts or (state_blocks(core) if blocks else {"full": slice(0, P.shape[0])})
+        for name, s in parts.items():
+            nees.setdefault(name, []).append(float(e[s] @ np.linalg.solve(P[s, s], e[s])))
         times.append(float(t[k]))
-    return np.array(times), np.array(nees)
+    if not blocks:
+        return np.array(times), np.array(nees.get("full", []))
+    return (np.array(times), {name: np.array(v) for name, v in nees.items()},
+            {name: s.stop - s.start for name, s in (parts or {}).items()})

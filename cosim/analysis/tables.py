@@ -53,6 +53,9 @@ def _log_name(name, seed, overrides):
 
 
 def _run(name, seed, overrides=(), stop_time=None, keep_dir=None, epoch=None, scenario=None):
+    """The log of one run of ``scenario`` (or of the scenario ``name``) with ``overrides``; with
+    ``keep_dir``, kept there as ``name``_seed<seed>_<digest>.mcap (the name given, so that the
+    rows of one scenario run with different parameter sets keep a log each)."""
     sc = scenario if scenario is not None else load(name, seed=seed, stop_time=stop_time)
     sc = apply_overrides(sc, list(overrides))
     if epoch is not None:
@@ -60,7 +63,7 @@ def _run(name, seed, overrides=(), stop_time=None, keep_dir=None, epoch=None, sc
     if keep_dir is None:
         sc.scene = False            # a log read for its numbers only: no review scene
     folder = keep_dir or tempfile.mkdtemp(prefix="albedo_cosim_paper_")
-    path = os.path.join(folder, _log_name(sc.name, seed, list(overrides)))
+    path = os.path.join(folder, _log_name(name, seed, list(overrides)))
     if os.path.exists(path):
         os.unlink(path)
     run(sc, path, say=lambda line: None)
