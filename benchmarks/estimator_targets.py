@@ -118,7 +118,9 @@ def cmd_miscal(seeds, args):
 
 def cmd_ar_miscal(seeds, args):
     stop = args.stop_time or 18000.0
-    table = ar_miscal_table(seeds, window=_window(stop), stop_time=stop, keep_dir=args.keep_dir)
+    table = ar_miscal_table(seeds, window=_window(stop), stop_time=stop,
+                            rows={"perfect", *args.rows.split(",")}, runner=lambda sc, name, seed:
+                            _kept_or_run(sc, name, seed, args.keep_dir))
     base = table["perfect"]["rms_A"]
     print(f"paper-attitude-ar, RMS norm of the AR albedo vector error over {_window(stop)} s [A], "
           f"seeds {list(seeds)}")
@@ -133,7 +135,11 @@ def _kept_or_run(sc, name, seed, keep_dir):
     if keep_dir:
         path = os.path.join(keep_dir, _log_name(name, seed, []))
         if os.path.exists(path):
-            return read_log(path)
+            log = read_log(path)
+            end = log.instance("truth")["time"][-1]
+            if abs(end - sc.stop_time) < 0.5 * sc.step_size:        # the same run's length
+                return log
+            print(f"({path} ends at {end:g} s, not {sc.stop_time:g} s: run again)")
     sc.scene = False                      # read for its numbers only
     return _run(name, seed, [], scenario=sc, keep_dir=keep_dir)
 
@@ -173,7 +179,11 @@ def main():
     parser.add_argument("--every", type=int, default=60, help="nees: every this many steps")
     parser.add_argument("--modes", default="none,bias,full", help="miscal: the calibrate modes")
     parser.add_argument("--keep-dir", default=None,
-                        help="miscal, ar-miscal, nees: keep the runs' logs in this folder")
+                        help="miscal, ar-miscal, nees: keep the runs' logs in this folder "
+                        "(ar-miscal and nees read a complete log kept there instead of running "
+                        "it again)")
+    parser.add_argument("--rows", default="perfect,calibrated,uncalibrated",
+                        help="ar-miscal: the rows (perfect is the baseline, always run)")
     args = parser.parse_args()
     seeds = tuple(int(s) for s in args.seeds.split(","))
     t0 = time.perf_counter()

@@ -239,21 +239,29 @@ def miscal_table(seeds=(1, 2, 3), window=(12000.0, 18000.0), modes=("none", "bia
     return out
 
 
+AR_MISCAL_ROWS = (("perfect", "ar-perfect", "none"), ("calibrated", "ar-miscal", "full"),
+                  ("uncalibrated", "ar-miscal", "none"))
+
+
 def ar_miscal_table(seeds=(1, 2, 3), window=(12000.0, 18000.0), stop_time=None, keep_dir=None,
-                    logs=None):
+                    logs=None, rows=None, runner=None):
     """The AR albedo estimate on real photodiodes: {row: {"rms_A", "per_seed", "filter_deg"}}
     for "perfect" (paper-attitude-ar), "calibrated" (the miscalibrated photodiodes, the filter
     calibrating them and the AR fed that calibration) and "uncalibrated" (the same photodiodes,
     calibrate none): the RMS norm of the albedo vector's error over ``window`` [s], and the
-    filter's mean attitude error beside it."""
+    filter's mean attitude error beside it. ``rows``: only these (default: all three);
+    ``runner(scenario, name, seed)``: the log of one run (default: :func:`_run` into
+    ``keep_dir``)."""
     out = {}
-    for row, variant, mode in (("perfect", "ar-perfect", "none"), ("calibrated", "ar-miscal",
-                                                                    "full"),
-                               ("uncalibrated", "ar-miscal", "none")):
+    for row, variant, mode in AR_MISCAL_ROWS:
+        if rows is not None and row not in rows:
+            continue
         per, att = [], []
         for seed in seeds:
             sc = miscal_scenario(variant, seed=seed, stop_time=stop_time, calibrate=mode)
-            log = _run(f"{sc.name}-{mode}", seed, [], keep_dir=keep_dir, scenario=sc)
+            name = f"{sc.name}-{mode}"
+            log = (runner(sc, name, seed) if runner is not None
+                   else _run(name, seed, [], keep_dir=keep_dir, scenario=sc))
             err = evaluate.albedo_errors(log, "css", ["ar.albedo_est_B"], until=window[1],
                                          after=window[0])["ar.albedo_est_B"]
             per.append(err["rms_norm"])
