@@ -10,6 +10,10 @@ long runs that do not belong in the test suite (run them under the shared lock).
 
 Each prints one line per row (means over the seeds, per seed in brackets). ``--stop-time``
 shortens the miscalibrated runs (default: the scenario's 18000 s; the window is the last third).
+``--keep-dir DIR`` keeps the miscalibrated runs' logs (for benchmarks/calibration_diagnostics.py);
+ar-miscal and nees read a complete log of the same length kept there instead of running it
+again. nees prints the NEES of each block of the state beside the full state's (attitude, gyro
+bias, the photodiodes' bias, scale and tilts, each against its own 95 % bounds).
 """
 
 import argparse
