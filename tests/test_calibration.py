@@ -172,3 +172,26 @@ def test_a_calibrating_run_replays_and_its_nees_splits_by_block(tmp_path, monkey
     assert dims == {"full": 102, "attitude": 3, "gyro bias": 3, "calibration": 96,
                     "pd bias": 24, "pd scale": 24, "pd tilts": 48}, dims
     assert np.all(np.isfinite(full)) and np.all(full > 0.0), full
+
+
+def test_dark_readings_estimate_a_bias_without_bias_and_as_sure_as_they_say():
+    """What the eclipse gives the calibrating filter: readings max(0, b + e) of a bias
+    b ~ N(0, 5 mA) under 20 mA noise, through the dark rows' update (the clipped Gaussian's
+    mean, slope Phi and variance), 2000 seeded trials of 3000 readings: the mean error is
+    within 4 standard errors of 0 and the NEES within 10 % of 1 (measured with 4000 x 6000:
+    +0.004 mA against a standard error of 0.005, NEES 1.03)."""
+    from fmus.estimators.readings import clipped_gaussian
+    rng = np.random.default_rng(7)
+    trials, sig = 2000, 0.02
+    b_true = 0.005 * rng.standard_normal(trials)
+    b, P = np.zeros(trials), np.full(trials, 0.005 ** 2)
+    for _ in range(3000):
+        y = np.maximum(0.0, b_true + sig * rng.standard_normal(trials))
+        mean, var, slope = clipped_gaussian(b, sig)
+        K = P * slope / (slope * slope * P + var)
+        b += K * (y - mean)
+        P *= 1.0 - K * slope
+    err = b - b_true
+    nees = float(np.mean(err * err / P))
+    assert abs(err.mean()) < 4 * err.std() / math.sqrt(trials), (err.mean(), err.std())
+    assert 0.9 < nees < 1.1, nees
