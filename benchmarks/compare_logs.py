@@ -15,19 +15,21 @@ from cosim.runtime.mcapread import read_log
 
 
 def numbers(message):
-    """The message's numbers, flattened in key order (the keys as a tuple beside them)."""
+    """The message's numbers, flattened in key order (the keys as a tuple beside them); nested
+    tables and lists (the review scene's entities) are walked, strings and booleans compared as
+    keys (a text that differs is a field that differs)."""
     keys, values = [], []
-    for key, value in message.items():
-        if isinstance(value, dict):
+    items = message.items() if isinstance(message, dict) else enumerate(message)
+    for key, value in items:
+        if isinstance(value, (dict, list)):
             sub_keys, sub_values = numbers(value)
             keys += [f"{key}.{k}" for k in sub_keys]
             values += sub_values
-        elif isinstance(value, list):
-            keys += [f"{key}[{i}]" for i in range(len(value))]
-            values += [float(v) for v in value]
         elif isinstance(value, (int, float)) and not isinstance(value, bool):
             keys.append(key)
             values.append(float(value))
+        else:
+            keys.append(f"{key}={value!r}")
     return keys, values
 
 

@@ -96,6 +96,8 @@ def scenario_as_run(master, params, wiring):
             "connections": [c.text for c in sc.connections], "order": wiring["order"],
             "delayed": wiring["delayed"], "tf": sc.tf, "scene": sc.scene,
             "faults": sc.faults, "stepping": master.stepping,
+            # only when it thins the scene: the digests of runs without it stay as they were
+            **({"scene_every": sc.scene_every} if sc.scene_every != 1 else {}),
             "fmi_versions": {n: master.instances[n].model_description.fmiVersion
                              for n in wiring["order"]}}
 

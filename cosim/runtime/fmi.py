@@ -172,6 +172,7 @@ class FmuInstance:
         self.variables = {v.name: v for v in self.model_description.modelVariables}
         self._dir, self._owned = None, True
         self._fmu = None
+        self._do_step = None
         # life-cycle state: instantiated, initializing, running, error, fatal. After fatal no FMI
         # function may be called at all (pythonfmu's freeInstance then crashes the process).
         self.state = "new"
@@ -220,15 +221,41 @@ class FmuInstance:
         try:
             return func(*args, **kwargs)
         except FMICallException as exc:
-            status = _STATUS.get(getattr(exc, "status", None), "error")
-            if "status 2" in str(exc):
-                status = "discard"
-            kind = FmuDiscard if status == "discard" else FmuError
-            if status in ("error", "fatal"):
-                self.state = status
-            raise kind(self.name, what, self.time, status, list(self.log)) from None
+            self._failed(what, getattr(exc, "status", None), "status 2" in str(exc))
         except OSError as exc:
             raise FmuError(self.name, what, self.time, str(exc), list(self.log)) from None
+
+    def _failed(self, what, code, discard=False):
+        """Raise the typed exception of FMI status ``code`` returned by ``what``."""
+        status = "discard" if discard or code == 2 else _STATUS.get(code, "error")
+        kind = FmuDiscard if status == "discard" else FmuError
+        if status in ("error", "fatal"):
+            self.state = status
+        raise kind(self.name, what, self.time, status, list(self.log)) from None
+
+    def _direct(self, function):
+        """``call(*args)`` of the FMI function ``function`` (e.g. "fmi2GetReal") on the per-step
+        path: FMPy's ctypes function itself (its argument types set by FMPy) with FMPy's status
+        check (a status above warning raises, here as :meth:`_call` does), without FMPy's two
+        Python layers and ours around it (about 2-4 us a call). When FMPy logs its calls
+        (fmiCallLogger) or keeps its functions otherwise, FMPy's method is called as before."""
+        fmu = self._fmu
+        functions = getattr(fmu, "_functions", None)
+        if fmu.fmiCallLogger is not None or not isinstance(functions, dict) \
+                or function not in functions:
+            method, call = getattr(fmu, function), self._call
+            return lambda *args: call(function, method, *args)
+        c_function, failed = functions[function], self._failed
+
+        def direct(*args):
+            try:
+                status = c_function(*args)
+            except OSError as exc:
+                raise FmuError(self.name, function, self.time, str(exc), list(self.log)) from None
+            if status > 1:
+                failed(function, status)
+            return status
+        return direct
 
     # --- variables -----------------------------------------------------------------------------
     def refs(self, names):
@@ -277,21 +304,21 @@ class FmuInstance:
         """A function returning the current values of the Real variables ``names`` as a ctypes
         array (indexable, sliceable), preallocated once: the fast path of the master."""
         vrs, values, n = self._arrays(names)
-        fmu, call = self._fmu, self._call
+        get, component = self._direct("fmi2GetReal"), self._fmu.component
 
         def read():
-            call("fmi2GetReal", fmu.fmi2GetReal, fmu.component, vrs, n, values)
+            get(component, vrs, n, values)
             return values
         return read
 
     def writer(self, names):
         """A function setting the Real variables ``names`` from a sequence of floats (fast path)."""
         vrs, values, n = self._arrays(names)
-        fmu, call = self._fmu, self._call
+        put, component = self._direct("fmi2SetReal"), self._fmu.component
 
         def write(new_values):
             values[:] = new_values
-            call("fmi2SetReal", fmu.fmi2SetReal, fmu.component, vrs, n, values)
+            put(component, vrs, n, values)
         return write
 
     # --- state ---------------------------------------------------------------------------------
@@ -345,7 +372,9 @@ class FmuInstance:
 
     def step(self, time, step_size):
         self.time = time
-        self._role("step", currentCommunicationPoint=time, communicationStepSize=step_size)
+        if self._do_step is None:
+            self._do_step = self._direct("fmi2DoStep")
+        self._do_step(self._fmu.component, time, step_size, 1)   # noSetFMUStatePrior...: true
         self.time = time + step_size
 
     def close(self):

@@ -210,6 +210,11 @@ class Fmu3Instance(FmuInstance):
         return write
 
     # --- state and life cycle ------------------------------------------------------------------
+    def step(self, time, step_size):
+        self.time = time
+        self._role("step", currentCommunicationPoint=time, communicationStepSize=step_size)
+        self.time = time + step_size
+
     CALLS = {"get_state": ("fmi3GetFMUState", "getFMUState"),
              "set_state": ("fmi3SetFMUState", "setFMUState"),
              "serialize_state": ("fmi3SerializeFMUState", "serializeFMUState"),

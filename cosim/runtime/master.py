@@ -493,7 +493,7 @@ class Master:
                                         f"or MRP (3) output, found {len(picks)} components")
                 tf.append((frame, inst, picks))
         scene_step = scene.layout(log, sc, wiring, self.fmu_paths, self.note)
-        h = sc.step_size
+        h, scene_every = sc.step_size, sc.scene_every
 
         def record(k, values):
             t_ns = t0_ns + k * h_ns
@@ -513,7 +513,7 @@ class Master:
                 buf = values[inst]
                 log.write_tf(t_ns, frame, quaternion_of([buf[i] for i in picks]))
             if scene_step is not None:
-                scene_step(t_ns, t, values)
+                scene_step(t_ns, t, values, k % scene_every == 0)
         return record, (self._timing_layout(log, wiring, t0_ns, h_ns) if self.timing else None)
 
     def _metadata(self, paths, params, wiring):

@@ -39,9 +39,17 @@ try:                                    # optional: turns floats into text about
 
     def _dumps(obj):
         return orjson.dumps(obj)
+
+    def frozen(obj):
+        """``obj`` encoded once, to be placed in the messages of many steps: its text goes into
+        each message as it is (orjson.Fragment), the same text ``obj`` itself would give."""
+        return orjson.Fragment(orjson.dumps(obj))
 except ImportError:                     # the standard library gives the same numbers, slower
     def _dumps(obj):
         return json.dumps(obj, separators=(",", ":")).encode()
+
+    def frozen(obj):
+        return obj
 
 FRAME_TRANSFORM_SCHEMA = {
     "title": "foxglove.FrameTransform",
@@ -324,4 +332,4 @@ class McapLog:
         return False
 
 
-__all__ = ["McapLog", "output_groups", "instance_schema", "quaternion_of"]
+__all__ = ["McapLog", "frozen", "output_groups", "instance_schema", "quaternion_of"]

@@ -31,6 +31,7 @@ A scenario is TOML::
     tf = { B = "truth.q_BN", B_est = "filter.sigma_BN_est" }   # quaternion (4) or MRP (3) outputs
     scene = { filter = "filter" }          # the instances of /scene (default: orbit, truth, css,
                                            # ar, filter where they exist); scene = false: none
+    scene_every = 10                       # /scene at every 10th step only (default 1: each step)
 
     [[faults]]                             # a fault on an output, as its readers receive it
     signal = "css.I[3]"                    # INSTANCE.OUTPUT
@@ -106,6 +107,7 @@ class Scenario:
     build: dict = field(default_factory=dict)
     tf: dict = field(default_factory=dict)
     scene: object = None                            # [log] scene: None, False or {role: inst}
+    scene_every: int = 1                            # [log] scene_every: /scene every N steps
     shared: dict = field(default_factory=dict)      # name -> {"value": v, "to": [(inst, param)]}
     overridden: set = field(default_factory=set)    # (instance, param) set by --set
     faults: list = field(default_factory=list)      # the [[faults]] tables, checked
@@ -205,6 +207,7 @@ def load(scenario, seed=None, stop_time=None, step_size=None, text=None):
                   build=dict(data.get("build", {})),
                   tf={k: v.strip() for k, v in data.get("log", {}).get("tf", {}).items()},
                   scene=data.get("log", {}).get("scene"),
+                  scene_every=int(data.get("log", {}).get("scene_every", 1)),
                   shared=shared, faults=[dict(f) for f in data.get("faults", [])], source=source)
     for name, inst in instances.items():
         for param in inst.parameters:

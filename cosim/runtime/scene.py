@@ -53,6 +53,7 @@ import zipfile
 from fmus.common.attitude import mrp_rotate
 from fmus.estimators.attitude_filter import _rotation_gain
 
+from .mcaplog import frozen
 from .scenario import ScenarioError
 
 #: the roles of the scene's instances, with the outputs each must have
@@ -229,6 +230,11 @@ def _recoloured(primitive, colour):
     return out
 
 
+def _frozen_parts(primitive, keys):
+    """``primitive`` with its parts ``keys`` encoded once (:func:`cosim.runtime.mcaplog.frozen`)."""
+    return {k: frozen(v) if k in keys else v for k, v in primitive.items()}
+
+
 def current_colour(ratio, used):
     """Colour of a cone: dark blue (no current) to yellow (I_max); opaque when used."""
     x = min(1.0, max(0.0, ratio)) if ratio == ratio else 0.0
@@ -245,15 +251,16 @@ def entity(t_ns, ident, frame="B", arrows=(), cylinders=(), texts=()):
             "lines": [], "triangles": [], "texts": list(texts), "models": []}
 
 
-def used_photodiodes(constellation, sigma_est, sHat_N, currents, count):
+def used_photodiodes(constellation, sigma_est, sHat_N, currents, count, rows=None):
     """[bool] per photodiode: lit at the estimate (its field of view holds the sun turned into B
-    by ``sigma_est``) with a positive current, when the filter says it used any (``count``)."""
+    by ``sigma_est``) with a positive current, when the filter says it used any (``count``).
+    ``rows``: the constellation's (normals_B, cos_fov) as lists, when the caller keeps them."""
     if not count > 0:
         return [False] * len(constellation)
     s = mrp_rotate(tuple(sigma_est), tuple(sHat_N))
     out = []
-    for n, cos_fov, current in zip(constellation.normals_B.tolist(),
-                                   constellation.cos_fov.tolist(), currents):
+    normals, cos_fovs = rows or (constellation.normals_B.tolist(), constellation.cos_fov.tolist())
+    for n, cos_fov, current in zip(normals, cos_fovs, currents):
         c = n[0] * s[0] + n[1] * s[1] + n[2] * s[2]
         out.append(bool(current > 0.0 and c > 0.0 and c >= cos_fov))
     return out
@@ -389,24 +396,31 @@ class _SceneWriter:
         normals = c.normals_B.tolist() if c is not None else []
         self.i_max = c.i_max.tolist() if c is not None else []
         self.names = c.names if c is not None else []
-        # the cones' and their labels' geometry is the same at every step: made once
-        self.cones = [cone(n, fov, None) for n, fov in zip(normals, c.fov.tolist())] \
-            if c is not None else []
-        self.tags = [text(tuple((CONE_OFFSET + CONE_SLANT + 0.05) * x for x in n), "", None, 10.0)
+        self.rows = (normals, c.cos_fov.tolist()) if c is not None else None
+        # the cones' and their labels' geometry, the arrows' and labels' colours are the same at
+        # every step: made and encoded once (frozen: the same text in each message, encoded at
+        # set-up rather than at every step)
+        self.cones = [_frozen_parts(cone(n, fov, None), ("pose", "size"))
+                      for n, fov in zip(normals, c.fov.tolist())] if c is not None else []
+        self.tags = [_frozen_parts(text(tuple((CONE_OFFSET + CONE_SLANT + 0.05) * x for x in n),
+                                        "", None, 10.0), ("pose",))
                      for n in normals]
-        self.colours = {k: _colour(v) for k, v in COLOURS.items()}
-        self.label_colours = {k: _colour(v, 0.95) for k, v in COLOURS.items()}
+        self.colours = {k: frozen(_colour(v)) for k, v in COLOURS.items()}
+        self.label_colours = {k: frozen(_colour(v, 0.95)) for k, v in COLOURS.items()}
         grey = (0.9, 0.9, 0.9)
-        self.label_on, self.label_off = _colour(grey, 0.9), _colour(grey, 0.5)
+        self.label_on, self.label_off = frozen(_colour(grey, 0.9)), frozen(_colour(grey, 0.5))
+        self.summary_colour = frozen(_colour((1.0, 1.0, 1.0)))
 
     def read(self, values, key):
         inst, where = self.sources[key]
         buf = values[inst]
         return [buf[i] for i in where]
 
-    def write(self, t_ns, t, values):
-        """The scene (and the attitude error) of the step at ``t_ns`` [ns] = ``t`` [s]."""
-        entities = [e for e in (self.vectors(t_ns, values), self.fov(t_ns, values)) if e]
+    def write(self, t_ns, t, values, with_scene=True):
+        """The scene (when ``with_scene``: ``[log] scene_every`` thins it) and the attitude error
+        of the step at ``t_ns`` [ns] = ``t`` [s]."""
+        entities = [e for e in (self.vectors(t_ns, values), self.fov(t_ns, values)) if e] \
+            if with_scene else None
         if entities:
             self.log.write_topic("/scene", t_ns, {"deletions": [], "entities": entities})
         if self.error_topic is not None:
@@ -448,18 +462,19 @@ class _SceneWriter:
         estimate = "sigma_est" in sources
         used_count = read(values, "used")[0] if estimate else 0.0
         used = (used_photodiodes(self.constellation, read(values, "sigma_est"),
-                                 read(values, "sHat_N"), currents, used_count)
+                                 read(values, "sHat_N"), currents, used_count, self.rows)
                 if estimate and "sHat_N" in sources else [False] * len(self.names))
         cylinders, texts = [], []
+        on_off = (self.label_off, self.label_on)
         for shape, tag, imax, name, current, on in zip(self.cones, self.tags, self.i_max,
                                                        self.names, currents, used):
             cylinders.append(_recoloured(shape, current_colour(current / imax, on)))
-            label = dict(tag, color=self.label_on if on else self.label_off)
+            label = dict(tag, color=on_off[on])
             label["text"] = f"{name} {current:.3f} A" + (" used" if on else "")
             texts.append(label)
         if estimate:
             texts.append(text((0.0, 0.0, -0.9), f"filter used {used_count:.0f}; lit at the "
-                              f"estimate {sum(used)}", _colour((1.0, 1.0, 1.0)), 12.0))
+                              f"estimate {sum(used)}", self.summary_colour, 12.0))
         return entity(t_ns, "css_fov", cylinders=cylinders, texts=texts)
 
     def error(self, t, values):

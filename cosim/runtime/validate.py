@@ -119,7 +119,7 @@ SCHEMA = {
                            "x-what": "a non-empty array of \"instance.param\" strings",
                            "items": _string("an \"instance.param\" string", pattern=_SIGNAL)}}}},
         "log": {"type": "object", "additionalProperties": False,
-                "x-what": "a table with tf and scene",
+                "x-what": "a table with tf, scene and scene_every",
                 "properties": {
                     "tf": {"type": "object", "x-what": "a table frame = \"instance.output\"",
                            "propertyNames": {"pattern": f"^{_NAME}$", "x-what": "a frame name"},
@@ -135,7 +135,9 @@ SCHEMA = {
                                    "properties": {role: _string(
                                        f"the instance of the scene's {role} (an instance name, "
                                        "or \"\" to leave it out)", pattern=f"^({_NAME})?$")
-                                       for role in ("orbit", "truth", "css", "ar", "filter")}}]}}},
+                                       for role in ("orbit", "truth", "css", "ar", "filter")}}]},
+                    "scene_every": _integer("a whole number of steps >= 1: /scene is written "
+                                            "at every N-th step (t = 0 included)", minimum=1)}},
         "faults": {
             "type": "array", "x-what": "an array of [[faults]] tables",
             "items": {
