@@ -116,11 +116,49 @@ class NotAnFmuError(ValueError):
     """A file named as an FMU is not one (not a zip archive, or no modelDescription.xml)."""
 
 
+def _description_file(fmu_path):
+    """Where the parsed model description of an FMU in a marked folder (:func:`shared_extraction`:
+    the project's FMU cache, whose files are never rewritten in place) is kept, named by the FMU's
+    size and time and FMPy's version; None for any other FMU."""
+    import fmpy
+
+    fmu_path = Path(fmu_path)
+    if not (fmu_path.parent / SHARED_EXTRACTION_MARK).is_file():
+        return None
+    try:
+        st = fmu_path.stat()
+    except OSError:
+        return None
+    return fmu_path.parent / (f".{fmu_path.stem}.description-{st.st_mtime_ns}-{st.st_size}-"
+                              f"fmpy{fmpy.__version__}.pickle")
+
+
 def describe(path, name="fmu"):
     """FMPy's model description of the FMU at ``path``, or :class:`NotAnFmuError` naming the
-    instance and the file."""
-    import zipfile
+    instance and the file. For an FMU of the project's cache the description parsed (and checked
+    against the schema by FMPy) at its first use is kept beside it and read back (a fresh object
+    each time): parsing took 20-27 ms an FMU, twice per instance per run."""
+    import pickle
 
+    kept = _description_file(path)
+    if kept is not None:
+        try:
+            with open(kept, "rb") as f:
+                return pickle.load(f)
+        except Exception:                 # not there yet, or unreadable: parsed below
+            pass
+    md = _read_description(path, name)
+    if kept is not None:
+        try:
+            tmp = kept.with_name(f"{kept.name}.{os.getpid()}.tmp")
+            tmp.write_bytes(pickle.dumps(md, protocol=pickle.HIGHEST_PROTOCOL))
+            os.replace(tmp, kept)             # atomic: a second process reads all or nothing
+        except Exception:                     # a read-only cache: parsed at every use
+            pass
+    return md
+
+
+def _read_description(path, name):
     if not zipfile.is_zipfile(path):
         raise NotAnFmuError(f"instance '{name}': {path} is not an FMU (not a zip archive)")
     with zipfile.ZipFile(path) as z:

@@ -1,0 +1,140 @@
+"""The faster scene and start-up of issue 24 write what the plain paths wrote: the scene's parts
+encoded once give the bytes of the message encoded whole, ``[log] scene_every`` thins /scene
+without changing a message, the kept model descriptions equal the parsed ones. (Speed is measured
+by benchmarks/bench_user_run.py and bench_master.py, not here.)"""
+
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import orjson
+import pytest
+
+from conftest import ALBEDO_DATA
+from cosim.runtime.mcaplog import _dumps as encode_json, frozen
+from cosim.runtime.mcapread import raw_topics
+from cosim.runtime.scenario import load
+
+HERE = Path(__file__).resolve().parent
+SCENARIO = HERE.parent / "cosim" / "scenarios" / "paper-attitude-ar.toml"
+STOP, EVERY = 20, 5
+
+
+@pytest.fixture(scope="module")
+def environment(tmp_path_factory):
+    env = dict(os.environ, ALBEDO_COSIM_FMU_CACHE=str(tmp_path_factory.getbasetemp() / "fmu_cache"))
+    if ALBEDO_DATA.is_dir():
+        env["ALBEDO_COSIM_DATA"] = str(ALBEDO_DATA)
+    return env
+
+
+def cli(env, *args):
+    return subprocess.run([sys.executable, "-m", "cosim.cli", *map(str, args)],
+                          capture_output=True, text=True, env=env, timeout=600)
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory, environment):
+    """(every step, every EVERY-th step): the raw messages of two runs of paper-attitude-ar."""
+    folder = tmp_path_factory.mktemp("scene_speed")
+    thin = folder / "thin.toml"
+    thin.write_text(SCENARIO.read_text().replace("[log]\n", f"[log]\nscene_every = {EVERY}\n", 1))
+    out = []
+    for name, scenario in (("every", "paper-attitude-ar"), ("thin", thin)):
+        proc = cli(environment, "run", scenario, "--stop-time", STOP, "--out", folder / f"{name}.mcap")
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        out.append(raw_topics(folder / f"{name}.mcap"))
+    return out
+
+
+def test_frozen_parts_encode_as_the_whole_object():
+    part = {"pose": {"position": {"x": 0.1, "y": -2.5e-17, "z": 1e300},
+                     "orientation": {"x": 1 / 3, "y": 0.0, "z": math.pi, "w": -0.0}},
+            "size": [1.0, 2.0, 3.0], "label": "CSS \"1\" \u00e9", "nan": float("nan")}
+    whole = {"entities": [dict(part, color={"r": 0.5}), {"n": 1}]}
+    with_frozen = {"entities": [dict({k: frozen(v) for k, v in part.items()}, color={"r": 0.5}),
+                                {"n": 1}]}
+    assert encode_json(with_frozen) == encode_json(whole), (encode_json(with_frozen),
+                                                            encode_json(whole))
+
+
+def test_every_scene_message_is_the_encoding_of_its_content(runs):
+    """The logged bytes of each /scene message are those of its content encoded whole
+    (orjson gives every double its shortest text, which reads back to the same double)."""
+    every, _ = runs
+    messages = every["/scene"]
+    assert len(messages) == STOP + 1, len(messages)
+    for log_time, data in messages:
+        assert orjson.dumps(json.loads(data)) == data, log_time
+        entities = json.loads(data)["entities"]
+        assert [e["id"] for e in entities] == ["vectors", "css_fov"], [e["id"] for e in entities]
+        assert len(entities[1]["cylinders"]) == 24 and len(entities[1]["texts"]) == 25
+
+
+def test_scene_every_thins_the_scene_only(runs):
+    every, thin = runs
+    assert thin["/scene"] == every["/scene"][::EVERY], \
+        ([t for t, _ in thin["/scene"]], [t for t, _ in every["/scene"]][::EVERY])
+    assert len(thin["/scene"]) == STOP // EVERY + 1
+    for topic in set(every) - {"/scene", "/timing"}:
+        assert thin[topic] == every[topic], topic        # the attitude error at every step too
+
+
+def test_scene_every_must_be_a_whole_number_of_steps(tmp_path, environment):
+    for bad in ("0", "2.5", "\"10\""):
+        scenario = tmp_path / "bad.toml"
+        scenario.write_text(SCENARIO.read_text().replace("[log]\n", f"[log]\nscene_every = {bad}\n", 1))
+        proc = cli(environment, "run", scenario, "--stop-time", 3, "--out", tmp_path / "x.mcap")
+        assert proc.returncode == 2, (bad, proc.returncode, proc.stderr[-2000:])
+        assert "log.scene_every" in proc.stderr and "whole number of steps" in proc.stderr, \
+            proc.stderr
+        assert not (tmp_path / "x.mcap").exists()
+
+
+def test_scene_every_is_part_of_the_scenario_as_run():
+    from cosim.runtime.checkpoint import scenario_as_run
+
+    class Master:                   # the fields scenario_as_run reads
+        stepping, instances = "gauss-seidel", {}
+
+    wiring = {"order": [], "delayed": []}
+    Master.scenario = load("paper-attitude-ar")
+    plain = scenario_as_run(Master, {}, wiring)
+    assert "scene_every" not in plain               # the digests of earlier runs unchanged
+    Master.scenario.scene_every = 10
+    assert scenario_as_run(Master, {}, wiring)["scene_every"] == 10
+
+
+def test_the_kept_model_description_is_the_parsed_one(tmp_path, fmu_dir):
+    import shutil
+
+    from fmpy import read_model_description
+
+    from cosim.runtime.fmi import SHARED_EXTRACTION_MARK, describe
+
+    plain = Path(shutil.copy(fmu_dir / "CssAlbedo.fmu", tmp_path / "CssAlbedo.fmu"))
+    describe(plain)
+    assert not list(tmp_path.glob(".*.pickle"))           # only in a marked (cache) folder
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    (cache / SHARED_EXTRACTION_MARK).touch()
+    fmu = Path(shutil.copy(plain, cache / "CssAlbedo.fmu"))
+    first, second = describe(fmu), describe(fmu)
+    kept = list(cache.glob(".CssAlbedo.description-*.pickle"))
+    assert len(kept) == 1, kept
+    parsed = read_model_description(str(fmu))
+
+    def summary(md):
+        return (md.guid, md.fmiVersion, md.coSimulation.modelIdentifier,
+                [(v.name, v.valueReference, v.causality, v.variability, v.type, v.start,
+                  v.description, v.unit) for v in md.modelVariables])
+    assert summary(first) == summary(second) == summary(parsed)
+    assert first is not second                            # a fresh object for each caller
+    kept[0].write_bytes(b"not a pickle")                  # damaged: parsed again, rewritten
+    assert summary(describe(fmu)) == summary(parsed)
+    os.utime(fmu, ns=(1, 1))                              # another FMU file: another name
+    describe(fmu)
+    assert len(list(cache.glob(".CssAlbedo.description-*.pickle"))) == 2
