@@ -11,7 +11,9 @@ same number of 1-s steps (measured over 300 steps and scaled), in the same run o
 Also the start-up (the same command with ``--stop-time 1``, best of 3) and the in-process step
 (the run's own ms/step line). ``--baseline DIR``: the same for another checkout with its own
 ``.venv`` (e.g. main), its runs alternating with these. The children run without
-PYTHONDONTWRITEBYTECODE (a user's default: Python keeps its bytecode). Target: >= 20x.
+PYTHONDONTWRITEBYTECODE (a user's default: Python keeps its bytecode). ``--scenario FILE``: another
+scenario file instead of the built-in ``paper-attitude-ar`` (e.g. a copy with ``[log] scene_every``
+or ``scene = false``, for what the review scene costs). Target: >= 20x.
 """
 
 import argparse
@@ -29,9 +31,12 @@ sys.path.insert(0, str(HERE))
 from bench_master import basilisk_step       # noqa: E402
 
 
+SCENARIO = "paper-attitude-ar"
+
+
 def user_run(python, stop_time, out, cwd=None):
     """(seconds from start to exit, the run's own ms per step) of one run."""
-    command = [str(python), "-m", "cosim.cli", "run", "paper-attitude-ar", "--out", str(out),
+    command = [str(python), "-m", "cosim.cli", "run", SCENARIO, "--out", str(out),
                "--force", "--stop-time", str(stop_time)]
     env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     t0 = time.perf_counter()
@@ -66,7 +71,12 @@ def main():
     parser.add_argument("--stop-time", type=float, default=6000.0)
     parser.add_argument("--repeats", type=int, default=2)
     parser.add_argument("--baseline", type=Path, help="another checkout with its .venv")
+    parser.add_argument("--scenario", type=Path, help="a scenario file instead of the built-in "
+                        "paper-attitude-ar")
     args = parser.parse_args()
+    global SCENARIO
+    if args.scenario:
+        SCENARIO = str(args.scenario.resolve())
     if not os.environ.get("ALBEDO_COSIM_DATA"):
         raise SystemExit("set ALBEDO_COSIM_DATA to the folder of the CERES maps")
     checkouts = {"this checkout": (sys.executable, None)}
@@ -80,7 +90,7 @@ def main():
         best = min(row["runs"])
         print(f"{label}:")
         print(f"  first short run (FMU cache filled if it was empty): {row['first']:.1f} s")
-        print(f"  albedo-cosim run paper-attitude-ar --stop-time {args.stop_time:g}: {best:.2f} s "
+        print(f"  albedo-cosim run {Path(SCENARIO).name} --stop-time {args.stop_time:g}: {best:.2f} s "
               f"(runs: {', '.join(f'{s:.2f}' for s in row['runs'])})")
         print(f"  in-process step (the run's own line): {min(row['steps']):.3f} ms "
               f"(runs: {', '.join(f'{s:.3f}' for s in row['steps'])})")

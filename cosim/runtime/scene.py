@@ -1,6 +1,9 @@
 """The review scene of a run, for Foxglove's 3D and Plot panels.
 
-Two kinds of topics, written at every communication step beside the instances' own:
+Two kinds of topics, written at every communication step beside the instances' own (``/scene``
+at every N-th step with ``[log] scene_every = N``: each message the one an every-step log has at
+that step; its parts that are the same at every step are encoded once, see
+:func:`cosim.runtime.mcaplog.frozen`):
 
 - ``/scene``: ``foxglove.SceneUpdate`` messages (JSON, Foxglove's schema names) in the body frame
   ``B`` (``frame_locked``: the entities turn with B, which ``/tf`` carries):

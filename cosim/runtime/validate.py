@@ -20,7 +20,10 @@ and what to do. The CLI prints it and exits with status 2.
 """
 
 import datetime
+import hashlib
+import json
 import math
+import os
 import re
 import zipfile
 from pathlib import Path
@@ -210,14 +213,79 @@ _VALIDATORS = {}
 
 
 def _validate(schema, data):
-    """The errors of ``data`` against ``schema`` (a list, best first)."""
+    """The errors of ``data`` against ``schema`` (a list, best first). A document found valid is
+    remembered by its digest (:func:`_digest`), so that the same scenario and options checked
+    again (the next run of it) skip jsonschema, whose import and checks took 0.1-0.2 s of every
+    start-up; an invalid one is checked every time, for its message."""
+    known = _digest(schema, data)
+    if known is not None and known in _valid_documents():
+        return []
     import jsonschema
 
     key = id(schema)
     if key not in _VALIDATORS:
         _VALIDATORS[key] = _validator()(schema)
     errors = list(_VALIDATORS[key].iter_errors(data))
+    if not errors and known is not None:
+        _remember_valid(known)
     return sorted(errors, key=jsonschema.exceptions.relevance, reverse=True)[:1] if errors else []
+
+
+_SOURCES = []                   # the digest of this module and jsonschema's version, once
+_VALID = None                   # the digests of the documents found valid, read once
+
+
+def _digest(schema, data):
+    """32 hex digits over ``schema``, ``data`` (values that JSON has no type for, TOML's dates,
+    as their type and repr), this module's source (its keywords' code) and jsonschema's version;
+    None when they do not go into JSON."""
+    if not _SOURCES:
+        from importlib import metadata
+        try:
+            version = metadata.version("jsonschema")
+        except metadata.PackageNotFoundError:
+            version = ""
+        _SOURCES.append(hashlib.sha256(Path(__file__).read_bytes()).hexdigest() + version)
+    try:
+        text = json.dumps([_SOURCES[0], schema, data], sort_keys=True, allow_nan=True,
+                          default=lambda v: {"\0" + type(v).__name__: repr(v)})
+    except (TypeError, ValueError):
+        return None
+    return hashlib.sha256(text.encode()).hexdigest()[:32]
+
+
+def _valid_file():
+    from .fmucache import cache_root
+
+    return cache_root().parent / "valid-documents.txt"
+
+
+def _valid_documents():
+    global _VALID
+    if _VALID is None:
+        try:
+            _VALID = set(_valid_file().read_text().split())
+        except (OSError, UnicodeDecodeError):
+            _VALID = set()
+    return _VALID
+
+
+def _remember_valid(known):
+    """Append ``known`` to the file of valid documents (one line, appended whole; the file is
+    started anew past 1 MB). A cache that cannot be written leaves every check to jsonschema."""
+    _valid_documents().add(known)
+    path = _valid_file()
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if path.is_file() and path.stat().st_size > 1_000_000:
+            path.unlink()
+        fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+        try:
+            os.write(fd, f"{known}\n".encode())
+        finally:
+            os.close(fd)
+    except OSError:
+        pass
 
 
 _KINDS = ((bool, "a boolean", lambda v: str(v).lower()), (int, "an integer", str),
