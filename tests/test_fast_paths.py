@@ -163,8 +163,11 @@ def test_fmus_of_a_marked_folder_share_one_extraction_kept_between_runs(orbit_fm
     c.close()
     assert not marker.exists() and (unpacked / "modelDescription.xml").is_file()
     names = sorted(p.name for p in cached.iterdir())
-    # the old extraction is set aside (a run elsewhere may still be using it), never removed
-    assert [n for n in names if not n.startswith(".OrbitEnvironment.unpacked.old.")] == \
+    # the old extraction is set aside (a run elsewhere may still be using it), never removed;
+    # the parsed model description of each FMU file is kept beside it (cosim.runtime.fmi.describe)
+    assert len([n for n in names if n.startswith(".OrbitEnvironment.description-")]) == 2, names
+    assert [n for n in names if not n.startswith((".OrbitEnvironment.unpacked.old.",
+                                                  ".OrbitEnvironment.description-"))] == \
         [SHARED_EXTRACTION_MARK, "OrbitEnvironment.fmu", "OrbitEnvironment.unpacked"], names
     assert (cached / next(n for n in names if ".old." in n) / "x" / "resources" / "marker").is_file()
 

@@ -197,7 +197,7 @@ def load(scenario, seed=None, stop_time=None, step_size=None, text=None):
     shared = {name: {"value": spec["value"],
                      "to": [tuple(t.strip().split(".", 1)) for t in spec["to"]]}
               for name, spec in data.get("shared", {}).items()}
-    step = float(data.get("step_size", 1.0))
+    step, log = float(data.get("step_size", 1.0)), data.get("log", {})
     stop = float(data.get("stop_time", 600.0))
     sc = Scenario(name=data.get("name", path.stem), text=text, path=path,
                   epoch_utc=data.get("epoch_utc", DEFAULT_EPOCH), step_size=step,
@@ -205,9 +205,8 @@ def load(scenario, seed=None, stop_time=None, step_size=None, text=None):
                   connections=connections, description=data.get("description", ""),
                   allow_embedded_map=data.get("allow_embedded_map", False),
                   build=dict(data.get("build", {})),
-                  tf={k: v.strip() for k, v in data.get("log", {}).get("tf", {}).items()},
-                  scene=data.get("log", {}).get("scene"),
-                  scene_every=int(data.get("log", {}).get("scene_every", 1)),
+                  tf={k: v.strip() for k, v in log.get("tf", {}).items()},
+                  scene=log.get("scene"), scene_every=int(log.get("scene_every", 1)),
                   shared=shared, faults=[dict(f) for f in data.get("faults", [])], source=source)
     for name, inst in instances.items():
         for param in inst.parameters:
