@@ -71,7 +71,7 @@ def _window(data, until, after=0.0):
 def albedo_errors(log, reference="css", estimates=(), until=1000.0, after=0.0):
     """{name: {"rms_norm": .., "rms_component": ..}} for signals "instance.field" against the
     reference instance's albedo_B, over after < t <= until."""
-    ref = log.instance(reference)
+    ref = log.instance(reference, keys=("time", "albedo_B"))
     keep = _window(ref, until, after)
     truth = ref["albedo_B"][keep]
     out = {}
@@ -86,9 +86,9 @@ def albedo_errors(log, reference="css", estimates=(), until=1000.0, after=0.0):
 def attitude_errors(log, estimate="filter", truth="truth", css="css", until=1000.0):
     """{"mean_deg", "rms_deg", "max_deg", "final_deg", "sun_line_mean_deg", "other_mean_deg",
     "series_deg"} of the filter's attitude error."""
-    est = log.instance(estimate)
-    tru = log.instance(truth)
-    sun = log.instance(css)["sHat_B"] if css else None
+    est = log.instance(estimate, keys=("sigma_BN_est",))
+    tru = log.instance(truth, keys=("time", "sigma_BN"))
+    sun = log.instance(css, keys=("sHat_B",))["sHat_B"] if css else None
     keep = np.flatnonzero((tru["time"] >= 0.0) & (tru["time"] <= until + 1e-9))
     angle, vec = attitude_error_many(np.asarray(est["sigma_BN_est"], dtype=float)[keep],
                                      np.asarray(tru["sigma_BN"], dtype=float)[keep])
@@ -215,9 +215,9 @@ def summary_lines(log, until=None):
             if "sun_line_mean_deg" in e:
                 text += f" (about the sun line {e['sun_line_mean_deg']:.3f} deg)"
             lines.append(text)
-            filt = log.instance(name)
+            filt = log.instance(name, keys=("css_bias_std",))
             if css and "css_bias_std" in filt and np.any(filt["css_bias_std"][-1] > 0.0) \
-                    and "scale_true" in log.instance(css):
+                    and "scale_true" in log.instance(css, keys=("scale_true",)):
                 c = calibration_errors(log, name, css)
                 lines.append(f"{name}: photodiode calibration at {end:g} s, RMS error: scale "
                              f"{100 * c['scale_rms'][-1]:.2f} %, bias "

@@ -39,15 +39,19 @@ class LogData:
     damage: list = field(default_factory=list)      # where a damaged file lost what, one line each
     attachments: list = field(default_factory=list)  # mcap Attachment records (checkpoints ...)
 
-    def instance(self, name):
+    def instance(self, name, keys=None):
         """Signals of ``/<name>`` as numpy arrays: {'log_time_ns': ..., 'time': ..., key: ...}
-        (a field that is not a number or a list of numbers stays a list of its values)."""
+        (a field that is not a number or a list of numbers stays a list of its values). With
+        ``keys``, only those of its fields (those it has): the summary of a 6000-step run needs a
+        few of the filter's 227 values a step, and converting them all took a second."""
         topic = self.topics.get(f"/{name}")
         if topic is None:
             raise KeyError(f"no topic /{name} in {self.path}; topics: {sorted(self.topics)}")
         out = {"log_time_ns": np.array(topic.log_times, dtype=np.int64)}
         if topic.messages:
             for key in topic.messages[0]:
+                if keys is not None and key not in keys:
+                    continue
                 values = [m.get(key) for m in topic.messages]
                 try:
                     out[key] = np.array(values, dtype=float)
@@ -67,7 +71,6 @@ class LogData:
             raise KeyError(f"{spec}: /tf holds foxglove.FrameTransform messages of the frames "
                            f"{', '.join(map(str, frames)) or '(none)'}, not a signal; plot the "
                            "outputs they come from (the scenario's [log] tf, e.g. truth.q_BN)")
-        data = self.instance(inst)
         index = None
         if var.endswith("]") and "[" in var:
             var, text = var[:-1].split("[", 1)
@@ -75,8 +78,10 @@ class LogData:
                 index = int(text)
             except ValueError:
                 raise KeyError(f"{spec}: the index {text!r} is not a whole number") from None
+        data = self.instance(inst, keys=("time", var))
         if var not in data:
-            keys = [k for k in data if k != "log_time_ns"]
+            messages = self.topics[f"/{inst}"].messages
+            keys = list(messages[0]) if messages else []
             raise KeyError(f"/{inst} has no field {var!r}; fields: {', '.join(keys)}")
         values = data[var]
         if not isinstance(values, np.ndarray):
