@@ -12,8 +12,9 @@ Also the start-up (the same command with ``--stop-time 1``, best of 3) and the i
 (the run's own ms/step line). ``--baseline DIR``: the same for another checkout with its own
 ``.venv`` (e.g. main), its runs alternating with these. The children run without
 PYTHONDONTWRITEBYTECODE (a user's default: Python keeps its bytecode). ``--scenario FILE``: another
-scenario file instead of the built-in ``paper-attitude-ar`` (e.g. a copy with ``[log] scene_every``
-or ``scene = false``, for what the review scene costs). Target: >= 20x.
+scenario file instead of the built-in ``paper-attitude-ar``; ``--also FILE`` (repeatable): this
+checkout with that scenario file too, in the same alternation (e.g. a copy with ``[log]
+scene_every = 10`` or ``scene = false``: what the review scene costs, in the same run). Target: >= 20x.
 """
 
 import argparse
@@ -34,9 +35,9 @@ from bench_master import basilisk_step       # noqa: E402
 SCENARIO = "paper-attitude-ar"
 
 
-def user_run(python, stop_time, out, cwd=None):
+def user_run(python, stop_time, out, cwd=None, scenario=None):
     """(seconds from start to exit, the run's own ms per step) of one run."""
-    command = [str(python), "-m", "cosim.cli", "run", SCENARIO, "--out", str(out),
+    command = [str(python), "-m", "cosim.cli", "run", scenario or SCENARIO, "--out", str(out),
                "--force", "--stop-time", str(stop_time)]
     env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     t0 = time.perf_counter()
@@ -53,16 +54,16 @@ def measure(checkouts, stop_time, repeats):
     rows = {label: {"runs": [], "steps": [], "startups": []} for label in checkouts}
     with tempfile.TemporaryDirectory() as folder:
         out = Path(folder) / "run.mcap"
-        for label, (python, cwd) in checkouts.items():
-            rows[label]["first"] = user_run(python, 10.0, out, cwd)[0]   # fills the FMU cache
+        for label, (python, cwd, *scenario) in checkouts.items():
+            rows[label]["first"] = user_run(python, 10.0, out, cwd, *scenario)[0]   # the cache
         for _ in range(repeats):
-            for label, (python, cwd) in checkouts.items():
-                seconds, step = user_run(python, stop_time, out, cwd)
+            for label, (python, cwd, *scenario) in checkouts.items():
+                seconds, step = user_run(python, stop_time, out, cwd, *scenario)
                 rows[label]["runs"].append(seconds)
                 rows[label]["steps"].append(step)
         for _ in range(3):
-            for label, (python, cwd) in checkouts.items():
-                rows[label]["startups"].append(user_run(python, 1.0, out, cwd)[0])
+            for label, (python, cwd, *scenario) in checkouts.items():
+                rows[label]["startups"].append(user_run(python, 1.0, out, cwd, *scenario)[0])
     return rows
 
 
@@ -73,6 +74,8 @@ def main():
     parser.add_argument("--baseline", type=Path, help="another checkout with its .venv")
     parser.add_argument("--scenario", type=Path, help="a scenario file instead of the built-in "
                         "paper-attitude-ar")
+    parser.add_argument("--also", type=Path, action="append", default=[],
+                        help="this checkout with this scenario file too (repeatable)")
     args = parser.parse_args()
     global SCENARIO
     if args.scenario:
@@ -80,6 +83,8 @@ def main():
     if not os.environ.get("ALBEDO_COSIM_DATA"):
         raise SystemExit("set ALBEDO_COSIM_DATA to the folder of the CERES maps")
     checkouts = {"this checkout": (sys.executable, None)}
+    for extra in args.also:
+        checkouts[f"this checkout, {extra.name}"] = (sys.executable, None, str(extra.resolve()))
     if args.baseline:
         checkouts[f"baseline {args.baseline}"] = (args.baseline.resolve() / ".venv" / "bin" / "python",
                                                   args.baseline.resolve())
@@ -90,7 +95,8 @@ def main():
         best = min(row["runs"])
         print(f"{label}:")
         print(f"  first short run (FMU cache filled if it was empty): {row['first']:.1f} s")
-        print(f"  albedo-cosim run {Path(SCENARIO).name} --stop-time {args.stop_time:g}: {best:.2f} s "
+        name = Path(checkouts[label][2] if len(checkouts[label]) > 2 else SCENARIO).name
+        print(f"  albedo-cosim run {name} --stop-time {args.stop_time:g}: {best:.2f} s "
               f"(runs: {', '.join(f'{s:.2f}' for s in row['runs'])})")
         print(f"  in-process step (the run's own line): {min(row['steps']):.3f} ms "
               f"(runs: {', '.join(f'{s:.3f}' for s in row['steps'])})")
