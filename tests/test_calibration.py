@@ -195,3 +195,16 @@ def test_dark_readings_estimate_a_bias_without_bias_and_as_sure_as_they_say():
     nees = float(np.mean(err * err / P))
     assert abs(err.mean()) < 4 * err.std() / math.sqrt(trials), (err.mean(), err.std())
     assert 0.9 < nees < 1.1, nees
+
+
+def test_the_calibrating_filter_removes_the_ars_prediction_not_its_corrected_estimate():
+    """In the ar-miscal scenario the filter estimates the photodiodes' bias from the readings the
+    AR has just corrected its estimate with; it takes the AR's prediction (made before them), and
+    the AR takes the filter's calibration (docs/photodiodes.md); paper-attitude-ar is as it was."""
+    from cosim.analysis.tables import miscal_scenario
+    texts = {str(c).replace(" ", "") for c in miscal_scenario("ar-miscal", seed=1).connections}
+    assert "ar.I_albedo_pred->filter.I_albedo" in texts, sorted(texts)
+    assert "ar.I_albedo_est->filter.I_albedo" not in texts, sorted(texts)
+    assert "filter.css_bias_est->ar.css_bias" in texts, sorted(texts)
+    plain = {str(c).replace(" ", "") for c in miscal_scenario("ar-perfect", seed=1).connections}
+    assert "ar.I_albedo_est->filter.I_albedo" in plain, sorted(plain)

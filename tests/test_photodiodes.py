@@ -204,3 +204,38 @@ def test_ar_per_photodiode_learns_a_dark_photodiodes_albedo_and_holds_on_nan():
     assert night["albedo_visible"] == [0.0] and night["I_albedo_est"] == [0.0] * len(C)
     rms, rms_raw = np.sqrt(np.mean(np.square(errors))), np.sqrt(np.mean(np.square(raw)))
     assert rms < 0.5 * rms_raw, (rms, rms_raw)      # at least twice better than the readings
+
+
+def test_ar_prediction_is_made_before_the_reading_it_is_used_with():
+    """I_albedo_pred is the AR's estimate before this step's reading: two estimators that saw
+    the same readings up to the step before predict the same, whatever this step reads, while
+    their corrected estimates differ; the prediction is never negative, its variance is at least
+    the posterior's, and a new pass starts from no prediction and the prior's variance."""
+    rng = np.random.default_rng(7)
+    s_N, r_N = [1.0, 0.0, 0.0], [7.1e6, 0.0, 0.0]
+    dark = [i for i in range(len(C)) if C.normals_B[i] @ np.array(s_N) < -0.6]
+    cores = [PhotodiodeAlbedoCore(C, noise_std=0.02) for _ in range(2)]
+    first = cores[0].step([0.0] * len(C), [0.0] * 3, s_N, 1.0, 1.496e11, r_N)
+    assert first["I_albedo_pred"] == [0.0] * len(C)
+    assert np.all(np.array(first["I_albedo_pred_var"]) > 0.0)
+    cores[1].step([0.0] * len(C), [0.0] * 3, s_N, 1.0, 1.496e11, r_N)
+    for k in range(200):
+        I = np.array(direct_currents(C, s_N, 1.0)) + 0.02 * rng.standard_normal(len(C))
+        I[dark] += 0.04
+        I = np.maximum(I, 0.0)
+        outs = [core.step(I.tolist(), [0.0] * 3, s_N, 1.0, 1.496e11, r_N) for core in cores]
+    before = [np.array(core.values["I_albedo_est"]) for core in cores]
+    I = np.maximum(np.array(direct_currents(C, s_N, 1.0)), 0.0)
+    low, high = I.copy(), I.copy()
+    low[dark] += 0.0
+    high[dark] += 0.09
+    a = cores[0].step(low.tolist(), [0.0] * 3, s_N, 1.0, 1.496e11, r_N)
+    b = cores[1].step(high.tolist(), [0.0] * 3, s_N, 1.0, 1.496e11, r_N)
+    assert np.array_equal(before[0], before[1])
+    assert a["I_albedo_pred"] == b["I_albedo_pred"]
+    assert a["I_albedo_pred_var"] == b["I_albedo_pred_var"]
+    est_a, est_b = np.array(a["I_albedo_est"])[dark], np.array(b["I_albedo_est"])[dark]
+    assert np.all(est_b > est_a), (est_a, est_b)           # the reading moves the estimate only
+    pred = np.array(a["I_albedo_pred"])
+    assert pred.min() >= 0.0 and abs(pred[dark].mean() - 0.04) < 0.01, pred[dark]
+    assert np.all(np.array(a["I_albedo_pred_var"]) >= np.array(a["I_albedo_var"]) - 1e-18)

@@ -122,8 +122,10 @@ if host == "libcosim":
             if not math.isfinite(x):
                 nan.add(slaves[index] + "." + name.split("[")[0])
     # an ArAlbedoEstimator on the summed vector does not estimate the per-photodiode albedo: its
-    # I_albedo_est and I_albedo_var are NaN by declaration (docs/models.md)
-    vector = {n for n in nan if n.split(".")[1] in ("I_albedo_est", "I_albedo_var")}
+    # I_albedo_est, I_albedo_var, I_albedo_pred and its variance are NaN by declaration
+    # (docs/models.md)
+    vector = {n for n in nan if n.split(".")[1] in ("I_albedo_est", "I_albedo_var",
+                                                    "I_albedo_pred", "I_albedo_pred_var")}
     print(json.dumps({"ok": bool(ok), "finite": not (nan - vector), "n": len(values),
                       "nan": sorted(nan)}))
 else:

@@ -83,8 +83,9 @@ def test_the_checker_runs_it_without_python_or_data_and_gets_the_runs_numbers(ex
     names = header[1:]
     # 174 outputs before the calibration ones (css: scale_true, bias_true, normals_true_B; filter:
     # css_scale_est, css_bias_est and their sigmas, css_normal_std, css_normals_est_B; ar:
-    # I_albedo_var): 174 + 24 * 8 + 72 * 2 = 510 (24 photodiodes; 72 elements of each normals matrix)
-    assert len(names) == 510 and "filter.sigma_BN_est[1]" in names and "css.I[24]" in names
+    # I_albedo_var, I_albedo_pred and its variance): 174 + 24 * 10 + 72 * 2 = 558 (24 photodiodes;
+    # 72 elements of each normals matrix)
+    assert len(names) == 558 and "filter.sigma_BN_est[1]" in names and "css.I[24]" in names
     assert "css.normals_true_B[24,3]" in names and "filter.css_normals_est_B[1,1]" in names
     for row in (1, STOP // 2, STOP):
         expected = run_values(log, names, row)

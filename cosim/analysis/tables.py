@@ -192,7 +192,8 @@ def miscal_scenario(variant, seed=None, stop_time=None, calibrate="full"):
     time, perfect photodiodes), "miscal" (paper-attitude-miscal with ``calibrate``), "ar-perfect"
     (paper-attitude-ar) and "ar-miscal" (paper-attitude-ar with the miscalibrated photodiodes of
     paper-attitude-miscal, the filter calibrating them with ``calibrate`` and the AR estimator
-    fed that calibration around the loop)."""
+    fed that calibration around the loop; the filter removes the AR's prediction, made before
+    the reading it uses too: docs/photodiodes.md)."""
     base = {"perfect": "paper-attitude-model4", "miscal": "paper-attitude-miscal",
             "ar-perfect": "paper-attitude-ar", "ar-miscal": "paper-attitude-ar"}[variant]
     stop = stop_time if stop_time is not None else load("paper-attitude-miscal").stop_time
@@ -207,6 +208,12 @@ def miscal_scenario(variant, seed=None, stop_time=None, calibrate="full"):
             for out, inp in (("css_scale_est", "css_scale"), ("css_bias_est", "css_bias"),
                              ("css_normals_est_B", "css_normals_B")):
                 sc.connections.append(parse_connection(f"filter.{out} -> ar.{inp}", sc.path))
+            # the filter reads the same photodiodes the AR has just corrected its estimate with:
+            # it removes the AR's prediction, made before that reading (independent of its noise)
+            sc.connections = [c for c in sc.connections
+                              if not (c.source == "ar" and c.target == "filter"
+                                      and c.source_var == "I_albedo_est")]
+            sc.connections.append(parse_connection("ar.I_albedo_pred -> filter.I_albedo", sc.path))
         sc.name = "paper-attitude-ar-miscal"
     return apply_overrides(sc, sets)
 

@@ -24,7 +24,10 @@ e ~ N(0, noise_std^2), whose mean is not a (``clipped``): the update uses that c
 mean, slope and variance (an extended Kalman update). The states are kept at or above 0.
 
 Outputs: ``I_albedo_est`` (k,) [A]; ``I_albedo_var`` (k,) [A^2] the posterior variance of each
-(0 where no sunlit ground is in view: the albedo is then 0); ``albedo_est_B`` = sum_i n_i
+(0 where no sunlit ground is in view: the albedo is then 0); ``I_albedo_pred`` (k,) [A]
+and ``I_albedo_pred_var`` (k,) [A^2] the estimate predicted before this step's reading and its
+variance (independent of that reading's noise, for a filter that uses the same reading; 0 and
+the prior's variance at the first step of a pass); ``albedo_est_B`` = sum_i n_i
 I_albedo_est_i, ``albedo_meas_B`` = sum_i n_i z_i, ``y_corr_B`` = y_css - albedo_est_B; ``ar_phi_sum``:
 (mean, min, max) over the photodiodes of the sum of each one's AR parameters; ``updated``:
 photodiodes corrected in this step.
@@ -97,6 +100,7 @@ class PhotodiodeAlbedoCore(Stateful):
         self.neg_log_likelihood = 0.0
         self._rows = np.zeros((3, k))            # z, estimate and I, projected together
         self.values = {"I_albedo_est": [0.0] * k, "I_albedo_var": [0.0] * k,
+                       "I_albedo_pred": [0.0] * k, "I_albedo_pred_var": [0.0] * k,
                        "albedo_meas_B": [0.0] * 3, "albedo_est_B": [0.0] * 3,
                        "y_corr_B": [0.0] * 3, "ar_phi_sum": [0.0] * 3, "skipped": [0.0],
                        "albedo_visible": [0.0], "updated": [0.0]}
@@ -223,17 +227,24 @@ class PhotodiodeAlbedoCore(Stateful):
         if not self.visible:
             kernel.stop()                   # nothing to estimate: the albedo is zero
             estimate = variance = np.zeros(self.k)
+            predicted = predicted_var = estimate
         else:
             if not kernel.started:
                 kernel.restart(z * use, self._P0)
+                # a new pass: nothing predicted yet, the prior's variance
+                predicted, predicted_var = np.zeros(self.k), self._P0[0, 0].copy()
             else:
                 kernel.predict(self.q)
+                predicted = np.maximum(kernel.x[0], 0.0)
+                predicted_var = kernel.P[0, 0].copy()
             count = self._correct(kernel, I, z, direct, use, extra)
             np.maximum(kernel.x, 0.0, out=kernel.x)   # an albedo current cannot be negative
             kernel.learn(kernel.x[0], use)
             estimate, variance = kernel.x[0], kernel.P[0, 0]
         if any_nan:
             z = np.where(nan, 0.0, z)
+        out["I_albedo_pred"] = predicted.tolist()
+        out["I_albedo_pred_var"] = predicted_var.tolist()
         self._publish(z, estimate, variance, I, count)
         return out
 

@@ -105,6 +105,11 @@ class ArAlbedoEstimator(CoreSlave):
                         axes=False)
         self.add_output("I_albedo_var", k, "A2", "posterior variance of I_albedo_est (photodiode "
                         "path; NaN on the vector path)", axes=False)
+        self.add_output("I_albedo_pred", k, "A", "albedo current of each photodiode predicted "
+                        "before this step's reading (independent of its noise; photodiode path, "
+                        "NaN on the vector path)", axes=False)
+        self.add_output("I_albedo_pred_var", k, "A2", "variance of I_albedo_pred (photodiode path; "
+                        "NaN on the vector path)", axes=False)
         for name, (size, unit, text) in OUTPUTS.items():
             self.add_output(name, size, unit, text)
 
@@ -127,7 +132,8 @@ class ArAlbedoEstimator(CoreSlave):
                 clipped=p["clipped"])
         # the vector path estimates no photodiode's albedo: a reader of I_albedo_est gets NaN
         k = len(self.constellation)
-        self.publish({"I_albedo_est": [math.nan] * k, "I_albedo_var": [math.nan] * k})
+        self.publish({name: [math.nan] * k for name in
+                      ("I_albedo_est", "I_albedo_var", "I_albedo_pred", "I_albedo_pred_var")})
         return AlbedoEstimatorCore(
             self.constellation, mode=p["mode"], ar_order=p["ar_order"],
             rls_forgetting=p["rls_forgetting"], q=p["q"], r=(p["r"] or None),
