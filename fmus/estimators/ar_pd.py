@@ -227,26 +227,29 @@ class PhotodiodeAlbedoCore(Stateful):
         if not self.visible:
             kernel.stop()                   # nothing to estimate: the albedo is zero
             estimate = variance = np.zeros(self.k)
-            predicted = predicted_var = estimate
+            self._publish_prediction(estimate, variance)
         else:
             if not kernel.started:
                 kernel.restart(z * use, self._P0)
                 # a new pass: nothing predicted yet, the prior's variance
-                predicted, predicted_var = np.zeros(self.k), self._P0[0, 0].copy()
+                self._publish_prediction(np.zeros(self.k), self._P0[0, 0])
             else:
                 kernel.predict(self.q)
-                predicted = np.maximum(kernel.x[0], 0.0)
-                predicted_var = kernel.P[0, 0].copy()
+                self._publish_prediction(np.maximum(kernel.x[0], 0.0), kernel.P[0, 0])
             count = self._correct(kernel, I, z, direct, use, extra)
             np.maximum(kernel.x, 0.0, out=kernel.x)   # an albedo current cannot be negative
             kernel.learn(kernel.x[0], use)
             estimate, variance = kernel.x[0], kernel.P[0, 0]
         if any_nan:
             z = np.where(nan, 0.0, z)
-        out["I_albedo_pred"] = predicted.tolist()
-        out["I_albedo_pred_var"] = predicted_var.tolist()
         self._publish(z, estimate, variance, I, count)
         return out
+
+    def _publish_prediction(self, predicted, variance):
+        """The estimate before this step's reading and its variance, as lists (taken now: the
+        correction changes the kernel's arrays in place)."""
+        self.values["I_albedo_pred"] = predicted.tolist()
+        self.values["I_albedo_pred_var"] = variance.tolist()
 
     def _publish(self, z, estimate, variance, I, count):
         out = self.values
