@@ -331,7 +331,12 @@ def test_resume_after_sigkill_equals_the_uninterrupted_run(review_log, tmp_path,
     steps = len(killed.topics["/filter"].messages)
     assert not killed.complete and killed.attachments and steps < STOP + 1, steps
     seen = foxglove(partial)
-    assert not seen["indexed"] and seen["topics"]["/scene"]["count"] == steps, seen["topics"]
+    # both readers see the same messages of the cut file; a chunk may end inside a step (chunks
+    # close by size), so the cut step's /scene may be after the last whole chunk while its /filter
+    # is not (seen once in CI: 53 against 54)
+    scenes = len(killed.topics["/scene"].messages)
+    assert steps - 1 <= scenes <= steps, (scenes, steps)
+    assert not seen["indexed"] and seen["topics"]["/scene"]["count"] == scenes, seen["topics"]
     assert seen["scene_errors"] == [] and len(seen["attachments"]) == len(killed.attachments)
     new = tmp_path / "after_kill.mcap"
     proc = cli("resume", partial, "--out", new)
