@@ -40,13 +40,16 @@ def test_one_timing_message_a_step_with_every_instance_and_the_master(timed_log)
     assert all(p["description"].startswith("[s] ") for p in topic.schema["properties"].values())
 
 
-def test_the_instances_take_30_to_100_percent_of_the_loop_and_the_rows_add_up_to_it(timed_log):
+def test_every_instance_takes_a_part_of_the_loop_and_the_rows_add_up_to_it(timed_log):
+    # how large a part is a speed result (benchmarks/bench_user_run.py prints it); a bound here
+    # failed on a loaded CI machine (one slow master step: instances 0.061 s of a 0.325 s loop)
     _, summary, data = timed_log
     messages = data.topics["/timing"].messages
-    instances = sum(m[n] for m in messages for n in summary.order)
+    per_instance = {n: sum(m[n] for m in messages) for n in summary.order}
+    assert all(t > 0 for t in per_instance.values()), per_instance
+    instances = sum(per_instance.values())
     rows = sum(m[n] for m in messages for n in [*summary.order, "master"])
-    share = instances / summary.loop_seconds
-    assert 0.3 <= share <= 1.0, (instances, summary.loop_seconds)
+    assert instances < summary.loop_seconds, (instances, summary.loop_seconds)
     # the steps' wall times tile the loop (all but the last /timing write and the loop's exit)
     assert 0.9 * summary.loop_seconds <= rows <= summary.loop_seconds, (rows, summary.loop_seconds)
     end = data.metadata["albedo-cosim-end"]
