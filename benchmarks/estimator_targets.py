@@ -1,7 +1,7 @@
 """The paper-level numbers of issues 22 and 23 ("What it must show"), each beside its baseline:
 long runs that do not belong in the test suite (run them under the shared lock).
 
-    ALBEDO_COSIM_DATA=../shared/data python benchmarks/estimator_targets.py table5 --seeds 1,2,3
+    ALBEDO_COSIM_DATA=../shared/data/albedo python benchmarks/estimator_targets.py table5 --seeds 1,2,3
     ... dropout --seeds 1,2,3          # a 2-s gyro dropout (fault nan at 30-32 s) against none
     ... step --seeds 1,2,3             # --step-size 0.5 against 1.0 (model4, ar)
     ... miscal --seeds 1,2,3           # paper-attitude-miscal, calibrate none / bias / full
@@ -10,7 +10,8 @@ long runs that do not belong in the test suite (run them under the shared lock).
 
 Each prints one line per row (means over the seeds, per seed in brackets). ``--stop-time``
 shortens the miscalibrated runs (default: the scenario's 18000 s; the window is the last third).
-``--keep-dir DIR`` keeps the miscalibrated runs' logs (for benchmarks/calibration_diagnostics.py);
+Without the CERES 1 x 1 clear-sky map at hand (``$ALBEDO_COSIM_DATA`` or the user's cache) it
+exits with status 2 before running anything. ``--keep-dir DIR`` keeps the miscalibrated runs' logs (for benchmarks/calibration_diagnostics.py);
 ar-miscal and nees read a complete log of the same length kept there instead of running it
 again. nees prints the NEES of each block of the state beside the full state's (attitude, gyro
 bias, the photodiodes' bias, scale and tilts, each against its own 95 % bounds).
@@ -24,6 +25,7 @@ import numpy as np
 from scipy.stats import chi2
 
 from cosim.analysis import evaluate
+from cosim.analysis.reproduce import maps_or_exit
 from cosim.runtime.mcapread import read_log
 from cosim.analysis.tables import (_log_name, _run, attitude_scenario, ar_miscal_table, miscal_scenario,
                                    miscal_table, table5, table5_case_overrides)
@@ -189,6 +191,7 @@ def main():
     parser.add_argument("--rows", default="perfect,calibrated,uncalibrated",
                         help="ar-miscal: the rows (perfect is the baseline, always run)")
     args = parser.parse_args()
+    maps_or_exit("benchmarks/estimator_targets.py")
     seeds = tuple(int(s) for s in args.seeds.split(","))
     t0 = time.perf_counter()
     {"table5": cmd_table5, "dropout": cmd_dropout, "step": cmd_step, "miscal": cmd_miscal,

@@ -27,6 +27,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from cosim import run_scenario                                               # noqa: E402
+from cosim.analysis.reproduce import maps_or_exit                     # noqa: E402
 from fmus.common.attitude import mrp_to_dcm                                      # noqa: E402
 from fmus.css_albedo.constellation import Constellation                          # noqa: E402
 from fmus.estimators.attitude_filter import AttitudeFilterCore                   # noqa: E402
@@ -72,6 +73,7 @@ def main():
     parser.add_argument("--stop-time", type=float, default=1000.0)
     parser.add_argument("--onboard", default="truth", choices=("truth", "lookup"))
     args = parser.parse_args()
+    maps_or_exit("examples/albedo_signal_bound.py")
     means = []
     print(f"truth-linearised MEKF, onboard {args.onboard}, {args.init_deg:g} deg start (1 sigma)")
     print("seed  sigma about the sun line at 100 s, 1000 s [deg]  mean sqrt(2/pi) sigma [deg]")

@@ -21,6 +21,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from cosim import run_scenario                            # noqa: E402
+from cosim.analysis.reproduce import maps_or_exit                     # noqa: E402
 from fmus.css_albedo.constellation import Constellation       # noqa: E402
 from fmus.estimators.ar import PhotodiodeAlbedoCore           # noqa: E402
 
@@ -44,6 +45,7 @@ def main():
     parser.add_argument("--seed", type=int, default=11)
     parser.add_argument("--stop-time", type=float, default=1000.0)
     args = parser.parse_args()
+    maps_or_exit("examples/identify_ar_prior.py")
     log = run_scenario("paper-albedo", seed=args.seed, stop_time=args.stop_time)
     table = {(t, r): replay(log, trend_tau=t, rate_std=r) for t in TAUS for r in RATES}
     best = min(table, key=table.get)

@@ -41,6 +41,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from cosim import run_scenario                            # noqa: E402
+from cosim.analysis.reproduce import maps_or_exit                     # noqa: E402
 from fmus.css_albedo.constellation import Constellation       # noqa: E402
 
 
@@ -174,6 +175,7 @@ def main():
     parser.add_argument("--seeds", default="11,12,13")
     parser.add_argument("--stop-time", type=float, default=1000.0)
     args = parser.parse_args()
+    maps_or_exit("examples/identify_filter_constants.py")
     pool = Pooled()
     vector = ["ar.measurement=\"vector\"", "filter.css_measurement=\"vector\""]
     for seed in map(int, args.seeds.split(",")):

@@ -30,6 +30,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from cosim import run_scenario                                               # noqa: E402
+from cosim.analysis.reproduce import maps_or_exit                     # noqa: E402
 from fmus.css_albedo.constellation import Constellation                          # noqa: E402
 from fmus.estimators.onboard_albedo import OnboardAlbedo, onboard_map          # noqa: E402
 
@@ -76,6 +77,7 @@ def main():
     parser.add_argument("--onboard", default="lookup", choices=("lookup", "constant"))
     parser.add_argument("--grid-deg", type=float, default=3.0)
     args = parser.parse_args()
+    maps_or_exit("examples/identify_onboard_albedo.py")
     log = run_scenario("paper-attitude-model4", seed=args.seed, stop_time=args.stop_time)
     ref, est = onboard_along(log, args.onboard, args.grid_deg)
     scale = float((ref * est).sum() / (est * est).sum())

@@ -23,6 +23,7 @@ import tempfile
 import numpy as np
 
 from cosim.runtime.master import run
+from cosim.analysis.reproduce import maps_or_exit
 from cosim.runtime.mcapread import read_log
 from cosim.runtime.scenario import load
 from fmus.common.attitude import dcm_to_quat, quat_to_mrp
@@ -40,6 +41,7 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seed", type=int, default=1)
     args = parser.parse_args()
+    maps_or_exit("examples/svd_bounds.py")
     with tempfile.TemporaryDirectory() as folder:
         path = os.path.join(folder, "run.mcap")
         run(load("paper-attitude-model4", seed=args.seed), path, say=lambda line: None)

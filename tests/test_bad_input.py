@@ -562,3 +562,27 @@ def test_the_user_guide_documents_the_exit_codes_and_the_overwrite_rule():
                   "--force", ".partial."):
         assert words in guide, words
     assert "fmpy dump" not in guide and "13 instances" not in guide
+
+
+@pytest.mark.parametrize("script", ["benchmarks/estimator_targets.py",
+                                    "examples/identify_filter_constants.py",
+                                    "examples/identify_onboard_albedo.py",
+                                    "examples/identify_ar_prior.py",
+                                    "examples/albedo_signal_bound.py", "examples/svd_bounds.py"])
+def test_a_script_that_measures_the_papers_numbers_refuses_to_run_without_the_ceres_map(tmp_path,
+                                                                                        script):
+    """Its scenarios allow the embedded map (with a note in the log only): without this check a
+    missing map gave the wrong model's numbers (the onboard lookup model scored against itself)."""
+    empty = tmp_path / "no-maps"
+    empty.mkdir()
+    env = {**os.environ, "ALBEDO_COSIM_DATA": str(empty), "XDG_DATA_HOME": str(empty),
+           "ALBEDO_COSIM_DATA_URL": (tmp_path / "no-mirror").as_uri()}
+    args = ["table5"] if "estimator_targets" in script else []
+    done = subprocess.run([sys.executable, str(ROOT / script), *args], cwd=tmp_path, env=env,
+                          capture_output=True, text=True, timeout=120)
+    lines = [line for line in done.stderr.splitlines() if line.strip()]
+    assert done.returncode == 2 and len(lines) == 1, (done.returncode, done.stderr)
+    assert lines[0].startswith(f"{script} needs the CERES maps Earth_ALB_2018_CERES_Clear_1x1.csv"), lines
+    assert "albedo-cosim data fetch Earth_ALB_2018_CERES_Clear_1x1.csv" in lines[0], lines
+    written = sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*") if p.is_file())
+    assert written == [], written                  # no log, no map, nothing run

@@ -79,21 +79,21 @@ def test_table4_every_model_driven_filter_improves_on_its_model_where_the_model_
 
 # Table 5 on both CSS paths with the baselines, seeds 1-3: each row within +-25 % of the value
 # docs/photodiodes.md documents (a 2x regression, or a truth leak, falls outside); the photodiode
-# rows of benchmarks/estimator_targets.py table5 measured after issue 22 and the RK4 truth merge,
+# rows of benchmarks/estimator_targets.py table5 measured again on b2f9989 (after issue 22's merges),
 # the vector rows after issue 22's merge (the svd_ekf rows from before)
 DOCUMENTED = {
     ("tam", "none", "ekf", "photodiodes"): 0.458,
     ("tam_css", "model4", "ekf", "photodiodes"): 0.185,
-    ("tam_css", "ar", "ekf", "photodiodes"): 0.205,
-    ("tam_css", "none", "ekf", "photodiodes"): 0.209,
+    ("tam_css", "ar", "ekf", "photodiodes"): 0.202,
+    ("tam_css", "none", "ekf", "photodiodes"): 0.203,
     ("tam_css", "exact", "ekf", "photodiodes"): 0.185,
     ("tam_css", "model4", "svd_ekf", "photodiodes"): 0.211,
     ("tam_css", "ar", "svd_ekf", "photodiodes"): 0.202,
-    ("tam_css", "model4", "svd", "photodiodes"): 2.118,
-    ("tam_css", "ar", "svd", "photodiodes"): 2.064,
+    ("tam_css", "model4", "svd", "photodiodes"): 2.126,
+    ("tam_css", "ar", "svd", "photodiodes"): 2.056,
     ("tam_css", "exact", "svd", "photodiodes"): 2.070,
-    ("css", "model4", "ekf", "photodiodes"): 2.274,
-    ("css", "ar", "ekf", "photodiodes"): 3.156,
+    ("css", "model4", "ekf", "photodiodes"): 2.267,
+    ("css", "ar", "ekf", "photodiodes"): 3.034,
     ("tam_css", "model4", "ekf", "vector"): 0.448,
     # measured with css_model_tau = 16.6 s (the integrated autocorrelation, issue 22); 0.299 was
     # this row with the lag-1 time of 3.0 s before it (docs/photodiodes.md, "Table 5")

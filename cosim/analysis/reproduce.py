@@ -285,24 +285,43 @@ class ReproduceError(ValueError):
     """A reproduction cannot start; the message says what to do."""
 
 
-def require_maps(say=print):
-    """Every map of REQUIRED_MAPS at hand: found, or fetched with its pinned checksum; else a
-    ReproduceError with the exact command to run. A reproduction never falls back to the
-    embedded Table 1 map (its zonal albedo would make Models 1-3 exact and Fig. 15 flat)."""
+def require_maps(say=print, names=REQUIRED_MAPS, what="the reproduction"):
+    """Every map of ``names`` (default REQUIRED_MAPS) at hand: found, or fetched with its pinned
+    checksum; else a ReproduceError with the exact command to run. A reproduction (or a script
+    that measures the paper's numbers, ``what``) never falls back to the embedded Table 1 map
+    (its zonal albedo would make Models 1-3 exact, Fig. 15 flat, and the onboard lookup model
+    the truth)."""
     from fmus.css_albedo.data import DataError, fetch
 
     missing = []
-    for name in REQUIRED_MAPS:
+    for name in names:
         try:
             fetch(name, timeout=30.0)            # found locally, or downloaded and verified
         except DataError as exc:
             missing.append((name, exc))
     if missing:
-        names = " ".join(name for name, _ in missing)
-        raise ReproduceError(f"the reproduction needs the CERES maps {names} ({missing[0][1]}); "
-                             f"run 'albedo-cosim data fetch {names}' or set ALBEDO_COSIM_DATA to "
+        absent = " ".join(name for name, _ in missing)
+        raise ReproduceError(f"{what} needs the CERES maps {absent} ({missing[0][1]}); "
+                             f"run 'albedo-cosim data fetch {absent}' or set ALBEDO_COSIM_DATA to "
                              "a folder that holds them")
-    say(f"maps: {', '.join(REQUIRED_MAPS)} at hand")
+    say(f"maps: {', '.join(names)} at hand")
+
+
+#: the map the paper's attitude scenarios give the truth's CSS
+REFERENCE_MAP = "Earth_ALB_2018_CERES_Clear_1x1.csv"
+
+
+def maps_or_exit(script, names=(REFERENCE_MAP,)):
+    """For a script that measures the paper's numbers: :func:`require_maps` of ``names``, or
+    the reason on stderr and exit status 2 (the scenarios would otherwise run on the embedded
+    map, with only a note in their logs, and the numbers would be the wrong model's)."""
+    import sys
+
+    try:
+        require_maps(say=lambda line: None, names=tuple(names), what=script)
+    except ReproduceError as exc:
+        print(exc, file=sys.stderr)
+        raise SystemExit(2) from None
 
 
 def reproduce(out_dir, runs=100, seeds=(1, 2, 3), workers=2, orbits=3.0, say=print, force=False):
