@@ -19,7 +19,10 @@ The attitude input may be uncertain (an attitude filter's estimate fed back): wi
 theta = 4 sqrt(max P) / (1 + |sigma|^2)), a lit photodiode's z_i also carries the attitude error
 times the cosine law's slope k g_i sin(angle to the sun), whose variance is added to its R; a sun
 direction within max(3 theta, ``edge_margin_deg``) of a photodiode's field-of-view edge leaves it
-uncorrected for the step (the current jumps there). A dark photodiode reads max(0, a + e),
+uncorrected for the step (the current jumps there). A calibration (:meth:`calibrate`) may come
+with the 1-sigma of each normal's direction, theta_n,i: the angle between the sun and the normal
+then errs by both, and theta_i = sqrt(theta^2 + theta_n,i^2) takes theta's place for that
+photodiode (in its R and its edge margin). A dark photodiode reads max(0, a + e),
 e ~ N(0, noise_std^2), whose mean is not a (``clipped``): the update uses that clipped Gaussian's
 mean, slope and variance (an extended Kalman update). The states are kept at or above 0.
 
@@ -87,6 +90,7 @@ class PhotodiodeAlbedoCore(Stateful):
         self.gain2 = self.gain * self.gain
         self.bias = constellation.bias
         self.has_bias = bool(np.any(self.bias != 0.0))
+        self.normal_var = None                   # (k,) [rad^2] of a calibration's normals
         self.cos_fov_seen = np.maximum(self.cos_fov, 1e-300)   # n . s > 0 and >= cos fov
         fov = constellation.fov
         self.uniform_fov = float(fov[0]) if np.all(fov == fov[0]) else None
@@ -105,11 +109,19 @@ class PhotodiodeAlbedoCore(Stateful):
                        "y_corr_B": [0.0] * 3, "ar_phi_sum": [0.0] * 3, "skipped": [0.0],
                        "albedo_visible": [0.0], "updated": [0.0]}
 
-    def calibrate(self, scale, bias, normals):
+    def calibrate(self, scale, bias, normals, normal_std=None):
         """Use a calibration of the photodiodes (an attitude filter's estimates: scale factors
         (k,), biases (k,) [A], unit normals (k x 3, row-major)) from now on in the measurement
         z_i = I_i - bias_i - k g_i (n_i . s_B); NaN or missing values leave the constellation
-        file's. The sum ``albedo_est_B`` keeps the file's normals (as the onboard vector).
+        file's. ``normal_std`` (k,) [rad]: the 1-sigma of each normal's direction (the filter's
+        ``css_normal_std``; None, NaN or missing: 0, the normals taken as exact), which widens
+        that photodiode's field-of-view edge margin with the attitude's (module docstring). The
+        sum ``albedo_est_B`` keeps the file's normals (as the onboard vector).
+
+        Why the normal's sigma counts: a photodiode the estimated normal and attitude put just
+        outside its field of view, while the true ones put it just inside, reads the whole
+        direct current (about k g cos(fov) = 0.5 A at a 60-deg edge); corrected as dark, its
+        albedo estimate jumps by that much and stage 1 learns the jump.
 
         A calibrated estimator corrects only the photodiodes the sun does not light (the lit
         ones are predicted): on a lit photodiode whatever the calibration has not yet found of
@@ -122,6 +134,11 @@ class PhotodiodeAlbedoCore(Stateful):
         if not (np.all(np.isfinite(scale)) and np.all(np.isfinite(bias))
                 and np.all(np.isfinite(normals))) or normals.shape[0] != self.k:
             scale, bias, normals = c.scale, c.bias, c.normals_B
+        self.normal_var = None
+        if normal_std is not None:
+            std = np.asarray(normal_std, dtype=float)
+            if std.shape == (self.k,) and np.all(np.isfinite(std)) and np.any(std != 0.0):
+                self.normal_var = std * std
         self.gain = c.i_max * scale
         self.gain2 = self.gain * self.gain
         self.bias = bias
@@ -150,7 +167,8 @@ class PhotodiodeAlbedoCore(Stateful):
         """(z, direct, use, extra) for the currents ``I`` at the attitude ``sigma`` whose MRP
         covariance diagonal is ``P_sigma``: z = I - bias - direct, the direct-sun currents, the
         photodiodes to correct (``finite`` and away from their field-of-view edge) and the
-        variance the attitude error adds to each [A^2] (None with an exact attitude)."""
+        variance the attitude's and the normals' errors add to each [A^2] (None with an exact
+        attitude and exact normals)."""
         ss = sigma[0] * sigma[0] + sigma[1] * sigma[1] + sigma[2] * sigma[2]
         p_max = max(P_sigma)
         theta = 4.0 * math.sqrt(p_max) / (1.0 + ss) if p_max > 0.0 else 0.0
@@ -159,9 +177,15 @@ class PhotodiodeAlbedoCore(Stateful):
         lit_c = c * lit
         direct = self.gain * factor
         direct *= lit_c
-        margin = max(3.0 * theta, self.edge_margin)
         use = finite
-        if margin > 0.0:
+        angle_var = theta * theta                        # [rad^2], or (k,) with the normals'
+        margin = max(3.0 * theta, self.edge_margin)
+        if self.normal_var is not None:                  # each photodiode its own margin
+            angle_var = angle_var + self.normal_var
+            margin = np.maximum(3.0 * np.sqrt(angle_var), self.edge_margin)
+            away = np.abs(np.arccos(np.minimum(c, 1.0)) - self.fov) >= margin
+            use = away if finite is None else finite & away
+        elif margin > 0.0:
             if self.uniform_fov is not None:             # away from the edge by the margin
                 fov = self.uniform_fov
                 away = c <= math.cos(min(math.pi, fov + margin))
@@ -173,8 +197,8 @@ class PhotodiodeAlbedoCore(Stateful):
         elif use is None:
             use = self._all
         extra = None
-        if theta:             # (k g sin(angle) theta)^2 on the lit photodiodes
-            extra = self.gain2 * (factor * factor * theta * theta)
+        if theta or self.normal_var is not None:   # (k g sin(angle) theta_i)^2, lit ones
+            extra = self.gain2 * (factor * factor * angle_var)
             extra *= lit - lit_c * c
         z = I - direct
         if self.has_bias:

@@ -71,9 +71,9 @@ class ArAlbedoEstimator(CoreSlave):
                        "photodiode cannot deliver a negative current): dark readings are modelled "
                        "as such (photodiode path)")
         self.add_param("noise_std", 0.02, "A", "photodiode white noise, 1 sigma")
-        self.add_param("use_calibration", False, description="use the css_scale, css_bias and "
-                       "css_normals_B inputs (an attitude filter's calibration of the "
-                       "photodiodes) instead of the constellation file's (photodiode path)")
+        self.add_param("use_calibration", False, description="use the css_scale, css_bias, "
+                       "css_normals_B and css_normal_std inputs (an attitude filter's calibration "
+                       "of the photodiodes) instead of the constellation file's (photodiode path)")
         self.add_param("attitude_lag", 0.0, "s", "age of the attitude input (a filter estimate "
                        "fed back): it is carried forward this long with omega_B, plus "
                        "attitude_lag_steps communication steps")
@@ -100,6 +100,9 @@ class ArAlbedoEstimator(CoreSlave):
                        start=c.bias.tolist(), axes=False)
         self.add_input("css_normals_B", 0, "1", "unit normal of each photodiode, in B "
                        "(use_calibration)", start=c.normals_B.ravel().tolist(), shape=(k, 3))
+        self.add_input("css_normal_std", k, "rad", "1 sigma of the direction of each photodiode's "
+                       "normal in css_normals_B, which widens its field-of-view edge margin "
+                       "(use_calibration; 0: exact normals)", start=[0.0] * k, axes=False)
         self.add_output("I_albedo_est", k, "A", "estimated albedo current of each photodiode "
                         "(photodiode path; NaN on the vector path, which does not estimate it)",
                         axes=False)
@@ -145,7 +148,8 @@ class ArAlbedoEstimator(CoreSlave):
         i = self.inputs
         if self.params["measurement"] == "photodiodes":
             if self.params["use_calibration"]:
-                self.core.calibrate(i["css_scale"], i["css_bias"], i["css_normals_B"])
+                self.core.calibrate(i["css_scale"], i["css_bias"], i["css_normals_B"],
+                                    i["css_normal_std"])
             self.publish(self.core.step(i["I"], i["sigma_BN"], i["sHat_N"], i["shadow"][0],
                                         i["sun_distance"][0], i["r_BN_N"], i["omega_B"],
                                         i["P_sigma_diag"], dt))
