@@ -206,5 +206,6 @@ def test_the_calibrating_filter_removes_the_ars_prediction_not_its_corrected_est
     assert "ar.I_albedo_pred->filter.I_albedo" in texts, sorted(texts)
     assert "ar.I_albedo_est->filter.I_albedo" not in texts, sorted(texts)
     assert "filter.css_bias_est->ar.css_bias" in texts, sorted(texts)
+    assert "filter.css_normal_std->ar.css_normal_std" in texts, sorted(texts)
     plain = {str(c).replace(" ", "") for c in miscal_scenario("ar-perfect", seed=1).connections}
     assert "ar.I_albedo_est->filter.I_albedo" in plain, sorted(plain)

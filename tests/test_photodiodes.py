@@ -206,6 +206,50 @@ def test_ar_per_photodiode_learns_a_dark_photodiodes_albedo_and_holds_on_nan():
     assert rms < 0.5 * rms_raw, (rms, rms_raw)      # at least twice better than the readings
 
 
+def test_calibrated_ar_leaves_a_photodiode_uncorrected_within_its_normals_sigma_of_the_edge():
+    """With a calibration the AR corrects the photodiodes it predicts dark. One whose estimated
+    normal puts the sun 0.3 deg outside its field of view, while its true normal (0.6 deg
+    away) puts it 0.3 deg inside, reads about k g cos(fov) = 0.5 A: with the normals' 1-sigma
+    (0.5 deg, so a 1.5-deg margin) it is left uncorrected and its estimate stays the albedo;
+    with the normals taken as exact it is corrected as dark and the direct current becomes
+    its albedo estimate (the defect this margin removes)."""
+    j = 5
+    n = C.normals_B[j]
+    u = np.cross(n, [0.0, 0.0, 1.0] if abs(n[2]) < 0.9 else [1.0, 0.0, 0.0])
+    u /= np.linalg.norm(u)
+    fov = float(C.fov[j])
+
+    def toward(angle):                       # n turned by ``angle`` [rad] toward u
+        return math.cos(angle) * n + math.sin(angle) * u
+
+    far, s_N = toward(fov + math.radians(5.0)), toward(fov + math.radians(0.3))   # B = N
+    n_true = toward(math.radians(0.6))
+    assert math.degrees(math.acos(n_true @ s_N)) == pytest.approx(math.degrees(fov) - 0.3)
+    r_N = (7.1e6 * s_N).tolist()             # over the sub-solar point: sunlit ground in view
+    before_edge = np.array(direct_currents(C, far.tolist(), 1.0))
+    at_edge = np.array(direct_currents(C, s_N.tolist(), 1.0))
+    assert before_edge[j] == at_edge[j] == 0.0    # the file's normal: predicted dark
+    albedo = 0.02 * (before_edge == 0.0)     # 0.02 A on the dark photodiodes
+    lit = at_edge + albedo
+    lit[j] += float(C.i_max[j] * C.scale[j] * (n_true @ s_N))   # the truth: lit, about 0.5 A
+    assert lit[j] > 0.45, lit[j]
+    out = {}
+    for label, std in (("with sigma", np.full(len(C), math.radians(0.5))), ("exact", None)):
+        core = PhotodiodeAlbedoCore(C, noise_std=0.02)
+        core.calibrate(C.scale, C.bias, C.normals_B, std)
+        for k in range(20):                  # the sun 5 deg outside: dark and corrected
+            core.step((before_edge + albedo).tolist(), [0.0] * 3, far.tolist(), 1.0, 1.496e11,
+                      r_N)
+        before = core.values["I_albedo_est"][j]
+        values = core.step(lit.tolist(), [0.0] * 3, s_N.tolist(), 1.0, 1.496e11, r_N)
+        out[label] = (before, values["I_albedo_est"][j], values["updated"][0])
+    (b0, a0, u0), (b1, a1, u1) = out["with sigma"], out["exact"]
+    assert abs(b0 - 0.02) < 0.005 and b0 == b1, out     # the same past: the same estimate
+    assert abs(a0 - b0) < 0.002, out         # held at the edge: predicted, not corrected
+    assert a1 - b1 > 0.05, out               # corrected as dark: the direct current taken in
+    assert u1 > u0, out                      # the margins only leave photodiodes out
+
+
 def test_ar_prediction_is_made_before_the_reading_it_is_used_with():
     """I_albedo_pred is the AR's estimate before this step's reading: two estimators that saw
     the same readings up to the step before predict the same, whatever this step reads, while
