@@ -250,6 +250,42 @@ def test_calibrated_ar_leaves_a_photodiode_uncorrected_within_its_normals_sigma_
     assert u1 > u0, out                      # the margins only leave photodiodes out
 
 
+def test_calibrated_ar_corrects_the_lit_photodiodes_only_with_the_calibrations_sigmas():
+    """A calibrated AR given the calibration's 1-sigmas of scale and bias corrects the sun-lit
+    photodiodes too, their R counting the calibration's error, and follows the albedo they see;
+    given none it corrects only the dark ones (a lit one's estimate stays at its start, 0); a
+    less certain calibration weighs the lit readings less (a larger posterior variance)."""
+    rng = np.random.default_rng(11)
+    s_N, r_N = np.array([0.6, 0.48, 0.64]), [7.1e6 * 0.6, 7.1e6 * 0.48, 7.1e6 * 0.64]
+    direct = np.array(direct_currents(C, s_N.tolist(), 1.0))
+    cosine = C.normals_B @ s_N
+    lit = np.flatnonzero((direct > 0.0) & (cosine > C.cos_fov + 0.05))   # away from the edge
+    assert lit.size >= 3, lit
+    k = len(C)
+    cores = {}
+    for label, scale_std, bias_std in (("certain", 1e-4, 1e-4), ("uncertain", 0.05, 1e-4),
+                                       ("no sigmas", None, None)):
+        core = PhotodiodeAlbedoCore(C, noise_std=0.02)
+        std = lambda v: None if v is None else np.full(k, v)
+        core.calibrate(C.scale, C.bias, C.normals_B, np.full(k, 1e-4), std(scale_std),
+                       std(bias_std))
+        cores[label] = core
+    late = {label: [] for label in cores}
+    for step in range(300):
+        I = np.maximum(direct + 0.03 + 0.02 * rng.standard_normal(k), 0.0).tolist()
+        out = {label: core.step(I, [0.0] * 3, s_N.tolist(), 1.0, 1.496e11, r_N)
+               for label, core in cores.items()}
+        for label, v in out.items():
+            if step >= 150:
+                late[label].append(np.array(v["I_albedo_est"])[lit])
+    est = {label: np.mean(v, axis=0) for label, v in late.items()}     # the last 150 steps
+    var = {label: np.array(v["I_albedo_var"])[lit] for label, v in out.items()}
+    assert np.all(np.abs(est["certain"] - 0.03) < 0.01), est
+    assert np.all(est["no sigmas"] == 0.0), est                  # never corrected
+    assert out["certain"]["updated"][0] > out["no sigmas"]["updated"][0], out
+    assert np.all(var["uncertain"] > 1.5 * var["certain"]), var
+
+
 def test_ar_prediction_is_made_before_the_reading_it_is_used_with():
     """I_albedo_pred is the AR's estimate before this step's reading: two estimators that saw
     the same readings up to the step before predict the same, whatever this step reads, while

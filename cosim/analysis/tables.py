@@ -207,7 +207,8 @@ def miscal_scenario(variant, seed=None, stop_time=None, calibrate="full"):
             sets.append("ar.use_calibration=true")
             for out, inp in (("css_scale_est", "css_scale"), ("css_bias_est", "css_bias"),
                              ("css_normals_est_B", "css_normals_B"),
-                             ("css_normal_std", "css_normal_std")):
+                             ("css_normal_std", "css_normal_std"),
+                             ("css_scale_std", "css_scale_std"), ("css_bias_std", "css_bias_std")):
                 sc.connections.append(parse_connection(f"filter.{out} -> ar.{inp}", sc.path))
             # the filter reads the same photodiodes the AR has just corrected its estimate with:
             # it removes the AR's prediction, made before that reading (independent of its noise)

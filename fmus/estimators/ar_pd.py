@@ -22,7 +22,11 @@ direction within max(3 theta, ``edge_margin_deg``) of a photodiode's field-of-vi
 uncorrected for the step (the current jumps there). A calibration (:meth:`calibrate`) may come
 with the 1-sigma of each normal's direction, theta_n,i: the angle between the sun and the normal
 then errs by both, and theta_i = sqrt(theta^2 + theta_n,i^2) takes theta's place for that
-photodiode (in its R and its edge margin). A dark photodiode reads max(0, a + e),
+photodiode (in its R and its edge margin). With the calibration's 1-sigmas of the scale and the
+bias as well, a lit photodiode's z_i carries the calibration's remaining error,
+b_err + k g_i (n_i . s_B) ds_err + k g_i sin(angle) n_err, whose variance is added to its R
+(and the bias's to every photodiode's); without them a calibrated estimator corrects only the
+photodiodes it predicts dark (:meth:`calibrate`). A dark photodiode reads max(0, a + e),
 e ~ N(0, noise_std^2), whose mean is not a (``clipped``): the update uses that clipped Gaussian's
 mean, slope and variance (an extended Kalman update). The states are kept at or above 0.
 
@@ -91,6 +95,7 @@ class PhotodiodeAlbedoCore(Stateful):
         self.bias = constellation.bias
         self.has_bias = bool(np.any(self.bias != 0.0))
         self.normal_var = None                   # (k,) [rad^2] of a calibration's normals
+        self.cal_var = None                      # (k,) [A^2], [1] its bias's and scale's
         self.cos_fov_seen = np.maximum(self.cos_fov, 1e-300)   # n . s > 0 and >= cos fov
         fov = constellation.fov
         self.uniform_fov = float(fov[0]) if np.all(fov == fov[0]) else None
@@ -109,7 +114,7 @@ class PhotodiodeAlbedoCore(Stateful):
                        "y_corr_B": [0.0] * 3, "ar_phi_sum": [0.0] * 3, "skipped": [0.0],
                        "albedo_visible": [0.0], "updated": [0.0]}
 
-    def calibrate(self, scale, bias, normals, normal_std=None):
+    def calibrate(self, scale, bias, normals, normal_std=None, scale_std=None, bias_std=None):
         """Use a calibration of the photodiodes (an attitude filter's estimates: scale factors
         (k,), biases (k,) [A], unit normals (k x 3, row-major)) from now on in the measurement
         z_i = I_i - bias_i - k g_i (n_i . s_B); NaN or missing values leave the constellation
@@ -123,10 +128,14 @@ class PhotodiodeAlbedoCore(Stateful):
         direct current (about k g cos(fov) = 0.5 A at a 60-deg edge); corrected as dark, its
         albedo estimate jumps by that much and stage 1 learns the jump.
 
-        A calibrated estimator corrects only the photodiodes the sun does not light (the lit
-        ones are predicted): on a lit photodiode whatever the calibration has not yet found of
-        the direct current would be taken for albedo and handed back to the filter that
-        calibrates it, which would then see its own error removed and never find it."""
+        ``scale_std`` (k,) [1] and ``bias_std`` (k,) [A] (the filter's ``css_scale_std`` and
+        ``css_bias_std``): with both, every photodiode is corrected, a lit one with the
+        calibration's remaining error in its R (module docstring), so that the AR follows the
+        albedo the sun-lit photodiodes see (which the filter reading them removes). Without
+        them (None, NaN or missing) only the photodiodes the sun does not light are corrected:
+        on a lit one whatever the calibration has not yet found of the direct current, of
+        unknown size, would be taken for albedo and handed back to the filter that calibrates
+        it."""
         self.dark_only = True
         c = self.constellation
         scale, bias = np.asarray(scale, dtype=float), np.asarray(bias, dtype=float)
@@ -134,16 +143,26 @@ class PhotodiodeAlbedoCore(Stateful):
         if not (np.all(np.isfinite(scale)) and np.all(np.isfinite(bias))
                 and np.all(np.isfinite(normals))) or normals.shape[0] != self.k:
             scale, bias, normals = c.scale, c.bias, c.normals_B
-        self.normal_var = None
-        if normal_std is not None:
-            std = np.asarray(normal_std, dtype=float)
-            if std.shape == (self.k,) and np.all(np.isfinite(std)) and np.any(std != 0.0):
-                self.normal_var = std * std
+        self.normal_var = self._variance(normal_std)
+        self.cal_var = None
+        s_var, b_var = self._variance(scale_std), self._variance(bias_std)
+        if s_var is not None and b_var is not None:
+            self.dark_only = False
+            self.cal_var = (b_var, s_var / (scale * scale))    # [A^2], relative [1]
         self.gain = c.i_max * scale
         self.gain2 = self.gain * self.gain
         self.bias = bias
         self.has_bias = bool(np.any(bias != 0.0))
         self.normals = normals
+
+    def _variance(self, std):
+        """(k,) the squares of the 1-sigmas ``std``, or None (none given, NaN, all 0)."""
+        if std is None:
+            return None
+        std = np.asarray(std, dtype=float)
+        if std.shape != (self.k,) or not np.all(np.isfinite(std)) or not np.any(std != 0.0):
+            return None
+        return std * std
 
     def _at_step(self, dt):
         """The kernel (made at the first step, when the step is known) and the per-step
@@ -200,6 +219,9 @@ class PhotodiodeAlbedoCore(Stateful):
         if theta or self.normal_var is not None:   # (k g sin(angle) theta_i)^2, lit ones
             extra = self.gain2 * (factor * factor * angle_var)
             extra *= lit - lit_c * c
+        if self.cal_var is not None:    # the bias's on all, (k g cos ds_err)^2 on the lit
+            b_var, s_rel_var = self.cal_var
+            extra = (b_var if extra is None else extra + b_var) + direct * direct * s_rel_var
         z = I - direct
         if self.has_bias:
             z -= self.bias

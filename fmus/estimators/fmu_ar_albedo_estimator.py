@@ -72,8 +72,9 @@ class ArAlbedoEstimator(CoreSlave):
                        "as such (photodiode path)")
         self.add_param("noise_std", 0.02, "A", "photodiode white noise, 1 sigma")
         self.add_param("use_calibration", False, description="use the css_scale, css_bias, "
-                       "css_normals_B and css_normal_std inputs (an attitude filter's calibration "
-                       "of the photodiodes) instead of the constellation file's (photodiode path)")
+                       "css_normals_B inputs (an attitude filter's calibration of the photodiodes) "
+                       "and their 1-sigmas css_normal_std, css_scale_std, css_bias_std instead of "
+                       "the constellation file's (photodiode path)")
         self.add_param("attitude_lag", 0.0, "s", "age of the attitude input (a filter estimate "
                        "fed back): it is carried forward this long with omega_B, plus "
                        "attitude_lag_steps communication steps")
@@ -103,6 +104,12 @@ class ArAlbedoEstimator(CoreSlave):
         self.add_input("css_normal_std", k, "rad", "1 sigma of the direction of each photodiode's "
                        "normal in css_normals_B, which widens its field-of-view edge margin "
                        "(use_calibration; 0: exact normals)", start=[0.0] * k, axes=False)
+        self.add_input("css_scale_std", k, "1", "1 sigma of css_scale (use_calibration; with "
+                       "css_bias_std, the sun-lit photodiodes are corrected too, the "
+                       "calibration's error in their R; 0: only the dark ones)", start=[0.0] * k,
+                       axes=False)
+        self.add_input("css_bias_std", k, "A", "1 sigma of css_bias (use_calibration; see "
+                       "css_scale_std)", start=[0.0] * k, axes=False)
         self.add_output("I_albedo_est", k, "A", "estimated albedo current of each photodiode "
                         "(photodiode path; NaN on the vector path, which does not estimate it)",
                         axes=False)
@@ -149,7 +156,7 @@ class ArAlbedoEstimator(CoreSlave):
         if self.params["measurement"] == "photodiodes":
             if self.params["use_calibration"]:
                 self.core.calibrate(i["css_scale"], i["css_bias"], i["css_normals_B"],
-                                    i["css_normal_std"])
+                                    i["css_normal_std"], i["css_scale_std"], i["css_bias_std"])
             self.publish(self.core.step(i["I"], i["sigma_BN"], i["sHat_N"], i["shadow"][0],
                                         i["sun_distance"][0], i["r_BN_N"], i["omega_B"],
                                         i["P_sigma_diag"], dt))
