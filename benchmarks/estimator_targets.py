@@ -7,6 +7,8 @@ long runs that do not belong in the test suite (run them under the shared lock).
     ... miscal --seeds 1,2,3           # paper-attitude-miscal, calibrate none / bias / full
     ... ar-miscal --seeds 1,2,3        # the AR albedo estimate on the same photodiodes
     ... nees --seeds 1,...,12          # the full state's NEES of calibrate = full
+    ... nees --seeds 1,...,12 --keep-dir DIR --replay-set bias_rw_std=0   # a filter parameter
+                                       # changed, replayed open loop on the kept logs
 
 Each prints one line per row (means over the seeds, per seed in brackets). ``--stop-time``
 shortens the miscalibrated runs (default: the scenario's 18000 s; the window is the last third).
@@ -151,11 +153,14 @@ def _kept_or_run(sc, name, seed, keep_dir):
 def cmd_nees(seeds, args):
     from cosim.analysis.replay import nees_series
     stop = args.stop_time or 18000.0
+    overrides = dict(_replay_setting(text) for text in args.replay_set)
+    if overrides:
+        print(f"the logged runs replayed open loop with the filter's {overrides}")
     series, n, dims = {}, None, None
     for seed in seeds:
         sc = miscal_scenario("miscal", seed=seed, stop_time=stop, calibrate="full")
         log = _kept_or_run(sc, f"{sc.name}-full", seed, args.keep_dir)
-        t, nees, dims = nees_series(log, every=args.every, blocks=True)
+        t, nees, dims = nees_series(log, every=args.every, blocks=True, overrides=overrides)
         del log
         for name, v in nees.items():
             series.setdefault(name, []).append(v)
@@ -174,6 +179,17 @@ def cmd_nees(seeds, args):
               f"{100 * inside:.0f} % of the samples (every {args.every} steps)")
 
 
+def _replay_setting(text):
+    """("name", float) of a --replay-set NAME=VALUE."""
+    name, sep, value = text.partition("=")
+    try:
+        if not sep:
+            raise ValueError
+        return name.strip().removeprefix("filter."), float(value)
+    except ValueError:
+        raise SystemExit(f"--replay-set {text!r}: write NAME=NUMBER, e.g. bias_rw_std=0") from None
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("what", choices=("table5", "dropout", "step", "miscal", "ar-miscal",
@@ -186,6 +202,9 @@ def main():
                         help="miscal, ar-miscal, nees: keep the runs' logs in this folder "
                         "(ar-miscal and nees read a complete log kept there instead of running "
                         "it again)")
+    parser.add_argument("--replay-set", action="append", default=[], metavar="NAME=VALUE",
+                        help="nees: replay the logged runs with this filter parameter changed "
+                        "(open loop: the logged inputs, no check against the log; repeatable)")
     parser.add_argument("--rows", default="perfect,calibrated,uncalibrated",
                         help="ar-miscal: the rows (perfect is the baseline, always run)")
     args = parser.parse_args()

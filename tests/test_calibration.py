@@ -172,6 +172,16 @@ def test_a_calibrating_run_replays_and_its_nees_splits_by_block(tmp_path, monkey
     assert dims == {"full": 102, "attitude": 3, "gyro bias": 3, "calibration": 96,
                     "pd bias": 24, "pd scale": 24, "pd tilts": 48}, dims
     assert np.all(np.isfinite(full)) and np.all(full > 0.0), full
+    # a filter parameter changed: replayed open loop (not the logged filter, so not checked),
+    # here without the gyro bias's random walk, whose covariance then grows less
+    last = {}
+    for label, overrides in (("logged", None), ("no random walk", {"bias_rw_std": 0.0})):
+        for k, core in replay_filter(log, every=1, overrides=overrides):
+            pass
+        last[label] = core.state.P.diagonal()[3:6].copy()
+    assert np.all(last["no random walk"] < last["logged"]), last
+    with pytest.raises(ValueError, match="'bias_rw': not a filter parameter"):
+        next(replay_filter(log, overrides={"bias_rw": 0.0}))
 
 
 def test_dark_readings_estimate_a_bias_without_bias_and_as_sure_as_they_say():

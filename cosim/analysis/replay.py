@@ -48,13 +48,19 @@ def _signals(log, instance):
     return out
 
 
-def replay_filter(log, instance="filter", every=None):
+def replay_filter(log, instance="filter", every=None, overrides=None):
     """Yield (k, core) for every logged step k >= 1 after the core has stepped to it (``every``:
-    check the replay against the log every so many steps; default: at each)."""
+    check the replay against the log every so many steps; default: at each). ``overrides``
+    {parameter: value}: replay a filter with these parameters changed instead, open loop (the
+    logged inputs; not checked against the log, which another filter made)."""
     meta = log.metadata["albedo-cosim"]
-    params = json.loads(meta["parameters"])[instance]
-    core = AttitudeFilterCore(Constellation.default(),
-                              **{k: v for k, v in params.items() if k in DEFAULTS})
+    params = {k: v for k, v in json.loads(meta["parameters"])[instance].items() if k in DEFAULTS}
+    for name, value in (overrides or {}).items():
+        if name not in DEFAULTS:
+            raise ValueError(f"replay override {name!r}: not a filter parameter (one of "
+                             f"{', '.join(sorted(DEFAULTS))})")
+        params[name] = value
+    core = AttitudeFilterCore(Constellation.default(), **params)
     logged = log.instance(instance)
     truth = log.instance("truth")
     s = _signals(log, instance)
@@ -68,7 +74,7 @@ def replay_filter(log, instance="filter", every=None):
                   s["I_albedo"][k].tolist() if "I_albedo" in s else None, s["r_BN_N"][k],
                   s["gmst"][k][0],
                   s["I_albedo_var"][k].tolist() if "I_albedo_var" in s else None)
-        if every is None or k % every == 0:
+        if not overrides and (every is None or k % every == 0):
             gap = np.abs(core.state.sigma - logged["sigma_BN_est"][k]).max()
             if gap > 1e-12:
                 raise ReplayError(f"the replay of {instance} departs from the log at step {k} "
@@ -129,14 +135,15 @@ def state_blocks(core):
     return out
 
 
-def nees_series(log, instance="filter", every=60, blocks=False):
+def nees_series(log, instance="filter", every=60, blocks=False, overrides=None):
     """(times (m,), nees (m,)) of the full state along the replayed filter, every ``every``
     steps (its dimension: core.state.P.shape[0]); with ``blocks``, (times, {block: (m,)},
-    {block: dimension}) of each block of :func:`state_blocks` on its own marginal covariance."""
+    {block: dimension}) of each block of :func:`state_blocks` on its own marginal covariance.
+    ``overrides``: the filter's parameters changed (:func:`replay_filter`)."""
     times, nees = [], {}
     t = log.instance(instance)["time"]
     decoded, parts = {}, None
-    for k, core in replay_filter(log, instance, every=every):
+    for k, core in replay_filter(log, instance, every=every, overrides=overrides):
         if k % every:
             continue
         e = state_error(core, log, k, decoded=decoded)
