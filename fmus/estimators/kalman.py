@@ -4,7 +4,7 @@ and the repair of a covariance that lost positive definiteness."""
 import math
 
 import numpy as np
-from scipy.linalg.lapack import dposv as _dposv, dpotrf as _dpotrf
+from .lapack import cholesky_solve, is_positive_definite
 
 
 def kalman_update(x, P, innovation, H, R, gate=0.0):
@@ -26,13 +26,9 @@ def kalman_update(x, P, innovation, H, R, gate=0.0):
 
 def solve_update(P, HP, S, innovation, gate=0.0):
     """The update of :func:`kalman_update` from H P (m, n) and the innovation covariance S (m, m)
-    already formed: S is solved by its Cholesky factor (one LAPACK call) for [H P, e] at once,
-    K = (S^-1 H P)^T. Returns (dx, P, accepted, d2); S is overwritten."""
-    m = HP.shape[0]
-    rhs = np.empty((m, P.shape[0] + 1))
-    rhs[:, :-1] = HP
-    rhs[:, -1] = innovation
-    _, solved, info = _dposv(S, rhs, overwrite_a=1, overwrite_b=1)
+    already formed: S is solved by its Cholesky factor (one LAPACK call, fmus.estimators.lapack)
+    for [H P, e] at once, K = (S^-1 H P)^T. Returns (dx, P, accepted, d2)."""
+    solved, info = cholesky_solve(S, HP, innovation)
     if info != 0:
         return np.zeros(P.shape[0]), P, False, math.inf
     d2 = float(innovation @ solved[:, -1])
@@ -74,7 +70,7 @@ def repair_covariance(P, floor=1e-14, full=True):
     if not full:
         if P.diagonal().min() > 0.0:
             return P, False
-    elif _dpotrf(P, lower=1, clean=0)[1] == 0:
+    elif is_positive_definite(P):
         return P, False
     P = 0.5 * (P + P.T)
     values, vectors = np.linalg.eigh(P)

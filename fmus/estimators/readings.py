@@ -4,9 +4,21 @@ Gaussian, shared by the attitude filters and the AR albedo estimator."""
 import math
 
 import numpy as np
-from scipy.special import ndtr as _ndtr
 
 _SQRT2PI = math.sqrt(2.0 * math.pi)
+_MINUS_SQRT_HALF = -math.sqrt(0.5)
+
+
+def normal_cdf(a):
+    """Phi(a) = erfc(-a / sqrt 2) / 2 of an array ``a`` (a new array of its shape), by the C
+    library's ``erfc`` (Python's math.erfc) element by element: numpy has no erfc, and scipy's
+    ``ndtr`` costs 0.2-0.3 s of import. Against scipy.special.ndtr (tests/test_photodiodes.py):
+    within 2.3e-16 absolutely (one unit in the last place of 1) and 3e-14 relatively down to
+    Phi = 1e-197 (a >= -30), not bit for bit (another erfc)."""
+    z = a * _MINUS_SQRT_HALF
+    cdf = np.fromiter(map(math.erfc, z.ravel().tolist()), float, z.size).reshape(z.shape)
+    cdf *= 0.5
+    return cdf
 
 
 def clipped_gaussian(mu, std):
@@ -17,7 +29,7 @@ def clipped_gaussian(mu, std):
     d mean / d mu = Phi(a)."""
     array = isinstance(mu, np.ndarray) and mu.ndim > 0
     a = (mu if array else np.array(mu, dtype=float, ndmin=1)) * (1.0 / std)
-    cdf = _ndtr(a)
+    cdf = normal_cdf(a)
     a *= a
     a *= -0.5
     mean = np.exp(a, out=a)                        # the density, then the mean, in place
