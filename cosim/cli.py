@@ -145,8 +145,10 @@ def _cmd_run(args):
     if hook is not None:                    # a whole number of steps, or refused now
         every_steps(every, sc.step_size, "--checkpoint-every" if args.checkpoint_every
                     is not None else f"the default checkpoint interval ({every:g} s)")
+    from .analysis.evaluate import summary_topics
     return _stepped("run", sc, out, lambda progress: master.run(
-        sc, out, progress=progress, fmi_version=args.fmi_version, checkpoints=hook))
+        sc, out, progress=progress, fmi_version=args.fmi_version, checkpoints=hook,
+        keep=summary_topics))
 
 
 def _cmd_resume(args):
@@ -190,9 +192,11 @@ def _stepped(command, sc, out, start):
         return 2
     progress.done()
     print(f"{sc.name}: {summary.steps} steps of {sc.step_size:g} s; wrote {summary.path}")
-    from .analysis.evaluate import SUMMARY_MODELS, summary_lines
-    from .runtime.mcapread import read_log
-    log = read_log(summary.path, keep=lambda topic, schema: schema.split(".")[-1] in SUMMARY_MODELS)
+    from .analysis.evaluate import summary_lines, summary_topics
+    log = summary.log                       # kept as the run wrote it (master.run's keep)
+    if log is None:
+        from .runtime.mcapread import read_log
+        log = read_log(summary.path, keep=summary_topics)
     for line in summary_lines(log):
         print(line)
     stepped = max(1, summary.steps - summary.first)     # a resumed run: from its checkpoint

@@ -138,3 +138,31 @@ def test_the_kept_model_description_is_the_parsed_one(tmp_path, fmu_dir):
     os.utime(fmu, ns=(1, 1))                              # another FMU file: another name
     describe(fmu)
     assert len(list(cache.glob(".CssAlbedo.description-*.pickle"))) == 2
+
+
+def test_the_kept_summary_topics_are_what_the_log_reads_back(tmp_path, environment, monkeypatch):
+    """master.run's ``keep``: the summary's LogData (from the bytes written) equals read_log of the
+    finished file with the same ``keep``, message for message; without ``keep`` there is none."""
+    from cosim.analysis.evaluate import summary_lines, summary_topics
+    from cosim.runtime.master import run
+    from cosim.runtime.mcapread import read_log
+
+    for key in ("ALBEDO_COSIM_DATA", "ALBEDO_COSIM_FMU_CACHE"):
+        if key in environment:
+            monkeypatch.setenv(key, environment[key])
+    sc = load("paper-attitude-miscal", stop_time=12.0)
+    summary = run(sc, tmp_path / "kept.mcap", say=lambda line: None, keep=summary_topics)
+    kept, read = summary.log, read_log(summary.path, keep=summary_topics)
+    assert kept.complete and read.complete and kept.path == read.path
+    assert sorted(kept.topics) == sorted(read.topics) == ["/css", "/filter", "/model4", "/truth"], \
+        sorted(kept.topics)
+    for name, topic in read.topics.items():
+        mine = kept.topics[name]
+        assert (mine.schema_name, mine.schema) == (topic.schema_name, topic.schema), name
+        assert mine.log_times == topic.log_times and len(mine.messages) == 13, name
+        assert orjson.dumps(mine.messages) == orjson.dumps(topic.messages), name
+    assert kept.metadata == read.metadata and "albedo-cosim" in kept.metadata
+    assert summary_lines(kept) == summary_lines(read) and len(summary_lines(kept)) == 2
+    plain = run(load("paper-attitude-ar", stop_time=2.0), tmp_path / "plain.mcap",
+                say=lambda line: None)
+    assert plain.log is None

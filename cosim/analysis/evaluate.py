@@ -152,6 +152,12 @@ def consistency(log, estimate="filter", truth="truth", css="css", until=None):
 SUMMARY_MODELS = ("AttitudeTruth", "CssAlbedo", "AttitudeFilter", "ArAlbedoEstimator")
 
 
+def summary_topics(topic, schema_name):
+    """True for the topics :func:`summary_lines` and a campaign's metrics read: the instances of
+    :data:`SUMMARY_MODELS` (a ``keep`` of ``read_log`` and ``master.run``)."""
+    return schema_name.split(".")[-1] in SUMMARY_MODELS
+
+
 def covariance_bounds(log, estimate="filter", truth="truth", after=100.0, until=1000.0):
     """How the filter's published covariance bounds its error, over after < t <= until:
     {"inside_3sigma": fraction of the steps whose rotation error (body frame, each axis) is

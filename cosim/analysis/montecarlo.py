@@ -99,6 +99,7 @@ def run_one(scenario_text, scenario_path, seed, overrides, stop_time, mcap_path=
 
     from ..runtime.master import run
     from ..runtime.mcapread import read_log
+    from .evaluate import summary_topics
 
     start = time.perf_counter()
     path = Path(scenario_path)
@@ -119,8 +120,10 @@ def run_one(scenario_text, scenario_path, seed, overrides, stop_time, mcap_path=
     elif os.path.exists(mcap_path):
         os.unlink(mcap_path)
     try:
-        run(sc, mcap_path, say=lambda line: None)
-        metrics = run_metrics(read_log(mcap_path), sc.stop_time)
+        # the metrics from the message bytes the run wrote (master.run's keep), not read back
+        summary = run(sc, mcap_path, say=lambda line: None, keep=summary_topics)
+        metrics = run_metrics(summary.log if summary.log is not None else
+                              read_log(mcap_path, keep=summary_topics), sc.stop_time)
     finally:
         if not keep and os.path.exists(mcap_path):
             os.unlink(mcap_path)

@@ -63,6 +63,7 @@ class RunSummary:
     loop_seconds: float = 0.0       # the stepping loop alone
     interrupted: bool = False
     first: int = 0                  # the step it started from (resumed: its checkpoint's)
+    log: object = None              # a finished run with keep: LogData of the kept topics
 
 
 def package_versions():
@@ -168,11 +169,13 @@ class Master:
     paths, params, wiring)`` runs after the set-up, before the log is opened (a refusal leaves
     nothing written), ``begin(master, log, wiring)`` after the initialisation (returning the step
     to start from: 0, or a checkpoint's, whose log it has copied), ``after_step(k, wiring)`` after
-    step k is logged.
+    step k is logged. ``keep(topic, schema name)``: the instance topics whose messages the
+    summary of a finished run holds as ``RunSummary.log`` (the LogData that
+    ``read_log(path, keep)`` would return, from the bytes written, without reading the file back).
     """
 
     def __init__(self, scenario, log_path=None, progress=None, say=None, instance_factory=None,
-                 stepping="gauss-seidel", fmi_version=2, checkpoints=None):
+                 stepping="gauss-seidel", fmi_version=2, checkpoints=None, keep=None):
         if stepping not in ("gauss-seidel", "jacobi"):
             raise ScenarioError(f"stepping={stepping!r}: choose 'gauss-seidel' or 'jacobi'")
         # jacobi: every instance steps on the outputs all instances had at the start of the step
@@ -190,6 +193,7 @@ class Master:
         self.progress = progress
         self.say = say or (lambda line: print(line, file=sys.stderr))
         self.checkpoints = checkpoints
+        self.keep = keep
         self.notes = []
         self.instances = {}
         self.shared = {}
@@ -354,6 +358,8 @@ class Master:
             if output is not None:
                 log = McapLog(os.dup(output.open()))
                 record, timing = self._log_layout(log, wiring, t0_ns, h_ns)
+                if self.keep is not None:
+                    log.keep(self.keep)
                 log.metadata("albedo-cosim", self._metadata(paths, params, wiring))
             else:
                 record = timing = None
@@ -391,6 +397,10 @@ class Master:
                 log.finish()
             if output is not None:
                 self._settle(output, summary, end, steps)
+            if log is not None and self.keep is not None and summary is not None and \
+                    end is None and summary.steps == steps:
+                from .mcapread import kept_log
+                summary.log = kept_log(summary.path, log.kept(), log.written_metadata)
             if summary is not None:
                 summary.seconds = time.perf_counter() - started
 
@@ -655,12 +665,12 @@ def check(scenario, fmi_version=2):
 
 
 def run(scenario, out=None, progress=None, say=None, stepping="gauss-seidel", fmi_version=2,
-        checkpoints=None):
+        checkpoints=None, keep=None):
     """Run a loaded scenario, logging to ``out`` (an .mcap path, or None); returns RunSummary.
-    ``fmi_version``: the project FMUs as FMI 2.0 (default) or FMI 3.0 FMUs; ``checkpoints``: see
-    :class:`Master` (e.g. :class:`cosim.runtime.checkpoint.Checkpoints`)."""
+    ``fmi_version``: the project FMUs as FMI 2.0 (default) or FMI 3.0 FMUs; ``checkpoints``,
+    ``keep``: see :class:`Master` (e.g. :class:`cosim.runtime.checkpoint.Checkpoints`)."""
     return Master(scenario, out, progress, say, stepping=stepping, fmi_version=fmi_version,
-                  checkpoints=checkpoints).run()
+                  checkpoints=checkpoints, keep=keep).run()
 
 
 __all__ = ["Master", "RunError", "RunSummary", "Interrupted", "check", "run"]

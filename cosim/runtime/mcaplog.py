@@ -208,6 +208,9 @@ class McapLog:
         self.messages = 0
         self._tf_channel = self._timing_channel = None
         self._finished = False
+        self._described = {}            # instance channel id -> (topic, schema name, schema)
+        self._kept = {}                 # channel id -> [(log time, bytes)] of the kept topics
+        self.written_metadata = {}      # name -> {key: text}, as a reader gets it back
 
     def add_instance(self, name, model_description):
         groups = output_groups(model_description)
@@ -217,7 +220,23 @@ class McapLog:
         channel = self.writer.register_channel(topic=f"/{name}", message_encoding="json",
                                                schema_id=schema_id)
         self.channels[name] = (channel, groups)
+        self._described[channel] = (f"/{name}", schema["title"], schema)
         return groups
+
+    def keep(self, wanted):
+        """Keep the bytes of every message written from now on (:meth:`write`, :meth:`write_raw`)
+        on the instance topics registered so far for which ``wanted(topic, schema name)`` is
+        true, for :meth:`kept`: the end-of-run summary and a campaign's metrics read them instead
+        of reading the file back (which decompresses every chunk, the review scene's included:
+        1.6-2.7 s after a 6000-s run)."""
+        for channel, (topic, schema_name, _) in self._described.items():
+            if wanted(topic, schema_name):
+                self._kept.setdefault(channel, [])
+
+    def kept(self):
+        """{topic: (schema name, schema, [(log time [ns], message bytes)])} of :meth:`keep`."""
+        return {self._described[c][0]: (*self._described[c][1:], messages)
+                for c, messages in self._kept.items()}
 
     def add_tf(self):
         schema_id = self.writer.register_schema(name="foxglove.FrameTransform",
@@ -276,6 +295,9 @@ class McapLog:
         self.writer.add_message(channel_id, log_time=log_time_ns, publish_time=log_time_ns,
                                 data=data)
         self.messages += 1
+        kept = self._kept.get(channel_id)
+        if kept is not None:
+            kept.append((log_time_ns, data))
 
     def flush(self):
         """Finish the chunk in progress and pass it to the OS: a process killed after this keeps
@@ -290,9 +312,13 @@ class McapLog:
     def write(self, name, log_time_ns, payload):
         """One message on ``/<name>``; ``payload`` is a dict (JSON-serialisable)."""
         channel = self.channels[name][0]
+        data = _dumps(payload)
         self.writer.add_message(channel, log_time=log_time_ns, publish_time=log_time_ns,
-                                data=_dumps(payload))
+                                data=data)
         self.messages += 1
+        kept = self._kept.get(channel)
+        if kept is not None:
+            kept.append((log_time_ns, data))
 
     def write_tf(self, log_time_ns, child, rotation_xyzw, parent="N"):
         sec, nsec = divmod(log_time_ns, 1_000_000_000)
@@ -305,8 +331,9 @@ class McapLog:
         self.messages += 1
 
     def metadata(self, name, values):
-        self.writer.add_metadata(name, {k: v if isinstance(v, str) else json.dumps(v)
-                                        for k, v in values.items()})
+        texts = {k: v if isinstance(v, str) else json.dumps(v) for k, v in values.items()}
+        self.writer.add_metadata(name, texts)
+        self.written_metadata[name] = texts
 
     def finish(self):
         """Write the summary and close the file (idempotent)."""

@@ -302,6 +302,29 @@ def run_topics(path):
     return {t: m for t, m in raw_topics(path).items() if t not in WALL_CLOCK_TOPICS}
 
 
+def _time_order(topics):
+    """Each TopicData's messages in log-time order (a stable sort: a chunk's own order is kept)."""
+    for topic in topics.values():
+        order = sorted(range(len(topic.log_times)), key=topic.log_times.__getitem__)
+        if order != list(range(len(order))):
+            topic.log_times = [topic.log_times[i] for i in order]
+            topic.messages = [topic.messages[i] for i in order]
+
+
+def kept_log(path, kept, metadata):
+    """The LogData that :func:`read_log` ``(path, keep)`` returns for the complete log ``path``,
+    made from the message bytes its writer kept (``McapLog.kept()``: {topic: (schema name,
+    schema, [(log time, bytes)])}) and the metadata it wrote, without reading the file: the same
+    bytes decoded by the same decoder (tests/test_scene_speed.py compares the two)."""
+    topics = {}
+    for name, (schema_name, schema, messages) in kept.items():
+        topic = topics[name] = TopicData(name, schema_name, json.loads(json.dumps(schema)))
+        topic.log_times = [t for t, _ in messages]
+        topic.messages = [_loads(data) for _, data in messages]
+    _time_order(topics)
+    return LogData(str(path), True, topics, {k: dict(v) for k, v in metadata.items()})
+
+
 def read_log(path, keep=None):
     """Read every message and metadata record of ``path`` (see :class:`LogData`): a complete log,
     the log of a run that was killed (no summary: read until the data ends), or a damaged file,
@@ -332,11 +355,7 @@ def read_log(path, keep=None):
         topic.messages.append(_loads(payload))
     if lost:
         scan.damage.append(f"{lost} messages of channels whose definition was in a damaged part")
-    for topic in topics.values():                 # log-time order (a chunk's own order is kept)
-        order = sorted(range(len(topic.log_times)), key=topic.log_times.__getitem__)
-        if order != list(range(len(order))):
-            topic.log_times = [topic.log_times[i] for i in order]
-            topic.messages = [topic.messages[i] for i in order]
+    _time_order(topics)
     complete = scan.footer and scan.data_end
     problem = "; ".join(scan.damage[:3]) + (f"; and {len(scan.damage) - 3} more"
                                             if len(scan.damage) > 3 else "")
