@@ -9,7 +9,8 @@ read back), with the FMUs already in the cache (a first run after a change also 
 time is printed apart), and Basilisk's albedo module alone for the same 24 photodiodes over the
 same number of 1-s steps (measured over 300 steps and scaled), in the same run of this script.
 Also the start-up (the same command with ``--stop-time 1``, best of 3) and the in-process step
-(the run's own ms/step line). ``--baseline DIR``: the same for another checkout with its own
+(the run's own ms/step line), and the part of the whole run outside the run's own time (the
+interpreter, imports and scenario before it, the summary after it). ``--baseline DIR``: the same for another checkout with its own
 ``.venv`` (e.g. main), its runs alternating with these. The children run without
 PYTHONDONTWRITEBYTECODE (a user's default: Python keeps its bytecode). ``--scenario FILE``: another
 scenario file instead of the built-in ``paper-attitude-ar``; ``--also FILE`` (repeatable): this
@@ -36,7 +37,8 @@ SCENARIO = "paper-attitude-ar"
 
 
 def user_run(python, stop_time, out, cwd=None, scenario=None):
-    """(seconds from start to exit, the run's own ms per step) of one run."""
+    """(seconds from start to exit, the run's own ms per step, the run's own seconds) of one
+    run."""
     command = [str(python), "-m", "cosim.cli", "run", scenario or SCENARIO, "--out", str(out),
                "--force", "--stop-time", str(stop_time)]
     env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
@@ -45,22 +47,25 @@ def user_run(python, stop_time, out, cwd=None, scenario=None):
     seconds = time.perf_counter() - t0
     if done.returncode != 0:
         raise SystemExit(f"the run failed: {done.stderr}")
-    step = re.search(r"([0-9.]+) ms/step", done.stderr)
-    return seconds, float(step.group(1)) if step else float("nan")
+    own = re.search(r"\(([0-9.]+) s, ([0-9.]+) ms/step", done.stderr)
+    if own is None:
+        return seconds, float("nan"), float("nan")
+    return seconds, float(own.group(2)), float(own.group(1))
 
 
 def measure(checkouts, stop_time, repeats):
     """{label: {"first", "runs", "steps", "startups"}}, the checkouts' runs alternating."""
-    rows = {label: {"runs": [], "steps": [], "startups": []} for label in checkouts}
+    rows = {label: {"runs": [], "steps": [], "startups": [], "outside": []} for label in checkouts}
     with tempfile.TemporaryDirectory() as folder:
         out = Path(folder) / "run.mcap"
         for label, (python, cwd, *scenario) in checkouts.items():
             rows[label]["first"] = user_run(python, 10.0, out, cwd, *scenario)[0]   # the cache
         for _ in range(repeats):
             for label, (python, cwd, *scenario) in checkouts.items():
-                seconds, step = user_run(python, stop_time, out, cwd, *scenario)
+                seconds, step, own = user_run(python, stop_time, out, cwd, *scenario)
                 rows[label]["runs"].append(seconds)
                 rows[label]["steps"].append(step)
+                rows[label]["outside"].append(seconds - own)
         for _ in range(3):
             for label, (python, cwd, *scenario) in checkouts.items():
                 rows[label]["startups"].append(user_run(python, 1.0, out, cwd, *scenario)[0])
@@ -102,6 +107,9 @@ def main():
               f"(runs: {', '.join(f'{s:.3f}' for s in row['steps'])})")
         print(f"  start-up, --stop-time 1 from start to exit: {min(row['startups']):.2f} s "
               f"(runs: {', '.join(f'{s:.2f}' for s in row['startups'])})")
+        print(f"  outside the run's own time (interpreter, imports, scenario, the summary after "
+              f"it; the run's line '(X s, ...)' is set-up and steps): {min(row['outside']):.2f} s "
+              f"(runs: {', '.join(f'{s:.2f}' for s in row['outside'])})")
         if basilisk is not None:
             print(f"  ratio: {basilisk * steps / best:.1f}x Basilisk (target >= 20x)")
     if basilisk is None:
