@@ -166,3 +166,32 @@ def test_the_kept_summary_topics_are_what_the_log_reads_back(tmp_path, environme
     plain = run(load("paper-attitude-ar", stop_time=2.0), tmp_path / "plain.mcap",
                 say=lambda line: None)
     assert plain.log is None
+
+
+def test_a_run_without_a_file_keeps_the_same_messages(tmp_path, environment, monkeypatch):
+    """master.run(scenario, None, keep=...): nothing written, the kept topics' messages those of
+    the same run with a file (a campaign's run_one uses it when no log is kept), and the same
+    metrics."""
+    from cosim.analysis.evaluate import summary_topics
+    from cosim.analysis.montecarlo import run_metrics, run_one
+    from cosim.runtime.master import run
+
+    for key in ("ALBEDO_COSIM_DATA", "ALBEDO_COSIM_FMU_CACHE"):
+        if key in environment:
+            monkeypatch.setenv(key, environment[key])
+    monkeypatch.chdir(tmp_path)
+    filed = run(load("paper-attitude-ar", seed=3, stop_time=15.0), tmp_path / "filed.mcap",
+                say=lambda line: None, keep=summary_topics).log
+    memory = run(load("paper-attitude-ar", seed=3, stop_time=15.0), None,
+                 say=lambda line: None, keep=summary_topics).log
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["filed.mcap"]
+    assert sorted(memory.topics) == sorted(filed.topics) == ["/ar", "/css", "/filter", "/truth"]
+    for name, topic in filed.topics.items():
+        assert memory.topics[name].log_times == topic.log_times, name
+        assert orjson.dumps(memory.topics[name].messages) == orjson.dumps(topic.messages), name
+    assert run_metrics(memory, 15.0) == run_metrics(filed, 15.0)
+    sc = load("paper-attitude-ar")
+    kept = run_one(sc.text, str(sc.path), 3, [], 15.0, str(tmp_path / "kept.mcap"))
+    unkept = run_one(sc.text, str(sc.path), 3, [], 15.0)
+    assert kept["metrics"] == unkept["metrics"] == run_metrics(filed, 15.0), (kept, unkept)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["filed.mcap", "kept.mcap"]

@@ -113,21 +113,16 @@ def run_one(scenario_text, scenario_path, seed, overrides, stop_time, mcap_path=
     else:
         sc = load(path, seed=seed, stop_time=stop_time)
     sc = apply_overrides(sc, list(overrides))
-    keep = mcap_path is not None
-    if not keep:
-        mcap_path = os.path.join(tempfile.mkdtemp(prefix="albedo_cosim_mc_"), "run.mcap")
-        sc.scene = False            # a log read for its metrics only: no review scene
+    if mcap_path is None:
+        # no log kept: no file written either, only the topics the metrics read, in memory
+        # (master.run with keep and no path; they are the messages a log would hold)
+        sc.scene = False
     elif os.path.exists(mcap_path):
         os.unlink(mcap_path)
-    try:
-        # the metrics from the message bytes the run wrote (master.run's keep), not read back
-        summary = run(sc, mcap_path, say=lambda line: None, keep=summary_topics)
-        metrics = run_metrics(summary.log if summary.log is not None else
-                              read_log(mcap_path, keep=summary_topics), sc.stop_time)
-    finally:
-        if not keep and os.path.exists(mcap_path):
-            os.unlink(mcap_path)
-            os.rmdir(os.path.dirname(mcap_path))
+    # the metrics from the message bytes of the run (master.run's keep), not read back
+    summary = run(sc, mcap_path, say=lambda line: None, keep=summary_topics)
+    metrics = run_metrics(summary.log if summary.log is not None else
+                          read_log(mcap_path, keep=summary_topics), sc.stop_time)
     return {"seed": seed, "metrics": metrics, "seconds": time.perf_counter() - start,
             "host": socket.gethostname(), "pid": os.getpid()}
 

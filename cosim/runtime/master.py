@@ -171,7 +171,9 @@ class Master:
     to start from: 0, or a checkpoint's, whose log it has copied), ``after_step(k, wiring)`` after
     step k is logged. ``keep(topic, schema name)``: the instance topics whose messages the
     summary of a finished run holds as ``RunSummary.log`` (the LogData that
-    ``read_log(path, keep)`` would return, from the bytes written, without reading the file back).
+    ``read_log(path, keep)`` would return, from the bytes written, without reading the file back);
+    with ``log_path`` None and ``keep`` given, no file is written and only those topics are
+    encoded (a campaign's run, read for its metrics).
     """
 
     def __init__(self, scenario, log_path=None, progress=None, say=None, instance_factory=None,
@@ -357,9 +359,10 @@ class Master:
                 self.checkpoints.prepare(self, paths, params, wiring)
             if output is not None:
                 log = McapLog(os.dup(output.open()))
+            elif self.keep is not None:         # no file: the kept topics in memory only
+                log = McapLog(None)
+            if log is not None:
                 record, timing = self._log_layout(log, wiring, t0_ns, h_ns)
-                if self.keep is not None:
-                    log.keep(self.keep)
                 log.metadata("albedo-cosim", self._metadata(paths, params, wiring))
             else:
                 record = timing = None
@@ -482,8 +485,12 @@ class Master:
         timing(k, seconds, wall) that writes its /timing message, or None)."""
         sc, order, index = self.scenario, wiring["order"], wiring["index"]
         groups = {n: log.add_instance(n, self.instances[n].model_description) for n in order}
+        if self.keep is not None:
+            log.keep(self.keep)
+        # a log without a file (log.memory) holds the kept topics only: no /tf, scene, /timing
+        logged = [n for n in order if not log.memory or log.keeps(f"/{n}")]
         layout = {}
-        for n in order:
+        for n in logged:
             spans = []
             for key, variables in groups[n]:
                 picks = [index[n][v.name] for v in variables]
@@ -493,7 +500,7 @@ class Master:
                 spans.append((key, slice(picks[0], picks[-1] + 1) if contiguous else picks, vector))
             layout[n] = spans
         tf = []
-        if sc.tf:
+        if sc.tf and not log.memory:
             log.add_tf()
             for frame, source in sc.tf.items():
                 inst, var = source.split(".", 1)
@@ -502,13 +509,14 @@ class Master:
                     raise ScenarioError(f"log.tf.{frame} = {source}: needs a quaternion (4) "
                                         f"or MRP (3) output, found {len(picks)} components")
                 tf.append((frame, inst, picks))
-        scene_step = scene.layout(log, sc, wiring, self.fmu_paths, self.note)
+        scene_step = None if log.memory else scene.layout(log, sc, wiring, self.fmu_paths,
+                                                           self.note)
         h, scene_every = sc.step_size, sc.scene_every
 
         def record(k, values):
             t_ns = t0_ns + k * h_ns
             t = k * h
-            for n in order:
+            for n in logged:
                 buf = values[n]
                 payload = {"time": t}
                 for key, where, vector in layout[n]:
@@ -524,7 +532,8 @@ class Master:
                 log.write_tf(t_ns, frame, quaternion_of([buf[i] for i in picks]))
             if scene_step is not None:
                 scene_step(t_ns, t, values, k % scene_every == 0)
-        return record, (self._timing_layout(log, wiring, t0_ns, h_ns) if self.timing else None)
+        return record, (self._timing_layout(log, wiring, t0_ns, h_ns)
+                         if self.timing and not log.memory else None)
 
     def _metadata(self, paths, params, wiring):
         sc, order = self.scenario, wiring["order"]

@@ -189,19 +189,44 @@ class _WriteThrough:
             self._fd = None
 
 
+class _NoFile:
+    """The part of mcap's Writer a log without a file needs: channel and schema ids, nothing
+    written."""
+
+    def __init__(self):
+        self._ids = 0
+
+    def _next(self, **_):
+        self._ids += 1
+        return self._ids
+
+    register_schema = register_channel = _next
+
+    def _nothing(self, *args, **kwargs):
+        return None
+
+    start = finish = flush = add_message = add_metadata = add_attachment = _nothing
+
+
 class McapLog:
     """Writer of one run's MCAP file. Use as a context manager or call :meth:`finish`.
 
     ``path``: a file to create (an existing one is refused), or an open, empty, writable file
     descriptor, which the log then owns and closes (the master hands it a duplicate of its
-    :class:`~cosim.runtime.outputs.OutputFile`'s descriptor).
+    :class:`~cosim.runtime.outputs.OutputFile`'s descriptor); or None: no file, only the
+    messages of the topics of :meth:`keep` kept in memory (a campaign's run, read for its
+    metrics only: :attr:`memory`).
     """
 
     def __init__(self, path, chunk_size=64 * 1024, compression=CompressionType.ZSTD):
         self.path = path
-        # each chunk goes to the OS as soon as the writer emits it
-        self._file = _WriteThrough(path)
-        self.writer = _LeanWriter(self._file, chunk_size=chunk_size, compression=compression)
+        self.memory = path is None
+        if self.memory:
+            self._file, self.writer = None, _NoFile()
+        else:
+            # each chunk goes to the OS as soon as the writer emits it
+            self._file = _WriteThrough(path)
+            self.writer = _LeanWriter(self._file, chunk_size=chunk_size, compression=compression)
         self.writer.start(profile="", library="albedo-cosim")
         self.channels = {}
         self.topics = {}                # topic -> channel id, for the topics of add_channel
@@ -232,6 +257,10 @@ class McapLog:
         for channel, (topic, schema_name, _) in self._described.items():
             if wanted(topic, schema_name):
                 self._kept.setdefault(channel, [])
+
+    def keeps(self, topic):
+        """True if the messages of ``topic`` are kept (:meth:`keep`)."""
+        return any(self._described[c][0] == topic for c in self._kept)
 
     def kept(self):
         """{topic: (schema name, schema, [(log time [ns], message bytes)])} of :meth:`keep`."""
@@ -312,11 +341,13 @@ class McapLog:
     def write(self, name, log_time_ns, payload):
         """One message on ``/<name>``; ``payload`` is a dict (JSON-serialisable)."""
         channel = self.channels[name][0]
+        kept = self._kept.get(channel)
+        if kept is None and self.memory:
+            return                      # no file, and not kept: nothing to encode
         data = _dumps(payload)
         self.writer.add_message(channel, log_time=log_time_ns, publish_time=log_time_ns,
                                 data=data)
         self.messages += 1
-        kept = self._kept.get(channel)
         if kept is not None:
             kept.append((log_time_ns, data))
 
@@ -343,13 +374,15 @@ class McapLog:
         try:
             self.writer.finish()
         finally:
-            self._file.close()
+            if self._file is not None:
+                self._file.close()
 
     def abandon(self):
         """Close the file without a summary (its chunks so far stay readable)."""
         if not self._finished:
             self._finished = True
-            self._file.close()
+            if self._file is not None:
+                self._file.close()
 
     def __enter__(self):
         return self
