@@ -14,6 +14,7 @@ import orjson
 import pytest
 
 from conftest import ALBEDO_DATA
+from needs_data import require_albedo_data
 from cosim.runtime.mcaplog import _dumps as encode_json, frozen
 from cosim.runtime.mcapread import raw_topics
 from cosim.runtime.scenario import load
@@ -195,3 +196,17 @@ def test_a_run_without_a_file_keeps_the_same_messages(tmp_path, environment, mon
     unkept = run_one(sc.text, str(sc.path), 3, [], 15.0)
     assert kept["metrics"] == unkept["metrics"] == run_metrics(filed, 15.0), (kept, unkept)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["filed.mcap", "kept.mcap"]
+
+
+def test_a_process_reads_a_map_file_once_per_version(tmp_path):
+    import shutil
+
+    from fmus.css_albedo.core import make_albedo_map
+
+    path = Path(shutil.copy(require_albedo_data() / "Earth_ALB_2018_CERES_Clear_10x10.csv", tmp_path / "m.csv"))
+    first = make_albedo_map("map", str(path))
+    assert make_albedo_map("map", str(path)) is first           # the worker's next run
+    assert first.integrator(6371e3) is make_albedo_map("map", str(path)).integrator(6371e3)
+    os.utime(path, ns=(1, 1))                                   # another version of the file
+    again = make_albedo_map("map", str(path))
+    assert again is not first and (again.albedo == first.albedo).all()

@@ -11,6 +11,7 @@ Every instance is instantiated with logging on; an FMI call that fails raises :c
 carrying the instance, the time and the FMU's own log lines; instances are freed in ``finally``.
 """
 
+import functools
 import math
 import os
 import platform
@@ -67,6 +68,13 @@ class RunSummary:
 
 
 def package_versions():
+    """{package: version} for the log's metadata, looked up once per process (14 ms, for every
+    run of a campaign's worker)."""
+    return dict(_package_versions())
+
+
+@functools.lru_cache(maxsize=None)
+def _package_versions():
     out = {"python": platform.python_version()}
     for name in ("albedo-cosim", "fmpy", "pythonfmu", "pythonfmu3", "numpy", "scipy", "sgp4",
                  "mcap"):

@@ -24,6 +24,27 @@ OUTPUT_VECTORS = {
 }
 
 
+_MAP_FILES = {}                  # (path, mtime, size) -> AlbedoMap, see _map_file
+
+
+def _map_file(name):
+    """The AlbedoMap of a map file (a path or a catalogue name), read once per process and file
+    version: the runs of a campaign in one worker share the map and its precomputed integrator
+    (about 40 ms a run: the read and the per-cell geometry). A file changed on disk (another
+    modification time or size) is read again; the maps are never modified after reading."""
+    from .data import resolve
+
+    path = resolve(name)
+    st = path.stat()
+    key = (str(path), st.st_mtime_ns, st.st_size)
+    amap = _MAP_FILES.get(key)
+    if amap is None:
+        if len(_MAP_FILES) >= 8:
+            _MAP_FILES.clear()
+        amap = _MAP_FILES[key] = AlbedoMap.from_file(path)
+    return amap
+
+
 def make_albedo_map(albedo_model, albedo_map=None, albedo_constant=0.29, lookup_sky="clear",
                     lookup_season=3, say=print):
     """The :class:`AlbedoMap` an albedo model calls for, or ``None`` for model 'none'.
@@ -42,7 +63,7 @@ def make_albedo_map(albedo_model, albedo_map=None, albedo_constant=0.29, lookup_
     if isinstance(albedo_map, AlbedoMap):
         return albedo_map
     if albedo_map:
-        return AlbedoMap.from_file(albedo_map)
+        return _map_file(albedo_map)
     months = {1: 1, 2: 4, 3: 7, 4: 10}
     return default_map(months.get(int(lookup_season), 7), say=say)
 
