@@ -365,10 +365,7 @@ class Master:
             paths, params, wiring = self._set_up()
             if self.checkpoints is not None:
                 self.checkpoints.prepare(self, paths, params, wiring)
-            if output is not None:
-                log = McapLog(os.dup(output.open()))
-            elif self.keep is not None:         # no file: the kept topics in memory only
-                log = McapLog(None)
+            log = self._new_log(output)
             if log is not None:
                 record, timing = self._log_layout(log, wiring, t0_ns, h_ns)
                 log.metadata("albedo-cosim", self._metadata(paths, params, wiring))
@@ -408,12 +405,23 @@ class Master:
                 log.finish()
             if output is not None:
                 self._settle(output, summary, end, steps)
-            if log is not None and self.keep is not None and summary is not None and \
-                    end is None and summary.steps == steps:
-                from .mcapread import kept_log
-                summary.log = kept_log(summary.path, log.kept(), log.written_metadata)
+            self._keep_summary(log, summary, end, steps)
             if summary is not None:
                 summary.seconds = time.perf_counter() - started
+
+    def _new_log(self, output):
+        """The run's McapLog: on the output file; with ``keep`` and no output, a log without a
+        file (the kept topics in memory only); else None."""
+        if output is not None:
+            return McapLog(os.dup(output.open()))
+        return McapLog(None) if self.keep is not None else None
+
+    def _keep_summary(self, log, summary, end, steps):
+        """``summary.log`` of a run that finished with ``keep``: the kept topics, decoded."""
+        if log is not None and self.keep is not None and summary is not None and end is None \
+                and summary.steps == steps:
+            from .mcapread import kept_log
+            summary.log = kept_log(summary.path, log.kept(), log.written_metadata)
 
     @staticmethod
     def _settle(output, summary, end, steps):
