@@ -14,6 +14,7 @@ import orjson
 import pytest
 
 from conftest import ALBEDO_DATA
+from needs_data import require_albedo_data
 from cosim.runtime.mcaplog import _dumps as encode_json, frozen
 from cosim.runtime.mcapread import raw_topics
 from cosim.runtime.scenario import load
@@ -138,3 +139,74 @@ def test_the_kept_model_description_is_the_parsed_one(tmp_path, fmu_dir):
     os.utime(fmu, ns=(1, 1))                              # another FMU file: another name
     describe(fmu)
     assert len(list(cache.glob(".CssAlbedo.description-*.pickle"))) == 2
+
+
+def test_the_kept_summary_topics_are_what_the_log_reads_back(tmp_path, environment, monkeypatch):
+    """master.run's ``keep``: the summary's LogData (from the bytes written) equals read_log of the
+    finished file with the same ``keep``, message for message; without ``keep`` there is none."""
+    from cosim.analysis.evaluate import summary_lines, summary_topics
+    from cosim.runtime.master import run
+    from cosim.runtime.mcapread import read_log
+
+    for key in ("ALBEDO_COSIM_DATA", "ALBEDO_COSIM_FMU_CACHE"):
+        if key in environment:
+            monkeypatch.setenv(key, environment[key])
+    sc = load("paper-attitude-miscal", stop_time=12.0)
+    summary = run(sc, tmp_path / "kept.mcap", say=lambda line: None, keep=summary_topics)
+    kept, read = summary.log, read_log(summary.path, keep=summary_topics)
+    assert kept.complete and read.complete and kept.path == read.path
+    assert sorted(kept.topics) == sorted(read.topics) == ["/css", "/filter", "/model4", "/truth"], \
+        sorted(kept.topics)
+    for name, topic in read.topics.items():
+        mine = kept.topics[name]
+        assert (mine.schema_name, mine.schema) == (topic.schema_name, topic.schema), name
+        assert mine.log_times == topic.log_times and len(mine.messages) == 13, name
+        assert orjson.dumps(mine.messages) == orjson.dumps(topic.messages), name
+    assert kept.metadata == read.metadata and "albedo-cosim" in kept.metadata
+    assert summary_lines(kept) == summary_lines(read) and len(summary_lines(kept)) == 2
+    plain = run(load("paper-attitude-ar", stop_time=2.0), tmp_path / "plain.mcap",
+                say=lambda line: None)
+    assert plain.log is None
+
+
+def test_a_run_without_a_file_keeps_the_same_messages(tmp_path, environment, monkeypatch):
+    """master.run(scenario, None, keep=...): nothing written, the kept topics' messages those of
+    the same run with a file (a campaign's run_one uses it when no log is kept), and the same
+    metrics."""
+    from cosim.analysis.evaluate import summary_topics
+    from cosim.analysis.montecarlo import run_metrics, run_one
+    from cosim.runtime.master import run
+
+    for key in ("ALBEDO_COSIM_DATA", "ALBEDO_COSIM_FMU_CACHE"):
+        if key in environment:
+            monkeypatch.setenv(key, environment[key])
+    monkeypatch.chdir(tmp_path)
+    filed = run(load("paper-attitude-ar", seed=3, stop_time=15.0), tmp_path / "filed.mcap",
+                say=lambda line: None, keep=summary_topics).log
+    memory = run(load("paper-attitude-ar", seed=3, stop_time=15.0), None,
+                 say=lambda line: None, keep=summary_topics).log
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["filed.mcap"]
+    assert sorted(memory.topics) == sorted(filed.topics) == ["/ar", "/css", "/filter", "/truth"]
+    for name, topic in filed.topics.items():
+        assert memory.topics[name].log_times == topic.log_times, name
+        assert orjson.dumps(memory.topics[name].messages) == orjson.dumps(topic.messages), name
+    assert run_metrics(memory, 15.0) == run_metrics(filed, 15.0)
+    sc = load("paper-attitude-ar")
+    kept = run_one(sc.text, str(sc.path), 3, [], 15.0, str(tmp_path / "kept.mcap"))
+    unkept = run_one(sc.text, str(sc.path), 3, [], 15.0)
+    assert kept["metrics"] == unkept["metrics"] == run_metrics(filed, 15.0), (kept, unkept)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["filed.mcap", "kept.mcap"]
+
+
+def test_a_process_reads_a_map_file_once_per_version(tmp_path):
+    import shutil
+
+    from fmus.css_albedo.core import make_albedo_map
+
+    path = Path(shutil.copy(require_albedo_data() / "Earth_ALB_2018_CERES_Clear_10x10.csv", tmp_path / "m.csv"))
+    first = make_albedo_map("map", str(path))
+    assert make_albedo_map("map", str(path)) is first           # the worker's next run
+    assert first.integrator(6371e3) is make_albedo_map("map", str(path)).integrator(6371e3)
+    os.utime(path, ns=(1, 1))                                   # another version of the file
+    again = make_albedo_map("map", str(path))
+    assert again is not first and (again.albedo == first.albedo).all()

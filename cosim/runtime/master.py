@@ -11,6 +11,7 @@ Every instance is instantiated with logging on; an FMI call that fails raises :c
 carrying the instance, the time and the FMU's own log lines; instances are freed in ``finally``.
 """
 
+import functools
 import math
 import os
 import platform
@@ -63,9 +64,17 @@ class RunSummary:
     loop_seconds: float = 0.0       # the stepping loop alone
     interrupted: bool = False
     first: int = 0                  # the step it started from (resumed: its checkpoint's)
+    log: object = None              # a finished run with keep: LogData of the kept topics
 
 
 def package_versions():
+    """{package: version} for the log's metadata, looked up once per process (14 ms, for every
+    run of a campaign's worker)."""
+    return dict(_package_versions())
+
+
+@functools.lru_cache(maxsize=None)
+def _package_versions():
     out = {"python": platform.python_version()}
     for name in ("albedo-cosim", "fmpy", "pythonfmu", "pythonfmu3", "numpy", "scipy", "sgp4",
                  "mcap"):
@@ -168,11 +177,15 @@ class Master:
     paths, params, wiring)`` runs after the set-up, before the log is opened (a refusal leaves
     nothing written), ``begin(master, log, wiring)`` after the initialisation (returning the step
     to start from: 0, or a checkpoint's, whose log it has copied), ``after_step(k, wiring)`` after
-    step k is logged.
+    step k is logged. ``keep(topic, schema name)``: the instance topics whose messages the
+    summary of a finished run holds as ``RunSummary.log`` (the LogData that
+    ``read_log(path, keep)`` would return, from the bytes written, without reading the file back);
+    with ``log_path`` None and ``keep`` given, no file is written and only those topics are
+    encoded (a campaign's run, read for its metrics).
     """
 
     def __init__(self, scenario, log_path=None, progress=None, say=None, instance_factory=None,
-                 stepping="gauss-seidel", fmi_version=2, checkpoints=None):
+                 stepping="gauss-seidel", fmi_version=2, checkpoints=None, keep=None):
         if stepping not in ("gauss-seidel", "jacobi"):
             raise ScenarioError(f"stepping={stepping!r}: choose 'gauss-seidel' or 'jacobi'")
         # jacobi: every instance steps on the outputs all instances had at the start of the step
@@ -190,6 +203,7 @@ class Master:
         self.progress = progress
         self.say = say or (lambda line: print(line, file=sys.stderr))
         self.checkpoints = checkpoints
+        self.keep = keep
         self.notes = []
         self.instances = {}
         self.shared = {}
@@ -351,8 +365,8 @@ class Master:
             paths, params, wiring = self._set_up()
             if self.checkpoints is not None:
                 self.checkpoints.prepare(self, paths, params, wiring)
-            if output is not None:
-                log = McapLog(os.dup(output.open()))
+            log = self._new_log(output)
+            if log is not None:
                 record, timing = self._log_layout(log, wiring, t0_ns, h_ns)
                 log.metadata("albedo-cosim", self._metadata(paths, params, wiring))
             else:
@@ -391,8 +405,23 @@ class Master:
                 log.finish()
             if output is not None:
                 self._settle(output, summary, end, steps)
+            self._keep_summary(log, summary, end, steps)
             if summary is not None:
                 summary.seconds = time.perf_counter() - started
+
+    def _new_log(self, output):
+        """The run's McapLog: on the output file; with ``keep`` and no output, a log without a
+        file (the kept topics in memory only); else None."""
+        if output is not None:
+            return McapLog(os.dup(output.open()))
+        return McapLog(None) if self.keep is not None else None
+
+    def _keep_summary(self, log, summary, end, steps):
+        """``summary.log`` of a run that finished with ``keep``: the kept topics, decoded."""
+        if log is not None and self.keep is not None and summary is not None and end is None \
+                and summary.steps == steps:
+            from .mcapread import kept_log
+            summary.log = kept_log(summary.path, log.kept(), log.written_metadata)
 
     @staticmethod
     def _settle(output, summary, end, steps):
@@ -472,8 +501,12 @@ class Master:
         timing(k, seconds, wall) that writes its /timing message, or None)."""
         sc, order, index = self.scenario, wiring["order"], wiring["index"]
         groups = {n: log.add_instance(n, self.instances[n].model_description) for n in order}
+        if self.keep is not None:
+            log.keep(self.keep)
+        # a log without a file (log.memory) holds the kept topics only: no /tf, scene, /timing
+        logged = [n for n in order if not log.memory or log.keeps(f"/{n}")]
         layout = {}
-        for n in order:
+        for n in logged:
             spans = []
             for key, variables in groups[n]:
                 picks = [index[n][v.name] for v in variables]
@@ -483,7 +516,7 @@ class Master:
                 spans.append((key, slice(picks[0], picks[-1] + 1) if contiguous else picks, vector))
             layout[n] = spans
         tf = []
-        if sc.tf:
+        if sc.tf and not log.memory:
             log.add_tf()
             for frame, source in sc.tf.items():
                 inst, var = source.split(".", 1)
@@ -492,13 +525,14 @@ class Master:
                     raise ScenarioError(f"log.tf.{frame} = {source}: needs a quaternion (4) "
                                         f"or MRP (3) output, found {len(picks)} components")
                 tf.append((frame, inst, picks))
-        scene_step = scene.layout(log, sc, wiring, self.fmu_paths, self.note)
+        scene_step = None if log.memory else scene.layout(log, sc, wiring, self.fmu_paths,
+                                                           self.note)
         h, scene_every = sc.step_size, sc.scene_every
 
         def record(k, values):
             t_ns = t0_ns + k * h_ns
             t = k * h
-            for n in order:
+            for n in logged:
                 buf = values[n]
                 payload = {"time": t}
                 for key, where, vector in layout[n]:
@@ -514,7 +548,8 @@ class Master:
                 log.write_tf(t_ns, frame, quaternion_of([buf[i] for i in picks]))
             if scene_step is not None:
                 scene_step(t_ns, t, values, k % scene_every == 0)
-        return record, (self._timing_layout(log, wiring, t0_ns, h_ns) if self.timing else None)
+        return record, (self._timing_layout(log, wiring, t0_ns, h_ns)
+                         if self.timing and not log.memory else None)
 
     def _metadata(self, paths, params, wiring):
         sc, order = self.scenario, wiring["order"]
@@ -655,12 +690,12 @@ def check(scenario, fmi_version=2):
 
 
 def run(scenario, out=None, progress=None, say=None, stepping="gauss-seidel", fmi_version=2,
-        checkpoints=None):
+        checkpoints=None, keep=None):
     """Run a loaded scenario, logging to ``out`` (an .mcap path, or None); returns RunSummary.
-    ``fmi_version``: the project FMUs as FMI 2.0 (default) or FMI 3.0 FMUs; ``checkpoints``: see
-    :class:`Master` (e.g. :class:`cosim.runtime.checkpoint.Checkpoints`)."""
+    ``fmi_version``: the project FMUs as FMI 2.0 (default) or FMI 3.0 FMUs; ``checkpoints``,
+    ``keep``: see :class:`Master` (e.g. :class:`cosim.runtime.checkpoint.Checkpoints`)."""
     return Master(scenario, out, progress, say, stepping=stepping, fmi_version=fmi_version,
-                  checkpoints=checkpoints).run()
+                  checkpoints=checkpoints, keep=keep).run()
 
 
 __all__ = ["Master", "RunError", "RunSummary", "Interrupted", "check", "run"]
