@@ -6,7 +6,8 @@ long runs that do not belong in the test suite (run them under the shared lock).
     ... step --seeds 1,2,3             # --step-size 0.5 against 1.0 (model4, ar)
     ... miscal --seeds 1,2,3           # paper-attitude-miscal, calibrate none / bias / full
     ... ar-miscal --seeds 1,2,3        # the AR albedo estimate on the same photodiodes
-    ... nees --seeds 1,...,12          # the full state's NEES of calibrate = full
+    ... nees --seeds 1,...,12          # the full state's NEES of calibrate = full, over the
+                                       # last third of the run (the window) and t > 100 s
     ... nees --seeds 1,...,12 --keep-dir DIR --replay-set bias_rw_std=0   # a filter parameter
                                        # changed, replayed open loop on the kept logs
 
@@ -170,15 +171,18 @@ def cmd_nees(seeds, args):
             f"{name} {v[t > 100].mean():.1f} ({dims[name]})" for name, v in nees.items()),
             flush=True)
     runs = len(seeds)
+    start, _ = _window(stop)
     for name, per in series.items():
         n = dims[name]
         lo, hi = chi2.ppf([0.025, 0.975], n * runs) / runs
-        late = np.array(per)[:, t > 100.0].mean(axis=0)
-        inside = float(np.mean((late > lo) & (late < hi)))
         label = f"full state ({n} states)" if name == "full" else f"{name} block ({n})"
-        print(f"{label}, {runs} seeds, {stop:g} s: NEES averaged over the seeds, mean over "
-              f"t > 100 s {late.mean():.1f}; 95 % bounds {lo:.1f} .. {hi:.1f}; inside at "
-              f"{100 * inside:.0f} % of the samples (every {args.every} steps)")
+        # the window (the last third of the run) and the whole run after 100 s
+        for window, keep in ((f"{start:g}-{stop:g} s", t >= start), ("t > 100 s", t > 100.0)):
+            late = np.array(per)[:, keep].mean(axis=0)
+            inside = float(np.mean((late > lo) & (late < hi)))
+            print(f"{label}, {runs} seeds, {window}: NEES averaged over the seeds, mean "
+                  f"{late.mean():.1f}; 95 % bounds {lo:.1f} .. {hi:.1f}; inside at "
+                  f"{100 * inside:.0f} % of the samples (every {args.every} steps)")
 
 
 def _replay_setting(text):
