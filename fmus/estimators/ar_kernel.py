@@ -32,26 +32,78 @@ _add = np.add.reduce                  # sum along an axis, without ndarray.sum's
 
 class ArKernel:
     """``ArKernel(p, channels, phi0, gamma0, forgetting)``: ``phi0`` (p,) stage 1's start (and
-    prior), ``gamma0`` its covariance scale, ``forgetting`` lam in (0, 1] per step."""
+    prior), ``gamma0`` its covariance scale, ``forgetting`` lam in (0, 1] per step.
+
+    The state lives in two preallocated blocks, so that a step's products cover x and P (phi and
+    Gamma) at once: ``stage2`` (p, 1 + p, c), row i = [x_i, P_i0 .. P_i,p-1], and ``stage1``
+    (1 + p, p, c) = [phi; Gamma]; ``x``, ``P``, ``phi`` and ``gamma`` are views of them (changed
+    in place, rebuilt when the kernel is copied or unpickled). Every sum is taken in the order of
+    the plain formulas above, so that the numbers are those of one array per quantity."""
+
+    _STATE = ("p", "c", "lam", "stage2", "stage1", "history", "n_history", "started")
 
     def __init__(self, p, channels, phi0, gamma0, forgetting=1.0):
         if not (0.0 < forgetting <= 1.0):
             raise ConfigError(f"rls_forgetting={forgetting} must be in (0, 1]")
-        self.p, self.c = int(p), int(channels)
+        self.p, self.c = p, c = int(p), int(channels)
         self.lam = float(forgetting)
-        self.phi = np.repeat(np.asarray(phi0, dtype=float)[:, None], self.c, axis=1)
-        self.gamma = np.repeat((np.eye(self.p) * float(gamma0))[:, :, None], self.c, axis=2)
-        self.x = np.zeros((self.p, self.c))
-        self.P = np.zeros((self.p, self.p, self.c))
-        self.history = np.zeros((self.p, self.c))
+        self.stage2 = np.zeros((p, 1 + p, c))
+        self.stage1 = np.zeros((1 + p, p, c))
+        self.stage1[0] = np.asarray(phi0, dtype=float)[:, None]
+        self.stage1[1:] = (np.eye(p) * float(gamma0))[:, :, None]
+        self.history = np.zeros((p, c))
         self.n_history = 0
         self.started = False
+        self._views()
+
+    def __getstate__(self):
+        return {name: getattr(self, name) for name in self._STATE}
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._views()
+
+    def _views(self):
+        """The views of the state blocks, and the scratch rows a step writes (not state)."""
+        p, c, s2, s1 = self.p, self.c, self.stage2, self.stage1
+        self.x, self.P = s2[:, 0], s2[:, 1:]
+        self.phi, self.gamma = s1[0], s1[1:]
+        self._phi_rows = s1[0][:, None, :]               # phi_i beside row i of stage2
+        self._prod2 = np.empty((p, 1 + p, c))
+        self._row = row = np.empty((1 + p, c))           # [phi^T x, phi^T P]
+        self._p00 = np.empty((p + 1, c))                 # (phi^T P)_j phi_j, then q
+        self._p00_q = None
+        self._p00_rows, self._row_P = self._p00[:-1], row[1:]
+        self._P00, self._P_col0 = s2[0, 1], s2[:, 1]
+        # the companion form's shift: (destination, source) pairs
+        self._shift = ((s2[1:, 0], s2[:-1, 0]), (s2[1:, 2:], s2[:-1, 1:-1]),
+                       (s2[0, 2:], row[1:p]), (s2[1:, 1], row[1:p]), (s2[0, 0], row[0]))
+        self.minus_e = np.empty((1 + p, c))              # [-e, P H^T] of a correction
+        self._ph = self.minus_e[1:]
+        self._gain = np.empty((p, c))
+        self._gain_rows = self._gain[:, None, :]
+        self._S = np.empty(c)
+        self._scratch = np.empty(c)
+        self._prod1 = np.empty((1 + p, p, c))
+        self._w = np.empty((1 + p, c))                   # [phi . h, Gamma h]
+        self._gx, self._gx_cols = self._w[1:], self._w[1:][None, :, :]
+        self._den = np.empty((p + 1, c))                 # h_i (Gamma h)_i, then lam
+        self._den_rows = self._den[:-1]
+        self._den_lam = None
+        self._k_err = np.empty((p, c))
+        self._outer1 = np.empty((p, p, c))
+        self._history_shift = (self.history[1:], self.history[:-1])
+        # per-lag rows (contiguous: a product of two rows costs less than a broadcast one)
+        self._x_rows = tuple(s2[i, 0] for i in range(p))
+        self._zero = np.zeros(c)
+        self._ph_rows = tuple(zip(self._P_col0, self._ph, self._gain))
+        self._gx_rows = tuple(zip(self._gx, self._gain, self._k_err))
 
     def restart(self, x0, P0):
         """Stage 2 from the state ``x0`` (c,) (every lag the same) with the covariance ``P0``
         (p, p, c); the history is cleared (a new pass)."""
-        self.x = np.repeat(np.asarray(x0, dtype=float)[None, :], self.p, axis=0)
-        self.P = np.array(P0, dtype=float, copy=True)
+        self.x[...] = np.asarray(x0, dtype=float)[None, :]
+        self.P[...] = P0
         self.started = True
 
     def stop(self):
@@ -61,19 +113,24 @@ class ArKernel:
 
     def predict(self, q):
         """X^- = F X, P^- = F P F^T + B Q B^T for every channel, F the companion matrix of phi
-        (first row phi, then the shift); ``q`` (scalar or (c,)) on the first state."""
-        phi, x, P = self.phi, self.x, self.P
-        first = _add(phi * x, 0)
-        x[1:] = x[:-1]                                     # numpy copies overlapping slices
-        x[0] = first
-        FP = np.empty_like(P)                              # F P: rows phi^T P, P[0], .. P[p-2]
-        FP[0] = _add(phi[:, None, :] * P, 0)
-        FP[1:] = P[:-1]
-        P = np.empty_like(FP)                              # (F P) F^T: the same on columns
-        P[:, 0] = _add(FP * phi[None, :, :], 1)
-        P[:, 1:] = FP[:, :-1]
-        P[0, 0] += q
-        self.P = P
+        (first row phi, then the shift); ``q`` (scalar or (c,)) on the first state. With F P's
+        rows phi^T P, P_0 .. P_p-2: P^-_00 = phi^T P phi + q, P^-_0j = P^-_j0 = (phi^T P)_j-1,
+        P^-_ij = P_i-1,j-1 (P symmetric)."""
+        row, p00 = self._row, self._p00
+        np.multiply(self._phi_rows, self.stage2, out=self._prod2)
+        _add(self._prod2, 0, out=row)                    # phi^T x, phi^T P
+        if type(q) is not float or q != self._p00_q:
+            p00[-1] = q
+            self._p00_q = q
+        np.multiply(self._row_P, self.phi, out=self._p00_rows)
+        for to, source in self._shift:                   # (numpy copies overlapping slices)
+            to[...] = source
+        _add(p00, 0, out=self._P00)                   # (phi^T P phi) + q
+
+    def clamp(self):
+        """Every state at or above 0 (an albedo current cannot be negative)."""
+        for x_i in self._x_rows:
+            np.maximum(x_i, self._zero, out=x_i)
 
     def shift(self, delta, q):
         """The model-driven prediction: ``delta`` (c,) added to the first state, q to its
@@ -85,27 +142,51 @@ class ArKernel:
         """Correct every channel with the innovation ``e`` (c,) of a measurement of its first
         state with slope ``H`` (c,) or 1 and variance ``R`` (c,) [where ``use``, a (c,) mask];
         returns S (c,), the innovations' variances."""
-        PH = self.P[:, 0] * H                              # P H^T (p, c), a copy
-        S = H * PH[0] + R
-        K = PH * ((1.0 if use is None else use) / S)
-        self.x += K * e
-        self.P -= K[:, None, :] * PH[None, :, :]
+        np.negative(e, out=self.minus_e[0])
+        return self.correct_minus_e(H, R, use)
+
+    def correct_minus_e(self, H, R, use=None):
+        """:meth:`correct` with minus the innovation already in ``minus_e[0]``: K = P H^T / S,
+        x -= K (-e), P -= K (P H^T)^T in one product on the stage-2 block."""
+        S, g = self._S, self._scratch
+        for P_i0, ph_i, _ in self._ph_rows:              # P H^T (p, c)
+            np.multiply(P_i0, H, out=ph_i)
+        np.multiply(self._ph[0], H, out=S)
+        S += R
+        np.divide(1.0 if use is None else use, S, out=g)
+        for _, ph_i, K_i in self._ph_rows:               # K = P H^T / S
+            np.multiply(ph_i, g, out=K_i)
+        np.multiply(self._gain_rows, self.minus_e, out=self._prod2)
+        self.stage2 -= self._prod2
         return S
 
     def learn(self, sample, use=None):
         """Stage 1 (RLS) with ``sample`` (c,) as z_k [where ``use``], from the history; then the
         history moves on by ``sample``."""
         if self.n_history >= self.p:
-            h, G = self.history, self.gamma
-            gx = _add(G * h[None, :, :], 1)              # Gamma x (p, c)
-            K = gx * ((1.0 if use is None else use) / (self.lam + _add(h * gx, 0)))
-            err = sample - _add(h * self.phi, 0)
-            self.phi = self.phi + K * err
-            G = G - K[:, None, :] * gx[None, :, :]
+            h, w, den = self.history, self._w, self._den
+            np.multiply(self.stage1, h, out=self._prod1)  # [phi_j h_j; Gamma_ij h_j]
+            _add(self._prod1, 1, out=w)                   # phi . h, Gamma h (p, c)
+            gx = self._gx
+            if self.lam != self._den_lam:
+                den[-1] = self._den_lam = self.lam
+            np.multiply(h, gx, out=self._den_rows)
+            s = self._scratch
+            _add(den, 0, out=s)                           # x^T Gamma x + lam
+            np.divide(1.0 if use is None else use, s, out=s)
+            for gx_i, K_i, _ in self._gx_rows:
+                np.multiply(gx_i, s, out=K_i)
+            np.subtract(sample, w[0], out=s)              # the prediction error
+            for _, K_i, step_i in self._gx_rows:
+                np.multiply(K_i, s, out=step_i)
+            self.phi += self._k_err
+            np.multiply(self._gain_rows, self._gx_cols, out=self._outer1)   # K gx^T
+            self.gamma -= self._outer1
             if self.lam != 1.0:                            # forget only where learnt
-                G = G * (1.0 / self.lam if use is None else np.where(use, 1.0 / self.lam, 1.0))
-            self.gamma = G
-        self.history[1:] = self.history[:-1]
+                self.gamma *= (1.0 / self.lam if use is None
+                               else np.where(use, 1.0 / self.lam, 1.0))
+        to, source = self._history_shift
+        to[...] = source
         self.history[0] = sample
         self.n_history += 1
 

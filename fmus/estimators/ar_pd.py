@@ -49,7 +49,7 @@ from ..common.errors import ConfigError
 from ..common.state import Stateful
 from .ar_kernel import ArKernel, check_lag, check_order, damped_trend, sees_sunlit_ground
 from .css_model import flux_factor
-from .readings import clipped_gaussian
+from .readings import ClippedWork, clipped_gaussian
 
 _add = np.add.reduce
 
@@ -108,11 +108,24 @@ class PhotodiodeAlbedoCore(Stateful):
         self.likelihood = bool(likelihood)
         self.neg_log_likelihood = 0.0
         self._rows = np.zeros((3, k))            # z, estimate and I, projected together
+        self._scratch()
         self.values = {"I_albedo_est": [0.0] * k, "I_albedo_var": [0.0] * k,
                        "I_albedo_pred": [0.0] * k, "I_albedo_pred_var": [0.0] * k,
                        "albedo_meas_B": [0.0] * 3, "albedo_est_B": [0.0] * 3,
                        "y_corr_B": [0.0] * 3, "ar_phi_sum": [0.0] * 3, "skipped": [0.0],
                        "albedo_visible": [0.0], "updated": [0.0]}
+
+    def _scratch(self):
+        """The rows a step overwrites (not state): its measurements, the clipped readings'
+        moments, the projections."""
+        k = self.k
+        self._work = ClippedWork(self.noise_std, k)
+        self._s_B, self._proj = np.empty(3), np.empty((3, 3))
+        self._c, self._lit_c, self._direct = np.empty(k), np.empty(k), np.empty(k)
+        self._extra, self._tmp, self._mu = np.empty(k), np.empty(k), np.empty(k)
+        self._lit, self._away, self._away2 = (np.empty(k, dtype=bool) for _ in range(3))
+        self._zero = np.zeros(k)
+        self._z_row, self._estimate_row, self._I_row = self._rows
 
     def calibrate(self, scale, bias, normals, normal_std=None, scale_std=None, bias_std=None):
         """Use a calibration of the photodiodes (an attitude filter's estimates: scale factors
@@ -191,10 +204,12 @@ class PhotodiodeAlbedoCore(Stateful):
         ss = sigma[0] * sigma[0] + sigma[1] * sigma[1] + sigma[2] * sigma[2]
         p_max = max(P_sigma)
         theta = 4.0 * math.sqrt(p_max) / (1.0 + ss) if p_max > 0.0 else 0.0
-        c = self.normals @ mrp_rotate(sigma, s_N)
-        lit = c >= self.cos_fov_seen                     # the sun in the field of view
-        lit_c = c * lit
-        direct = self.gain * factor
+        s_B = self._s_B
+        s_B[0], s_B[1], s_B[2] = mrp_rotate(sigma, s_N)
+        c = np.dot(self.normals, s_B, out=self._c)
+        lit = np.greater_equal(c, self.cos_fov_seen, out=self._lit)   # the sun in the FOV
+        lit_c = np.multiply(c, lit, out=self._lit_c)
+        direct = np.multiply(self.gain, factor, out=self._direct)
         direct *= lit_c
         use = finite
         angle_var = theta * theta                        # [rad^2], or (k,) with the normals'
@@ -207,9 +222,9 @@ class PhotodiodeAlbedoCore(Stateful):
         elif margin > 0.0:
             if self.uniform_fov is not None:             # away from the edge by the margin
                 fov = self.uniform_fov
-                away = c <= math.cos(min(math.pi, fov + margin))
+                away = np.less_equal(c, math.cos(min(math.pi, fov + margin)), out=self._away)
                 if fov - margin >= 0.0:
-                    away |= c >= math.cos(fov - margin)
+                    away |= np.greater_equal(c, math.cos(fov - margin), out=self._away2)
             else:
                 away = np.abs(np.arccos(np.minimum(c, 1.0)) - self.fov) >= margin
             use = away if finite is None else finite & away
@@ -217,28 +232,38 @@ class PhotodiodeAlbedoCore(Stateful):
             use = self._all
         extra = None
         if theta or self.normal_var is not None:   # (k g sin(angle) theta_i)^2, lit ones
-            extra = self.gain2 * (factor * factor * angle_var)
-            extra *= lit - lit_c * c
+            extra = np.multiply(self.gain2, factor * factor * angle_var, out=self._extra)
+            sin2 = np.multiply(lit_c, c, out=self._tmp)
+            extra *= np.subtract(lit, sin2, out=sin2)
         if self.cal_var is not None:    # the bias's on all, (k g cos ds_err)^2 on the lit
             b_var, s_rel_var = self.cal_var
             extra = (b_var if extra is None else extra + b_var) + direct * direct * s_rel_var
-        z = I - direct
+        z = np.subtract(I, direct, out=self._z_row)
         if self.has_bias:
             z -= self.bias
         return z, direct, use, extra
 
     def _correct(self, kernel, I, z, direct, use, extra):
         """Stage 2's correction where ``use``; returns how many photodiodes were corrected."""
-        std = self.noise_std
+        std, minus_e = self.noise_std, kernel.minus_e[0]
         if self.clipped:
-            mean, var, H = clipped_gaussian(kernel.x[0] + self.bias + direct, std)
-            e = I - mean
+            mu = self._mu
+            if self.has_bias:
+                np.add(kernel.x[0], self.bias, out=mu)
+                mu += direct
+            else:
+                np.add(kernel.x[0], direct, out=mu)
+            mean, var, H = clipped_gaussian(mu, std, self._work)
+            np.subtract(mean, I, out=minus_e)            # minus the innovation
+            if extra is not None:
+                var += extra
         else:
-            e, var, H = z - kernel.x[0], std * std, 1.0
-        S = kernel.correct(e, H, var if extra is None else var + extra, use)
+            np.subtract(kernel.x[0], z, out=minus_e)
+            var, H = std * std if extra is None else std * std + extra, 1.0
+        S = kernel.correct_minus_e(H, var, use)
         count = int(np.count_nonzero(use))
         if count and self.likelihood:
-            self.neg_log_likelihood += float(np.dot(use, e * e / S + np.log(S)))
+            self.neg_log_likelihood += float(np.dot(use, minus_e * minus_e / S + np.log(S)))
         return count
 
     def step(self, currents, sigma_BN, sHat_N, shadow, sun_distance, r_BN_N,
@@ -255,7 +280,8 @@ class PhotodiodeAlbedoCore(Stateful):
             out["skipped"] = [float(self.skipped)]
             return out
         kernel = self._at_step(float(dt))
-        I = np.array(currents, dtype=float)
+        I = self._I_row
+        I[...] = currents
         any_nan = not math.isfinite(float(_add(I)))
         if any_nan:
             nan = ~np.isfinite(I)
@@ -272,18 +298,19 @@ class PhotodiodeAlbedoCore(Stateful):
         count = 0
         if not self.visible:
             kernel.stop()                   # nothing to estimate: the albedo is zero
-            estimate = variance = np.zeros(self.k)
+            estimate = variance = self._zero
             self._publish_prediction(estimate, variance)
         else:
             if not kernel.started:
                 kernel.restart(z * use, self._P0)
                 # a new pass: nothing predicted yet, the prior's variance
-                self._publish_prediction(np.zeros(self.k), self._P0[0, 0])
+                self._publish_prediction(self._zero, self._P0[0, 0])
             else:
                 kernel.predict(self.q)
-                self._publish_prediction(np.maximum(kernel.x[0], 0.0), kernel.P[0, 0])
+                self._publish_prediction(np.maximum(kernel.x[0], self._zero, out=self._tmp),
+                                         kernel.P[0, 0])
             count = self._correct(kernel, I, z, direct, use, extra)
-            np.maximum(kernel.x, 0.0, out=kernel.x)   # an albedo current cannot be negative
+            kernel.clamp()                  # an albedo current cannot be negative
             kernel.learn(kernel.x[0], use)
             estimate, variance = kernel.x[0], kernel.P[0, 0]
         if any_nan:
@@ -299,9 +326,12 @@ class PhotodiodeAlbedoCore(Stateful):
 
     def _publish(self, z, estimate, variance, I, count):
         out = self.values
-        rows = self._rows
-        rows[0], rows[1], rows[2] = z, estimate, I
-        (m1, m2, m3), (e1, e2, e3), (y1, y2, y3) = (rows @ self.normals0).tolist()
+        rows = self._rows                  # I and (most often) z are there already
+        if z is not self._z_row:
+            self._z_row[...] = z
+        self._estimate_row[...] = estimate
+        (m1, m2, m3), (e1, e2, e3), (y1, y2, y3) = np.dot(rows, self.normals0,
+                                                          out=self._proj).tolist()
         out["I_albedo_est"] = estimate.tolist()
         out["I_albedo_var"] = variance.tolist()
         out["albedo_meas_B"] = [m1, m2, m3]
