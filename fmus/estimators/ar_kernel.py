@@ -30,6 +30,18 @@ from ..common.errors import ConfigError
 _add = np.add.reduce                  # sum along an axis, without ndarray.sum's wrapper
 
 
+def add_rows(rows, out):
+    """``out`` = rows[0] + rows[1] + .. in that order (np.add.reduce's along a first axis), by
+    products of contiguous rows: for two rows one call that costs less than the reduction."""
+    if len(rows) == 1:
+        out[...] = rows[0]
+        return out
+    np.add(rows[0], rows[1], out=out)
+    for row in rows[2:]:
+        out += row
+    return out
+
+
 class ArKernel:
     """``ArKernel(p, channels, phi0, gamma0, forgetting)``: ``phi0`` (p,) stage 1's start (and
     prior), ``gamma0`` its covariance scale, ``forgetting`` lam in (0, 1] per step.
@@ -70,6 +82,8 @@ class ArKernel:
         self.phi, self.gamma = s1[0], s1[1:]
         self._phi_rows = s1[0][:, None, :]               # phi_i beside row i of stage2
         self._prod2 = np.empty((p, 1 + p, c))
+        self._prod2_rows = tuple(self._prod2)
+        self._phi_lags = tuple(s1[0])
         self._row = row = np.empty((1 + p, c))           # [phi^T x, phi^T P]
         self._p00 = np.empty((p + 1, c))                 # (phi^T P)_j phi_j, then q
         self._p00_q = None
@@ -118,7 +132,7 @@ class ArKernel:
         P^-_ij = P_i-1,j-1 (P symmetric)."""
         row, p00 = self._row, self._p00
         np.multiply(self._phi_rows, self.stage2, out=self._prod2)
-        _add(self._prod2, 0, out=row)                    # phi^T x, phi^T P
+        add_rows(self._prod2_rows, row)                  # phi^T x, phi^T P
         if type(q) is not float or q != self._p00_q:
             p00[-1] = q
             self._p00_q = q
@@ -126,6 +140,10 @@ class ArKernel:
         for to, source in self._shift:                   # (numpy copies overlapping slices)
             to[...] = source
         _add(p00, 0, out=self._P00)                   # (phi^T P phi) + q
+
+    def phi_sums(self, out):
+        """``out`` (c,) = each channel's sum of its AR parameters."""
+        return add_rows(self._phi_lags, out)
 
     def clamp(self):
         """Every state at or above 0 (an albedo current cannot be negative)."""

@@ -337,7 +337,7 @@ class PhotodiodeAlbedoCore(Stateful):
         out["albedo_meas_B"] = [m1, m2, m3]
         out["albedo_est_B"] = [e1, e2, e3]
         out["y_corr_B"] = [y1 - e1, y2 - e2, y3 - e3]
-        sums = _add(self.kernel.phi, 0).tolist()
+        sums = self.kernel.phi_sums(self._tmp).tolist()
         out["ar_phi_sum"] = [sum(sums) / len(sums), min(sums), max(sums)]
         out["skipped"] = [float(self.skipped)]
         out["albedo_visible"] = [1.0 if self.visible else 0.0]
