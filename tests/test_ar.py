@@ -153,3 +153,93 @@ def test_the_ar_prior_identification_example_runs_and_names_its_choice():
                           capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stderr
     assert "maximum likelihood: trend_tau" in done.stdout, done.stdout
+
+
+def _plain_ar_step(x, P, phi, G, h, q, e_of, H, R, use):
+    """One predict, correct, learn of the two stages in plain numpy on (p, c) and (p, p, c)
+    arrays, written from the formulas of fmus.estimators.ar_kernel's docstring (no fused blocks);
+    ``e_of(x0)`` gives the innovation of the predicted first state."""
+    p = len(x)
+    F_x = np.einsum("ic,ic->c", phi, x)
+    FP0 = np.einsum("ic,ijc->jc", phi, P)            # first row of F P
+    Pn = np.empty_like(P)
+    Pn[0, 0] = np.einsum("jc,jc->c", FP0, phi) + q
+    Pn[0, 1:] = FP0[:-1]
+    Pn[1:, 0] = np.einsum("ijc,jc->ic", P[:-1], phi)
+    Pn[1:, 1:] = P[:-1, :-1]
+    x = np.concatenate([F_x[None], x[:-1]])
+    e = e_of(x[0])
+    PH = Pn[:, 0] * H
+    K = PH * (use / (H * PH[0] + R))
+    x = np.maximum(x + K * e, 0.0)
+    Pn = Pn - K[:, None] * PH[None]
+    gx = np.einsum("ijc,jc->ic", G, h)
+    Kr = gx * (use / (1.0 + np.einsum("ic,ic->c", h, gx)))
+    phi = phi + Kr * (x[0] - np.einsum("ic,ic->c", h, phi))
+    G = G - Kr[:, None] * gx[None]
+    return x, Pn, phi, G, np.concatenate([x[:1], h[:-1]])
+
+
+@pytest.mark.parametrize("p", [1, 2, 3])
+def test_the_fused_kernel_computes_the_plain_formulas(p):
+    """The kernel's fused [x | P] and [phi; Gamma] blocks against the plain formulas over 200
+    steps of a noisy AR(2) series on 5 channels (some not corrected): the same numbers to
+    rounding (1e-12 of the values' size)."""
+    rng = np.random.default_rng(p)
+    c = 5
+    z = _ar2_series((1.6, -0.8), 260, 0.05, components=c, seed=p) + 1.0
+    phi0 = damped_trend(p, 17.5 if p > 1 else 0.0, 1.0)
+    kernel = ArKernel(p, c, phi0, 0.1)
+    P0 = np.repeat((np.eye(p) * 0.01)[:, :, None], c, axis=2)
+    kernel.restart(z[:, 0], P0)
+    x, P = kernel.x.copy(), P0.copy()
+    phi, G, h = kernel.phi.copy(), kernel.gamma.copy(), np.zeros((p, c))
+    for k in range(p):                                   # the history first
+        kernel.learn(z[:, k])
+        h = np.concatenate([z[None, :, k], h[:-1]])
+    R, H = np.full(c, 0.05 ** 2), 0.5 + rng.random(c)
+    for k in range(p, 200):
+        use = rng.random(c) < 0.8
+        x, P, phi, G, h = _plain_ar_step(x, P, phi, G, h, 1e-4, lambda x0: z[:, k] - H * x0,
+                                         H, R, use)
+        kernel.predict(1e-4)
+        kernel.correct(z[:, k] - H * kernel.x[0], H, R, use)
+        kernel.clamp()
+        kernel.learn(kernel.x[0], use)
+        for name, want, got in (("x", x, kernel.x), ("P", P, kernel.P), ("phi", phi, kernel.phi),
+                                ("gamma", G, kernel.gamma), ("history", h, kernel.history)):
+            err = np.abs(got - want).max()
+            assert err <= 1e-12 * max(1.0, np.abs(want).max()), (k, name, err)
+
+
+def test_a_restored_photodiode_core_continues_as_the_original():
+    """The kernel's x, P, phi, Gamma are views of its state blocks: a snapshot (pickled, as an
+    FMU state is) restores them as views, and the restored core computes what the original does."""
+    from fmus.common import state
+    from fmus.estimators.css_model import direct_currents
+
+    s_N = [0.6, 0.7, 0.38]
+    s_N = (np.array(s_N) / np.linalg.norm(s_N)).tolist()
+    r = [7.1e6 * v for v in s_N]
+    rng = np.random.default_rng(5)
+
+    def run(core, n, seed):
+        r_ = np.random.default_rng(seed)
+        outs = []
+        for k in range(n):
+            sigma = [0.1 + 0.01 * k, 0.2, 0.3]
+            I = np.maximum(np.array(direct_currents(C, s_N, 1.0)) + 0.03
+                           + 0.02 * r_.standard_normal(len(C)), 0.0)
+            outs.append(core.step(I.tolist(), sigma, s_N, 1.0, 1.496e11, r,
+                                  [0.01, 0.0, 0.0], [1e-6] * 3))
+            outs[-1] = {name: list(v) for name, v in outs[-1].items()}
+        return outs
+
+    core = PhotodiodeAlbedoCore(C, attitude_lag=1.0)
+    run(core, 10, int(rng.integers(100)))
+    blob = state.dumps(core.snapshot())
+    first = run(core, 10, 7)
+    core.restore(state.loads(blob))
+    kernel = core.kernel
+    assert kernel.x.base is kernel.stage2 and kernel.phi.base is kernel.stage1
+    assert run(core, 10, 7) == first
