@@ -1,6 +1,6 @@
 """Speed of the albedo integral beside Basilisk's albedo module, in one process, plus scaling.
 
-    ALBEDO_COSIM_DATA=../shared/data/albedo python benchmarks/bench_albedo.py
+    ALBEDO_COSIM_DATA=DIR python benchmarks/bench_albedo.py [--baseline CHECKOUT]
 
 Prints the time per call of ``albedo_ratio`` for the 24 photodiodes of the default constellation
 at 730 km on the CERES 1x1 map (best and median of 11 repeats), of the integrator's own call (what
@@ -10,10 +10,18 @@ instruments and map, their ratio (target: at least 30x), and tables over the num
 instruments, the map resolution and the altitude; then the CSS core's step, and the integral along
 one orbit of the paper's scenarios (day, night and the sunlit north polar pass). Geometry: the sun
 40 deg from the zenith; a random attitude (seeded).
+
+``--baseline CHECKOUT``: another checkout's integrator (its ``fmus`` package, imported under a
+private name from a copy) timed in the same process on the same calls, each repeat alternating
+with this checkout's, so that both see the same load: the integrator's call and the orbit's
+consecutive steps, with the ratio this / baseline.
 """
 
+import argparse
+import importlib
 import math
 import os
+import shutil
 import statistics
 import sys
 import time
@@ -30,7 +38,7 @@ from fmus.css_albedo import AlbedoMap, albedo_ratio  # noqa: E402
 from fmus.css_albedo.constellation import Constellation  # noqa: E402
 from fmus.css_albedo.core import CssAlbedoCore  # noqa: E402
 from fmus.orbit_env.environment import OrbitEnvironmentCore  # noqa: E402
-from timing import per_step_spread  # noqa: E402
+from timing import alternating, baseline_copy, per_step_spread  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from albedo_cell_sum import cell_sum  # noqa: E402
@@ -57,7 +65,71 @@ def geometry(alt, normals_B, seed=1):
     return (R_EARTH_MEAN + alt) * up, sun, normals
 
 
+def orbit_calls(normals_B, times, seed=3):
+    """[(r_E, s_E, normals_E)] along the paper scenarios' orbit (2018-06-01, 730 km, 96.5 deg) at
+    ``times`` [s], a random attitude each (seeded)."""
+    env = OrbitEnvironmentCore("2018-06-01T00:00:00Z")
+    rng = np.random.default_rng(seed)
+    calls = []
+    for t in times:
+        v = env.evaluate(float(t))
+        dcm = dcm_EN(v["gmst"][0])
+        normals_E = normals_B @ (dcm @ mrp_to_dcm(random_mrp(rng)).T).T
+        calls.append((dcm @ np.array(v["r_BN_N"]), dcm @ np.array(v["r_SN_N"]), normals_E))
+    return calls
+
+
+def per_call(integrators, calls, cos_fov, repeats=3):
+    """Per integrator [ms] (calls,): each call's best of ``repeats``; the integrators' repeats
+    alternate, each going through the calls in their order (consecutive steps as in a run)."""
+    spent = {id(i): [] for i in integrators}
+    for _ in range(repeats):
+        for integrator in integrators:
+            for r_E, s_E, n_E in calls:
+                t0 = time.perf_counter()
+                integrator.ratio(r_E, s_E, n_E, cos_fov)
+                spent[id(integrator)].append(time.perf_counter() - t0)
+    return [np.array(spent[id(i)]).reshape(repeats, -1).min(axis=0) * 1e3 for i in integrators]
+
+
+def describe(ms):
+    return (f"mean {ms.mean():.3f} ms, p50 {np.median(ms):.3f}, p90 {np.percentile(ms, 90):.3f}, "
+            f"max {ms.max():.3f}")
+
+
+def against_baseline(checkout, r, s, normals, fov, data, c):
+    """This checkout's integrator beside ``checkout``'s, alternating, on the same calls."""
+    pkg, folder = baseline_copy(checkout, "bench_albedo_")
+    try:
+        base_map = importlib.import_module("fmus_baseline.css_albedo").AlbedoMap.from_file(
+            data / "Earth_ALB_2018_CERES_Clear_1x1.csv")
+        ours_map = AlbedoMap.from_file(data / "Earth_ALB_2018_CERES_Clear_1x1.csv")
+        ours, base = ours_map.integrator(R_EARTH_MEAN), base_map.integrator(R_EARTH_MEAN)
+        cos_fov = np.cos(fov)
+        print(f"\nbeside the baseline {checkout} (its integrator, the same calls, alternating):")
+        mine, theirs = alternating(lambda k: ours.ratio(r, s, normals, cos_fov),
+                                   lambda k: base.ratio(r, s, normals, cos_fov), 300)
+        print(f"  the integrator's call: this {mine[0] / 1e3:.3f} ms (median {mine[1] / 1e3:.3f}), "
+              f"baseline {theirs[0] / 1e3:.3f} (median {theirs[1] / 1e3:.3f}); this / baseline "
+              f"{mine[0] / theirs[0]:.2f} (best), {mine[1] / theirs[1]:.2f} (median)")
+        calls = orbit_calls(c.normals_B, range(0, 1200))
+        worst = 0.0
+        for r_E, s_E, n_E in calls:
+            a, b = ours.ratio(r_E, s_E, n_E, cos_fov), base.ratio(r_E, s_E, n_E, cos_fov)
+            worst = max(worst, float((np.abs(a - b) / np.where(b == 0.0, 1.0, np.abs(b))).max()))
+        mine, theirs = per_call([ours, base], calls, cos_fov)
+        print(f"  the first 1200 consecutive 1-s steps of the orbit (best of 3 a call): this "
+              f"{describe(mine)}")
+        print(f"  baseline {describe(theirs)}; this / baseline {mine.mean() / theirs.mean():.2f} "
+              f"(mean); largest relative difference {worst:.1e}")
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
 def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--baseline", help="another checkout (its integrator is timed too)")
+    args = parser.parse_args()
     data = Path(os.environ.get("ALBEDO_COSIM_DATA", Path(__file__).resolve().parents[2] / "shared" / "data" / "albedo"))
     maps = {deg: AlbedoMap.from_file(data / f"Earth_ALB_2018_CERES_Clear_{deg}x{deg}.csv")
             for deg in (10, 5, 1)}
@@ -118,23 +190,15 @@ def main():
           f"(median {median / 1e3:.3f})")
     # along one orbit of the paper's scenarios (2018-06-01, 730 km, 96.5 deg: the north polar
     # pass in the sun, where the 1x1 grid's cells are densest), a random attitude each step
-    env = OrbitEnvironmentCore("2018-06-01T00:00:00Z")
-    rng = np.random.default_rng(3)
-    calls = []
-    for t in range(0, 5940, 10):
-        v = env.evaluate(float(t))
-        dcm = dcm_EN(v["gmst"][0])
-        normals_E = c.normals_B @ (dcm @ mrp_to_dcm(random_mrp(rng)).T).T
-        calls.append((dcm @ np.array(v["r_BN_N"]), dcm @ np.array(v["r_SN_N"]), normals_E))
-    spent = []
-    for r_E, s_E, n_E in calls * 3:
-        t0 = time.perf_counter()
-        integrator.ratio(r_E, s_E, n_E, cos_fov)
-        spent.append(time.perf_counter() - t0)
-    spent = np.sort(np.array(spent).reshape(3, -1).min(axis=0)) * 1e3      # best of 3 per call
+    calls = orbit_calls(c.normals_B, range(0, 5940, 10))
+    spent = per_call([integrator], calls, cos_fov)[0]
     print(f"along one orbit of paper-attitude-ar, every 10th step ({len(calls)} calls, best of 3 "
-          f"each): mean {spent.mean():.3f} ms, p50 {np.median(spent):.3f}, p90 "
-          f"{np.percentile(spent, 90):.3f}, max {spent.max():.3f}")
+          f"each): {describe(spent)}")
+    spent = per_call([integrator], orbit_calls(c.normals_B, range(0, 1200)), cos_fov)[0]
+    print(f"the first 1200 consecutive 1-s steps of that orbit (best of 3 each): {describe(spent)}")
+    if args.baseline:
+        against_baseline(os.path.abspath(args.baseline), r, s, normals, fov, data, c)
+
 
 if __name__ == "__main__":
     main()

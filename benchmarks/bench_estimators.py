@@ -21,13 +21,10 @@ import argparse
 import importlib
 import os
 import shutil
-import sys
-import tempfile
-import time
 
 import numpy as np
 
-from timing import per_step_spread as per_step
+from timing import alternating as _alternating, baseline_copy, per_step_spread as per_step
 
 STEPS, REPEATS = 2000, 11
 
@@ -132,23 +129,13 @@ def check(filters, timed):
 
 def baseline_package(checkout):
     """Import ``checkout``/fmus as a private package (a copy under a temporary folder)."""
-    where = tempfile.mkdtemp(prefix="bench_estimators_")
-    shutil.copytree(os.path.join(checkout, "fmus"), os.path.join(where, "fmus_baseline"),
-                    ignore=shutil.ignore_patterns("__pycache__"))
-    sys.path.insert(0, where)
+    _, where = baseline_copy(checkout, "bench_estimators_")
     return _package("fmus_baseline"), where
 
 
 def alternating(func_a, func_b, steps=STEPS, repeats=REPEATS):
     """(best, median) [us] of each of two step functions, their repeats alternating."""
-    a, b = [], []
-    for _ in range(repeats):
-        for func, out in ((func_a, a), (func_b, b)):
-            t0 = time.perf_counter()
-            for k in range(steps):
-                func(k)
-            out.append((time.perf_counter() - t0) / steps * 1e6)
-    return (min(a), sorted(a)[len(a) // 2]), (min(b), sorted(b)[len(b) // 2])
+    return _alternating(func_a, func_b, steps, repeats)
 
 
 def main():
