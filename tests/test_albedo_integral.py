@@ -265,3 +265,42 @@ def test_threads_sharing_an_integrator_get_their_own_results():
             together = list(pool.map(lambda c: integrator.ratio(c[0], c[1], c[2], np.cos(c[3])),
                                      cases))
             assert all(np.array_equal(a, b) for a, b in zip(alone, together))
+
+
+@pytest.mark.skipif(not ALBEDO_DATA.is_dir(), reason="../shared/data/albedo not found")
+def test_equals_the_block_by_block_sum_along_an_orbit_through_the_terminator_and_eclipse():
+    """Consecutive 1-s steps of the paper scenarios' orbit (2018-06-01, 730 km, the default 24
+    photodiodes, a random attitude each step), through eclipse entry (t = 2280 s) and exit
+    (4380 s) and over the sunlit north polar pass: one integrator called in order (its
+    candidate blocks reused between steps) equals the uncached block-by-block sum of main before
+    issue 24's fourth pass (tests/albedo_blocks_reference.py) to 1e-12, and is 0 exactly where
+    that sum is."""
+    from albedo_blocks_reference import blocks_ratio
+    from fmus.common.attitude import mrp_to_dcm, random_mrp
+    from fmus.common.earth import dcm_EN
+    from fmus.css_albedo.constellation import Constellation
+    from fmus.orbit_env.environment import OrbitEnvironmentCore
+
+    amap = AlbedoMap.from_file(ALBEDO_DATA / "Earth_ALB_2018_CERES_Clear_1x1.csv")
+    fast = AlbedoIntegrator(amap, R_EARTH_MEAN)
+    c = Constellation.default()
+    cos_fov = np.cos(c.fov)
+    env = OrbitEnvironmentCore("2018-06-01T00:00:00Z")
+    rng = np.random.default_rng(24)
+    keys, zero, dusk, lit = set(), 0, 0, 0
+    for t in [*range(2200, 2330), *range(4330, 4460), *range(1300, 1400)]:
+        v = env.evaluate(float(t))
+        dcm = dcm_EN(v["gmst"][0])
+        r, s = dcm @ np.array(v["r_BN_N"]), dcm @ np.array(v["r_SN_N"])
+        normals = c.normals_B @ (dcm @ mrp_to_dcm(random_mrp(rng)).T).T
+        ours = fast.ratio(r, s, normals, cos_fov)
+        ref = blocks_ratio(fast, r, s, normals, cos_fov)
+        keys.add(fast._local.candidates[0])
+        rel = np.abs(ours - ref) / np.where(ref == 0.0, 1.0, np.abs(ref))
+        assert np.all((ours == 0.0) == (ref == 0.0)) and rel.max() <= 1e-12, (
+            t, rel.max(), ours.tolist(), ref.tolist())
+        zero += not ref.any()
+        dusk += 0.0 < ref.max() <= 1e-3
+        lit += ref.max() > 1e-3
+    assert min(zero, dusk, lit) >= 50, (zero, dusk, lit)   # eclipse, the terminator and day
+    assert len(keys) <= 40, len(keys)                      # the candidates were reused

@@ -15,17 +15,19 @@ How it is summed (:class:`AlbedoIntegrator`), every cell still tested or bounded
 - Once per map and radius: the cells that carry albedo, in blocks of about ``block_deg`` x
   ``block_deg`` degrees, each block with its centre, its angular spread and the radius of a ball
   around its centre holding its cell centres; per cell its normal and alpha dA / pi.
-- Per call, the blocks that can hold a cell both visible and sunlit. A superset is found for the
-  directions to the spacecraft and the sun rounded to a grid (2 degrees or less) and kept while
-  they round to the same point (in low orbit for about 25 steps of 1 s); the exact test then
-  runs over that superset only. The superset depends on the call's inputs only, so every
-  number of a call does, never the calls before (an FMU state restored replays bit for bit).
-- Per cell of those blocks, the weight w_A = alpha dA/pi cos_sun cos_cell / d^4 (d the distance):
-  cell A adds w_A (R n_A - r) . n_k to instrument k.
+- Per call, the candidate blocks: a superset of the blocks that can hold a cell both visible and
+  sunlit, found for the directions to the spacecraft and the sun rounded to a grid (2 degrees or
+  less) and kept, with its cells gathered in the order the call reads them, while they round to
+  the same point (in low orbit for about 25 steps of 1 s). The superset depends on the call's
+  inputs only, so every number of a call does, never the calls before (an FMU state restored
+  replays bit for bit).
+- Per cell of those blocks, the weight w_A = alpha dA/pi cos_sun cos_cell / d^4 (d the distance;
+  0 where the cell is hidden or unlit): cell A adds w_A (R n_A - r) . n_k to instrument k. A
+  block of weight 0 adds nothing; there is no other per-call test of the blocks.
 - Per block and instrument, the block's cone seen from the spacecraft (its ball) against the field
-  of view: wholly inside, the block adds n_k . sum_A w_A (R n_A - r), one product for all
-  instruments; wholly outside, nothing; only the blocks the edge of a field of view crosses are
-  tested cell by cell.
+  of view: wholly inside, the block adds its sum of w_A (n_A, 1), summed over the blocks inside
+  each field in one product and then dotted with (R n_k, -r . n_k); wholly outside, nothing;
+  only the blocks the edge of a field of view crosses are tested cell by cell.
 
 The sum is the cell-by-cell sum's to about 1e-13 relative per instrument at 300 km and above
 (rounding only: both subtract nearly equal distances; tests/test_albedo_integral.py checks 1e-12
@@ -149,12 +151,14 @@ class AlbedoIntegrator:
         self._local = threading.local()
 
     def _candidates(self, r_hat, cap_r, s_hat, cap_s):
-        """(table columns, block numbers) of a superset of the blocks :meth:`ratio` keeps.
+        """The candidate blocks, a superset of those holding a cell both seen and lit, or None:
+        (per block (c, 1, ball^2, ball), (blocks, 6); per cell by block (8, blocks, cells) with
+        rows n, 1 filled and 4-7 for the call; alpha dA / pi (cells,); the largest ball [m]).
 
         The superset is a function of the directions and caps rounded to a grid
         (CANDIDATE_STEP), found for the rounded values with caps widened to cover every
-        direction and cap that rounds to them, and kept while they stay the same: the blocks a
-        call keeps, and every number it computes, depend on its inputs only."""
+        direction and cap that rounds to them, and kept (per thread) while they stay the same:
+        every number a call computes depends on its inputs only."""
         h, hc = CANDIDATE_STEP, CANDIDATE_STEP / 2.0
         key = (round(r_hat[0] / h), round(r_hat[1] / h), round(r_hat[2] / h), math.ceil(cap_r / hc),
                round(s_hat[0] / h), round(s_hat[1] / h), round(s_hat[2] / h), math.ceil(cap_s / hc))
@@ -185,25 +189,16 @@ class AlbedoIntegrator:
                          [0.0, 0.0]])
         test = self.block_table[lo:hi] @ coef
         blocks = np.flatnonzero(np.minimum(test[:, 0], test[:, 1]) >= -1e-12) + lo
-        data = (np.ascontiguousarray(self.block_table[blocks].T), blocks)
-        local.candidates = (key, data)
-        local.kept = None
-        return data
-
-    def _kept(self, keep, blocks):
-        """The kept blocks' cells, gathered once per set of blocks: (cells: n, 1, w, d by block;
-        alpha dA / pi; the per-call buffer; the largest ball [m])."""
-        key = keep.tobytes()
-        kept = getattr(self._local, "kept", None)
-        if kept is None or kept[0] != key:
-            chosen = blocks[keep]
-            static = self.cell_data.take(chosen, axis=1)
-            cells = np.empty((6,) + static.shape[1:])
+        found = None
+        if blocks.size:
+            # per cell by block: n (3), 1, then per call (see _weigh_cells) w, d, d^4 e, e
+            static = self.cell_data.take(blocks, axis=1)            # (5, blocks, cells)
+            cells = np.empty((8,) + static.shape[1:])
             cells[:4] = static[:4]
-            kept = self._local.kept = (key, cells, static[4].reshape(-1),
-                                       np.empty((4, static[0].size)),
-                                       float(self.block_ball[chosen].max()))
-        return kept[1:]
+            found = (self.block_table[blocks][:, [0, 1, 2, 5, 6, 7]], cells,
+                     static[4].reshape(-1), float(self.block_ball[blocks].max()))
+        local.candidates = (key, found)
+        return found
 
     def _fields(self, cos_fov, k):
         """Per field of view, kept (per thread) while ``cos_fov`` is unchanged (phi =
@@ -220,7 +215,8 @@ class AlbedoIntegrator:
             columns[4] = np.concatenate([-s, s])
             to_k = np.zeros((5, k))
             to_k[4] = c
-            fields = self._local.fields = (key, columns, to_k, float(s.min()), s)
+            fields = self._local.fields = (key, columns, columns.reshape(5, 2, k)[1:4], to_k,
+                                           float(s.min()), s)
         return fields[1:]
 
     def ratio(self, r_sc_P, r_sun_P, nHat_P, cos_fov):
@@ -230,8 +226,7 @@ class AlbedoIntegrator:
         ``cos_fov``: (k,) cosine of each half field of view.
         """
         R = self.radius
-        r = np.asarray(r_sc_P, dtype=float)
-        rx, ry, rz = r.tolist()
+        rx, ry, rz = np.asarray(r_sc_P, dtype=float).tolist()
         sx, sy, sz = np.asarray(r_sun_P, dtype=float).tolist()
         r2, s2 = rx * rx + ry * ry + rz * rz, sx * sx + sy * sy + sz * sz
         if not (r2 > R * R):
@@ -241,41 +236,42 @@ class AlbedoIntegrator:
             raise GeometryError("r_sun_P is the planet's centre: the sun must be elsewhere")
         rn, sn = math.sqrt(r2), math.sqrt(s2)
         k = nHat_P.shape[0]
-        # the caps {n . r_hat > R/|r|} (seen) and {n . s_hat > R/|s|} (lit)
-        cos_r, cos_s = R / rn, min(1.0, R / sn)
-        sin_r, sin_s = math.sqrt(1.0 - cos_r * cos_r), math.sqrt(1.0 - cos_s * cos_s)
-        table, blocks = self._candidates((rx / rn, ry / rn, rz / rn), math.acos(cos_r),
-                                         (sx / sn, sy / sn, sz / sn), math.acos(cos_s))
-        # a block may hold a cell in a cap when centre . axis >= cos(cap + spread); then its cone
-        # seen from the spacecraft: |R c - r|^2 - ball^2 (D^2 cos^2 beta), R c - r, ball
-        m2R = -2.0 * R
-        test = np.array([[rx, ry, rz, -rn * cos_r, rn * sin_r, 0.0, 0.0, 0.0],
-                         [sx, sy, sz, -sn * cos_s, sn * sin_s, 0.0, 0.0, 0.0],
-                         [m2R * rx, m2R * ry, m2R * rz, 0.0, 0.0, R * R + r2, -1.0, 0.0],
-                         [R, 0.0, 0.0, 0.0, 0.0, -rx, 0.0, 0.0],
-                         [0.0, R, 0.0, 0.0, 0.0, -ry, 0.0, 0.0],
-                         [0.0, 0.0, R, 0.0, 0.0, -rz, 0.0, 0.0],
-                         [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]]) @ table
-        keep = np.flatnonzero(np.minimum(test[0], test[1]) >= 0.0)
-        if keep.size == 0 or k == 0:
+        # the candidate blocks: every cell that is both seen ({n . r_hat > R/|r|}) and lit
+        # ({n . s_hat > R/|s|}) lies in one
+        found = self._candidates((rx / rn, ry / rn, rz / rn), math.acos(R / rn),
+                                 (sx / sn, sy / sn, sz / sn), math.acos(min(1.0, R / sn)))
+        if found is None or k == 0:
             return np.zeros(k)
-        cells, weight, q, ball_max = self._kept(keep, blocks)
-        sums = self._weigh_cells(cells, weight, q, (rx, ry, rz, r2), (sx, sy, sz, s2))
-        cone = test[2:].take(keep, axis=1)            # (5, blocks): D^2 cos^2 beta, R c - r, ball
-        np.maximum(cone[0], 0.0, out=cone[0])
-        np.sqrt(cone[0], out=cone[0])
+        table, cells, weight, ball_max = found
+        # the per-call coefficients in one array: the cells' (4 x 4), the blocks' cones (6 x 5)
+        # and the instruments' rows [R n_k, -r . n_k] (4 x 3)
+        m2R, RR = -2.0 * R, R * R
+        coef = np.array([rx, ry, rz, -R, m2R * rx, m2R * ry, m2R * rz, r2 + RR,
+                         sx, sy, sz, -R, m2R * sx, m2R * sy, m2R * sz, s2 + RR,
+                         m2R * rx, R, 0.0, 0.0, 0.0, m2R * ry, 0.0, R, 0.0, 0.0,
+                         m2R * rz, 0.0, 0.0, R, 0.0, RR + r2, -rx, -ry, -rz, 0.0,
+                         -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0,
+                         R, 0.0, 0.0, 0.0, R, 0.0, 0.0, 0.0, R, -rx, -ry, -rz])
+        sums = self._weigh_cells(cells, weight, coef[:16].reshape(4, 4))
+        # per block its cone seen from the spacecraft: D cos beta = sqrt(|R c - r|^2 - ball^2),
+        # R c - r, D sin beta = ball
+        cone = np.dot(table, coef[16:46].reshape(6, 5))
+        near = cone[:, 0]
+        np.maximum(near, 0.0, out=near)
+        np.sqrt(near, out=near)
         cos_fov = cos_fov if type(cos_fov) is np.ndarray else np.asarray(cos_fov, dtype=float)
-        columns, to_k, sin_min, sin_phi = self._fields(cos_fov, k)
-        inside, crossed = self._against_fields(cone, nHat_P, columns, sin_phi,
+        columns, normals, to_k, sin_min, sin_phi = self._fields(cos_fov, k)
+        normals[...] = nHat_P.T[:, None, :]
+        inside, crossed = self._against_fields(np.dot(cone, columns), cone, sin_phi,
                                                ball_max * (1.0 + 1e-9) < (rn - R) * sin_min)
+        crossed &= sums[:, 3:4] > 0.0                 # a block of weight 0 adds nothing
         # (R n - r) . n_k = [n, 1] . [R n_k, -r . n_k]
-        np.matmul(np.array([[R, 0.0, 0.0], [0.0, R, 0.0], [0.0, 0.0, R], [-rx, -ry, -rz]]),
-                  nHat_P.T, out=to_k[:4])
-        out = np.einsum("bk,bk->k", sums @ to_k[:4], inside)
+        np.dot(coef[46:].reshape(4, 3), nHat_P.T, out=to_k[:4])
+        out = np.einsum("kj,jk->k", np.dot(inside.T, sums), to_k[:4])
         pairs = np.flatnonzero(crossed)
         if pairs.size:
             block, k_of = np.divmod(pairs, k)
-            pick = cells.take(block, axis=1)          # (6, pairs, cells)
+            pick = cells[:6].take(block, axis=1)      # (6, pairs, cells): n, 1, w, d
             at = to_k.take(k_of, axis=1)              # (5, pairs)
             dots = np.einsum("jqp,jq->qp", pick[:4], at[:4])
             limit = pick[5]
@@ -284,45 +280,41 @@ class AlbedoIntegrator:
                                minlength=k)
         return out
 
-    def _weigh_cells(self, cells, weight, q, r, s):
-        """Write each kept cell's weight w (alpha dA/pi cos_sun cos_cell / d^4: the cell adds
-        w (R n - r) . n_k to instrument k) and distance d [m] into ``cells`` rows 4 and 5; return
-        (blocks, 4) per block the sums of w n and of w. ``r``, ``s``: (x, y, z, |.|^2) [m]."""
-        R, m2R = self.radius, -2.0 * self.radius
-        flat = cells.reshape(6, -1)
-        # per cell: a = r . n - R, b = s . n - R (the cosines times distances), d^2, |s - R n|^2
-        np.matmul(np.array([[r[0], r[1], r[2], -R], [s[0], s[1], s[2], -R],
-                            [m2R * r[0], m2R * r[1], m2R * r[2], r[3] + R * R],
-                            [m2R * s[0], m2R * s[1], m2R * s[2], s[3] + R * R]]), flat[:4], out=q)
-        np.maximum(q[:2], 0.0, out=q[:2])            # hidden or unlit: weight 0
-        np.sqrt(q[2:], out=q[2:])
-        w, d = flat[4], q[2]
-        np.multiply(q[0], weight, out=w)
-        w *= q[1]
-        flat[5] = d
-        np.multiply(d, d, out=q[0])
-        q[0] *= q[0]
-        q[0] *= q[3]
-        w /= q[0]
+    @staticmethod
+    def _weigh_cells(cells, weight, coef):
+        """Write each candidate cell's weight w (alpha dA/pi cos_sun cos_cell / d^4: the cell
+        adds w (R n - r) . n_k to instrument k; 0 where hidden or unlit) and distance d [m] into
+        ``cells`` rows 4 and 5 (6 and 7 scratch); return (blocks, 4) per block the sums of w n and
+        of w. ``coef`` (4, 4): rows [r, -R], [-2R r, |r|^2 + R^2] and the same for the sun."""
+        flat = cells.reshape(8, -1)
+        # per cell: a = r . n - R, d^2, b = s . n - R (the cosines times distances), |s - R n|^2
+        np.dot(coef, flat[:4], out=flat[4:])
+        a_b = flat[4::2]
+        np.maximum(a_b, 0.0, out=a_b)                 # hidden or unlit: weight 0
+        w, d, e = flat[4], flat[5], flat[7]
+        w *= weight
+        w *= flat[6]
+        np.multiply(d, d, out=flat[6])
+        d_e = flat[5::2]
+        np.sqrt(d_e, out=d_e)
+        flat[6] *= e
+        w /= flat[6]
         return np.einsum("jbp,bp->bj", cells[:4], cells[4])
 
     @staticmethod
-    def _against_fields(cone, nHat_P, columns, sin_phi, narrow_cones):
+    def _against_fields(edge, cone, sin_phi, narrow_cones):
         """(blocks, k) booleans: the block lies wholly inside field k, the edge of field k
-        crosses it. ``cone``: (5, blocks) D cos beta, R c - r, D sin beta [m]; ``columns``: this
-        thread's from :meth:`_fields`; ``narrow_cones``: every block's cone (beta) is known to be
+        crosses it. ``edge`` (blocks, 2 k): D (cos theta - cos(phi - beta)) and
+        D (cos theta - cos(phi + beta)), theta the angle from the instrument's normal to the
+        block's centre, beta the block's angular radius; ``cone``: (blocks, 5) D cos beta,
+        R c - r, D sin beta [m]; ``narrow_cones``: every block's cone (beta) is known to be
         narrower than every field (phi), and none holds the spacecraft."""
-        k = nHat_P.shape[0]
-        columns[1:4, :k] = nHat_P.T
-        columns[1:4, k:] = columns[1:4, :k]
-        # D (cos theta - cos(phi - beta)) and D (cos theta - cos(phi + beta)), theta the angle
-        # from the instrument's normal to the block's centre, beta the block's angular radius
-        edge = cone.T @ columns
+        k = edge.shape[1] // 2
         inside = edge[:, :k] > EDGE_MARGIN
         crossed = edge[:, k:] >= -EDGE_MARGIN
         if not narrow_cones:
             # beta >= phi: never wholly inside; the spacecraft in the ball: any direction
-            sin_beta = cone[4] / np.sqrt(np.maximum(cone[0] ** 2 + cone[4] ** 2, 1e-300))
+            sin_beta = cone[:, 4] / np.sqrt(np.maximum(cone[:, 0] ** 2 + cone[:, 4] ** 2, 1e-300))
             inside &= ~np.greater_equal.outer(sin_beta, sin_phi)
             crossed[sin_beta >= 1.0] = True
         crossed ^= inside
