@@ -27,7 +27,7 @@ def blocks_ratio(integrator, r_sc_P, r_sun_P, nHat_P, cos_fov):
     k = len(nHat_P)
     cos_r, cos_s = R / rn, min(1.0, R / sn)
     sin_r, sin_s = math.sqrt(1.0 - cos_r ** 2), math.sqrt(1.0 - cos_s ** 2)
-    table = integrator.block_table.T        # (8, blocks): c, cos spread, sin spread, 1, ball^2, ball
+    table = integrator.block_table.T    # (8, blocks): c, cos, sin spread, 1, ball^2, ball
     # a block may hold a cell in a cap when centre . axis >= cos(cap + spread)
     seen = table[:3].T @ r - rn * cos_r * table[3] + rn * sin_r * table[4]
     lit = table[:3].T @ s - sn * cos_s * table[3] + sn * sin_s * table[4]

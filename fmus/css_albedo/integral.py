@@ -72,8 +72,11 @@ def check_instruments(nHat, fov):
             raise GeometryError(f"instrument normal nHat[{i}] = {n[i].tolist()} has norm "
                                 f"{norms[i]:.6g}; normals must be unit vectors (zero is not "
                                 "allowed)")
-    f = np.asarray(fov, dtype=float)
-    f = np.full(n.shape[0], float(f)) if f.ndim == 0 else np.broadcast_to(f, (n.shape[0],)).copy()
+    f = np.array(fov, dtype=float)                 # a copy
+    if f.ndim == 0:
+        f = np.full(n.shape[0], float(f))
+    elif f.shape != (n.shape[0],):
+        f = np.broadcast_to(f, (n.shape[0],)).copy()
     if n.shape[0] and not (f.min() > 0.0 and f.max() <= math.pi):
         bad = np.flatnonzero(~(f > 0.0) | ~(f <= math.pi))
         i = int(bad[0])
