@@ -113,7 +113,7 @@ def test_transition_matrix_is_the_derivative_of_the_propagation_to_1e6(method, i
 @pytest.mark.parametrize("n", [6, 10])
 def test_covariance_propagation_is_phi_p_phi_t_plus_q(method, n):
     """propagate() updates only the attitude rows and columns (P[:3] <- M P, P[:, :3] <- P M^T
-    with M the attitude rows of Phi): the same as the whole Phi P Phi^T + Q, Phi = [[M], [0 I]]
+    with M the attitude rows of Phi, the columns as the rows' transpose): the same as the whole Phi P Phi^T + Q, Phi = [[M], [0 I]]
     (and the identity on the parts' states after the bias), to rounding."""
     gen = np.random.default_rng(80 + n)
     A = gen.standard_normal((n, n))
@@ -137,6 +137,7 @@ def test_covariance_propagation_is_phi_p_phi_t_plus_q(method, n):
                          hold_var=2e-8)
     assert np.abs(P1 - expected).max() <= 1e-14 * np.abs(expected).max(), \
         np.abs(P1 - expected).max()
+    assert np.array_equal(P1, P1.T), np.abs(P1 - P1.T).max()       # symmetric to the last bit
     if n == 6:                                   # a 6-state covariance is not changed in place
         assert np.array_equal(given, P0)
 
@@ -192,6 +193,54 @@ def test_kalman_update_is_the_textbook_update():
     assert d2 == pytest.approx(e @ np.linalg.solve(S, e))
     same, P2, refused, _ = kalman.kalman_update(np.zeros(6), P, e, H, R, gate=0.1 * d2)
     assert not refused and np.all(same == 0.0) and P2 is P
+
+
+def test_update_with_calibration_rows_is_the_dense_update_and_stays_symmetric():
+    """solve_update (P - Y^T Y by the Cholesky factor of S, issue 23's speed) against the dense
+    formula P - P H^T S^-1 H P, for the calibrating filter's shapes: 102 states, photodiode rows
+    on the attitude and their own 4 calibration columns, 3 magnetometer rows; a symmetric P
+    stays symmetric to the last bit."""
+    gen = np.random.default_rng(23)
+    n, k = 102, 24
+    A = gen.standard_normal((n, n))
+    P = A @ A.T * 1e-6 + np.eye(n) * 1e-8
+    lit = gen.choice(k, 20, replace=False)
+    H = np.zeros((23, n))
+    H[:, :3] = gen.standard_normal((23, 3))
+    for r, i in enumerate(lit):
+        H[r, 6 + i + k * np.arange(4)] = gen.standard_normal(4)
+    R = np.full(23, 4e-4)
+    e = gen.standard_normal(23) * 0.02
+    HP = H @ P
+    S = HP @ H.T + np.diag(R)
+    dx, P1, ok, d2 = kalman.solve_update(P, HP, S, e)
+    K = P @ H.T @ np.linalg.inv(S)
+    want = P - K @ S @ K.T
+    worst = np.abs(P1 - want).max() / np.abs(want).max()
+    assert ok and worst <= 1e-12, f"P: largest difference {worst:.3g} of its largest entry, " \
+        "tolerance 1e-12"
+    dx_error = np.abs(dx - K @ e).max() / np.abs(K @ e).max()
+    assert dx_error <= 1e-12, f"dx: {dx_error:.3g} of its largest entry, tolerance 1e-12"
+    assert d2 == pytest.approx(e @ np.linalg.solve(S, e), rel=1e-12), d2
+    assert np.array_equal(P1, P1.T), np.abs(P1 - P1.T).max()
+
+
+def test_turning_the_attitude_rows_is_t_p_t_transposed_and_symmetric():
+    """turn_attitude_rows (the propagation's and the shadow switch's covariance map) against the
+    dense T P T^T, T the identity with its attitude rows [M 0]."""
+    gen = np.random.default_rng(24)
+    for n, w in ((6, 6), (102, 6), (102, 3), (7, 3)):
+        A = gen.standard_normal((n, n))
+        P = A @ A.T * 1e-6
+        M = np.eye(3, w) + 0.05 * gen.standard_normal((3, w))
+        T = np.eye(n)
+        T[:3, :w] = M
+        want = T @ P @ T.T
+        got = rot.turn_attitude_rows(P.copy(), M)
+        worst = np.abs(got - want).max() / np.abs(want).max()
+        assert worst <= 1e-14, f"n={n}, w={w}: largest difference {worst:.3g} of the largest " \
+            "entry, tolerance 1e-14"
+        assert np.array_equal(got, got.T), (n, w, np.abs(got - got.T).max())
 
 
 def test_gates_refuse_what_is_beyond_them():

@@ -1,5 +1,5 @@
-"""The filters' LAPACK calls and normal CDF without scipy (issue 24's start-up): the Cholesky solve
-and check in numpy's bundled OpenBLAS equal scipy's wrappers, the erfc-based CDF is within its
+"""The filters' LAPACK calls and normal CDF without scipy (issue 24's start-up): the Cholesky
+whitening and check in numpy's bundled OpenBLAS equal scipy's wrappers and the dense formulas, the erfc-based CDF is within its
 documented tolerance of scipy's ndtr, and a run of paper-attitude-ar does not import scipy."""
 
 import os
@@ -8,7 +8,7 @@ import sys
 
 import numpy as np
 import pytest
-from scipy.linalg.lapack import dposv, dpotrf
+from scipy.linalg.lapack import dpotrf, dtrtrs
 from scipy.special import ndtr
 
 from fmus.estimators import lapack
@@ -28,20 +28,21 @@ def _systems(count, seed=1):
         yield S, rng.normal(size=(m, n)), rng.normal(size=m)
 
 
-def _scipy_solve(S, HP, e):
+def _scipy_whiten(S, HP, e):
     rhs = np.empty((HP.shape[0], HP.shape[1] + 1))
     rhs[:, :-1], rhs[:, -1] = HP, e
-    _, solved, info = dposv(S.copy(), rhs, overwrite_a=1, overwrite_b=1)
-    return solved, info
+    U, info = dpotrf(S.copy(), lower=0, clean=1)
+    whitened, info2 = dtrtrs(U, rhs, lower=0, trans=1)
+    return whitened, max(info, info2)
 
 
 @pytest.fixture(params=["numpy", "scipy"])
 def backend(request, monkeypatch):
     """Both paths of fmus.estimators.lapack: numpy's OpenBLAS (where found) and the fallback."""
     if request.param == "scipy":
-        monkeypatch.setattr(lapack, "_posv", None)
         monkeypatch.setattr(lapack, "_potrf", None)
-    elif lapack._posv is None:
+        monkeypatch.setattr(lapack, "_trtrs", None)
+    elif lapack._potrf is None:
         pytest.skip(f"numpy's bundled LAPACK not found (backend {lapack.BACKEND})")
     return request.param
 
@@ -51,20 +52,39 @@ def test_numpy_wheels_lapack_is_found():
     assert lapack.BACKEND == "numpy's OpenBLAS", lapack.BACKEND
 
 
-def test_cholesky_solve_equals_scipy(backend):
+def test_cholesky_whiten_equals_scipy(backend):
     worst, unequal = 0.0, 0
     for S, HP, e in _systems(400):
-        want, want_info = _scipy_solve(S, HP, e)
-        got, info = lapack.cholesky_solve(S.copy(), HP, e)
+        want, want_info = _scipy_whiten(S, HP, e)
+        got, info = lapack.cholesky_whiten(S.copy(), HP, e)
         assert info == want_info == 0, (info, want_info)
+        got = got.T                                    # (m, n + 1), as scipy's
         worst = max(worst, float(np.max(np.abs(got - want) / np.maximum(np.abs(want), 1e-300))))
         unequal += int(not np.array_equal(got, want))
     assert worst <= 1e-12, (backend, worst, unequal)
 
 
-def test_cholesky_solve_refuses_what_is_not_positive_definite(backend):
+def test_cholesky_whiten_gives_the_dense_update(backend):
+    # Y = U^-T H P, y = U^-T e: (H P)^T S^-1 H P = Y^T Y, e^T S^-1 e = y . y, (H P)^T S^-1 e = Y^T y
+    worst = 0.0
+    for S, HP, e in _systems(200, seed=2):
+        Su = np.triu(S) + np.triu(S, 1).T                    # the triangle it reads
+        whitened, info = lapack.cholesky_whiten(S, HP, e)
+        assert info == 0, info
+        n = HP.shape[1]
+        Yt, y = whitened[:n], whitened[n]
+        for got, want in ((Yt @ Yt.T, HP.T @ np.linalg.solve(Su, HP)),
+                          (np.array([y @ y]), np.array([e @ np.linalg.solve(Su, e)])),
+                          (Yt @ y, HP.T @ np.linalg.solve(Su, e))):
+            scale = max(1e-300, float(np.abs(want).max()))
+            worst = max(worst, float(np.abs(got - want).max()) / scale)
+    assert worst <= 1e-12, (backend, f"largest difference {worst:.3g} of the largest entry, "
+                                     "tolerance 1e-12 (S's condition number below about 400)")
+
+
+def test_cholesky_whiten_refuses_what_is_not_positive_definite(backend):
     S = np.diag([1.0, -1e-3, 2.0])
-    _, info = lapack.cholesky_solve(S, np.ones((3, 6)), np.ones(3))
+    _, info = lapack.cholesky_whiten(S, np.ones((3, 6)), np.ones(3))
     assert info == 2, info
     dx, P, ok, d2 = kalman_update(None, np.eye(6), np.ones(3), np.eye(3, 6), np.diag([1.0, -2.0, 1.0]))
     assert not ok and d2 == np.inf and np.array_equal(P, np.eye(6)) and not dx.any(), (ok, d2)

@@ -48,6 +48,9 @@ class CalibratedPhotodiodes:
         self.bias0 = constellation.bias
         self.scale0 = constellation.scale
         self.t1, self.t2 = tangent_basis(self.normals0)
+        self.tangents = np.stack((self.t1, self.t2))             # (2, k, 3)
+        self.steps = (np.arange(4) * k)[:, None]                # the blocks' offsets, (4, 1)
+        self._memo = None
         self.std0 = np.concatenate(
             [np.full(k, float(bias_std0))]
             + ([np.full(k, float(scale_std0))] if mode != "bias" else [])
@@ -69,35 +72,60 @@ class CalibratedPhotodiodes:
         return b, ds, c[0], c[1]
 
     def values(self, state):
-        """(gain (k,) [A], normals (k, 3), bias (k,) [A]) at ``state``."""
-        b, ds, c1, c2 = self.block(state)
-        gain = self.gain0 if ds is None else self.gain0 * (1.0 + ds)
-        normals = self.normals0
-        if c1 is not None:
-            v = normals + c1[:, None] * self.t1 + c2[:, None] * self.t2
-            normals = v / np.sqrt(1.0 + c1 * c1 + c2 * c2)[:, None]
-        return gain, normals, self.bias0 + b
+        """(gain (k,) [A], normals (k, 3), bias (k,) [A]) at ``state`` (read-only arrays: the
+        last ones are kept, and given again while the calibration states are the same)."""
+        return self._at(state)[0]
+
+    def _at(self, state):
+        """(values, (1 + ds, (c1, c2) / |v|, |v|) or None): :meth:`values` and what the rows'
+        columns need, kept for the calibration states they were formed at (these change only
+        at an update, while a step reads them two to three times)."""
+        x = state.extra[self.offset - 6:self.offset - 6 + self.size]
+        memo = self._memo
+        if memo is not None and (memo[0] == x).all():
+            return memo[1]
+        k = self.k
+        bias = self.bias0 + x[:k]
+        gain, normals, parts = self.gain0, self.normals0, None
+        if self.mode != "bias":
+            one_ds = 1.0 + x[k:2 * k]
+            gain = self.gain0 * one_ds
+            parts = (one_ds, None, None)
+        if self.mode == "full":
+            c = x[2 * k:].reshape(2, k)                          # (c1; c2), a view
+            v = self.normals0 + c[0][:, None] * self.t1 + c[1][:, None] * self.t2
+            cc = c * c
+            norm = np.sqrt(1.0 + cc[0] + cc[1])
+            normals = v / norm[:, None]
+            parts = (one_ds, c / norm, norm)
+        found = ((gain, normals, bias), parts)
+        self._memo = (x.copy(), found)
+        return found
 
     def fill(self, H, state, idx, kg, cosine, s_B, slope=None):
         """The columns of these states in the rows ``H`` of the lit photodiodes ``idx`` whose
         model is kg (n' . s_B) + bias (``kg`` = k g (1 + ds), ``cosine`` = n' . s_B), times
-        ``slope`` (the clipped reading's, or 1)."""
+        ``slope`` (the clipped reading's, or 1): 1 on the bias, kg (n' . s) / (1 + ds) on ds,
+        kg (d n' / d c_j) . s on the tilts, with d n' / d c_j = (t_j - n' c_j / |v|) / |v|,
+        v = n + c1 t1 + c2 t2; one scattered assignment."""
         rows = np.arange(idx.size)
-        f = 1.0 if slope is None else slope
-        base = self.offset
-        H[rows, base + idx] = f
+        cols = self.offset + idx
         if self.mode == "bias":
+            H[rows, cols] = 1.0 if slope is None else slope
             return H
-        b, ds, c1, c2 = self.block(state)
-        H[rows, base + self.k + idx] = f * kg * cosine / (1.0 + ds[idx])
-        if self.mode == "full":
-            s = np.asarray(s_B, dtype=float)
-            c1, c2 = c1[idx], c2[idx]
-            norm = np.sqrt(1.0 + c1 * c1 + c2 * c2)
-            # d n' / d c_j = (t_j - n' c_j / |v|) / |v|
-            for j, (t, cj) in enumerate(((self.t1, c1), (self.t2, c2))):
-                dn_s = (t[idx] @ s - cosine * cj / norm) / norm
-                H[rows, base + (2 + j) * self.k + idx] = f * kg * dn_s
+        one_ds, c_norm, norm = self._at(state)[1]
+        fkg = kg if slope is None else slope * kg
+        full = self.mode == "full"
+        V = np.empty((4 if full else 2, idx.size))
+        V[0] = 1.0 if slope is None else slope
+        V[1] = fkg * cosine / one_ds[idx]
+        if full:
+            dn = self.tangents[:, idx] @ np.asarray(s_B, dtype=float)    # (2, m): t_j . s
+            dn -= cosine * c_norm[:, idx]
+            dn /= norm[idx]
+            dn *= fkg
+            V[2:] = dn
+        H[rows, cols + self.steps[:V.shape[0]]] = V
         return H
 
     def fill_dark(self, H, state, idx, slope, albedo):
@@ -113,14 +141,15 @@ class CalibratedPhotodiodes:
         """{output: list} of the calibration's estimates and their 1-sigma: the scale factor
         scale (1 + ds), the bias [A], the normals (k x 3, row-major) and the 1-sigma of each
         (the normal's: of its direction [rad], sqrt(var c1 + var c2))."""
-        b, ds, c1, c2 = self.block(state)
-        _, normals, bias = self.values(state)
-        d = np.sqrt(np.maximum(state.P.diagonal()[self.offset:self.offset + self.size], 0.0))
+        (_, normals, bias), parts = self._at(state)
+        var = np.maximum(state.P.diagonal()[self.offset:self.offset + self.size], 0.0)
+        d = np.sqrt(var)
         k = self.k
-        zero = np.zeros(k)
-        return {"css_scale_est": (self.scale0 * (1.0 if ds is None else 1.0 + ds)).tolist(),
+        zero = [0.0] * k
+        return {"css_scale_est": (self.scale0 * parts[0]).tolist() if parts else
+                self.scale0.tolist(),
                 "css_bias_est": bias.tolist(), "css_normals_est_B": normals.ravel().tolist(),
                 "css_bias_std": d[:k].tolist(),
-                "css_scale_std": (self.scale0 * d[k:2 * k] if ds is not None else zero).tolist(),
-                "css_normal_std": (np.sqrt(d[2 * k:3 * k] ** 2 + d[3 * k:] ** 2)
-                                   if c1 is not None else zero).tolist()}
+                "css_scale_std": (self.scale0 * d[k:2 * k]).tolist() if parts else zero,
+                "css_normal_std": np.sqrt(var[2 * k:3 * k] + var[3 * k:]).tolist()
+                if self.mode == "full" else zero}

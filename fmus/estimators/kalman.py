@@ -4,11 +4,11 @@ and the repair of a covariance that lost positive definiteness."""
 import math
 
 import numpy as np
-from .lapack import cholesky_solve, is_positive_definite
+from .lapack import cholesky_whiten, is_positive_definite
 
 
 def kalman_update(x, P, innovation, H, R, gate=0.0):
-    """Kalman update P = (I - K H) P, symmetrised. Returns (dx, P, accepted, d2) with dx = K e the
+    """Kalman update P = (I - K H) P (kept symmetric). Returns (dx, P, accepted, d2) with dx = K e the
     state correction (in the error coordinates of P) and d2 the squared Mahalanobis distance of
     the innovation; with ``gate`` > 0 an update whose d2 exceeds it is refused (dx = 0, P
     unchanged). ``H`` (m, k) acts on the first k states (k <= n; the others' columns are zero);
@@ -26,19 +26,22 @@ def kalman_update(x, P, innovation, H, R, gate=0.0):
 
 def solve_update(P, HP, S, innovation, gate=0.0):
     """The update of :func:`kalman_update` from H P (m, n) and the innovation covariance S (m, m)
-    already formed: S is solved by its Cholesky factor (one LAPACK call, fmus.estimators.lapack)
-    for [H P, e] at once, K = (S^-1 H P)^T. Returns (dx, P, accepted, d2)."""
-    solved, info = cholesky_solve(S, HP, innovation)
+    already formed, by the Cholesky factor U of S (S = U^T U, fmus.estimators.lapack): with
+    Y = U^-T H P and y = U^-T e, d2 = y . y, dx = Y^T y = K e and P - K S K^T = P - Y^T Y,
+    formed as one symmetric rank-m product (BLAS syrk; one triangle computed, mirrored), so
+    that a symmetric ``P`` stays symmetric to the last bit without a symmetrising pass. Returns
+    (dx, P, accepted, d2); ``P`` itself is not changed."""
+    whitened, info = cholesky_whiten(S, HP, innovation)
     if info != 0:
         return np.zeros(P.shape[0]), P, False, math.inf
-    d2 = float(innovation @ solved[:, -1])
+    n = P.shape[0]
+    Yt, y = whitened[:n], whitened[n]            # Y^T (n, m) and y (m,)
+    d2 = float(y @ y)
     if gate > 0.0 and d2 > gate:
         return np.zeros(P.shape[0]), P, False, d2
-    W = solved[:, :-1]                           # S^-1 H P, so K = W^T
-    P = P - HP.T @ W                             # P - K S K^T = (I - K H) P
-    P = P + P.T                                  # kept symmetric (a new array: P += P.T
-    P *= 0.5                                     # copies P.T first, as they overlap)
-    return innovation @ W, P, True, d2
+    P_new = Yt @ Yt.T                            # Y^T Y (numpy: syrk for A A^T)
+    np.subtract(P, P_new, out=P_new)
+    return Yt @ y, P_new, True, d2
 
 
 def scalar_gate(H, P, e, R, gate):
@@ -74,5 +77,5 @@ def repair_covariance(P, floor=1e-14, full=True):
         return P, False
     P = 0.5 * (P + P.T)
     values, vectors = np.linalg.eigh(P)
-    values = np.maximum(values, floor)
-    return (vectors * values) @ vectors.T, True
+    root = vectors * np.sqrt(np.maximum(values, floor))
+    return root @ root.T, True                   # V V^T: symmetric to the last bit

@@ -1,7 +1,8 @@
-"""The two LAPACK routines the filters call, without importing scipy.
+"""The LAPACK routines the filters call, without importing scipy.
 
-The Kalman update solves its innovation covariance by Cholesky (``dposv``) and the covariance check
-asks whether a Cholesky factor exists (``dpotrf``). scipy's wrappers of both cost 0.3-0.6 s of
+The Kalman update whitens H P and the innovation by the Cholesky factor of its innovation
+covariance (``dpotrf``, then ``dtrtrs``: :func:`cholesky_whiten`) and the covariance check asks
+whether a Cholesky factor exists (``dpotrf``). scipy's wrappers of both cost 0.3-0.6 s of
 import at every start-up (``scipy.linalg`` imports most of scipy), so they are called here in the
 OpenBLAS that numpy's wheels bundle (``numpy.libs``, with LAPACKE and 64-bit integers), through
 ctypes. The arguments are laid out as scipy's f2py wrappers lay them out (a Fortran-ordered copy
@@ -27,7 +28,7 @@ _local = threading.local()
 
 
 def _numpy_lapack():
-    """(dposv_work, dpotrf_work) of numpy's bundled OpenBLAS (ILP64 LAPACKE), or None."""
+    """(dpotrf_work, dtrtrs_work) of numpy's bundled OpenBLAS (ILP64 LAPACKE), or None."""
     root = os.path.join(os.path.dirname(np.__file__), os.pardir)
     paths = glob.glob(os.path.join(root, "numpy.libs", "lib*openblas*64*.so*")) + \
         glob.glob(os.path.join(os.path.dirname(np.__file__), ".dylibs", "lib*openblas*64*.dylib"))
@@ -38,20 +39,21 @@ def _numpy_lapack():
         except OSError:
             continue
         for prefix in _PREFIXES:
-            posv = getattr(lib, f"{prefix}dposv_work64_", None)
             potrf = getattr(lib, f"{prefix}dpotrf_work64_", None)
-            if posv is None or potrf is None:
+            trtrs = getattr(lib, f"{prefix}dtrtrs_work64_", None)
+            if potrf is None or trtrs is None:
                 continue
-            posv.restype, potrf.restype = i64, i64
-            posv.argtypes = [ctypes.c_int, ctypes.c_char, i64, i64, ptr, i64, ptr, i64]
-            potrf.argtypes = [ctypes.c_int, ctypes.c_char, i64, ptr, i64]
-            return posv, potrf
+            potrf.restype, trtrs.restype = i64, i64
+            char = ctypes.c_char
+            potrf.argtypes = [ctypes.c_int, char, i64, ptr, i64]
+            trtrs.argtypes = [ctypes.c_int, char, char, char, i64, i64, ptr, i64, ptr, i64]
+            return potrf, trtrs
     return None
 
 
 _found = _numpy_lapack()
 BACKEND = "numpy's OpenBLAS" if _found is not None else "scipy"
-_posv, _potrf = _found if _found is not None else (None, None)
+_potrf, _trtrs = _found if _found is not None else (None, None)
 
 
 def _work(key, shape):
@@ -66,23 +68,29 @@ def _work(key, shape):
     return found
 
 
-def cholesky_solve(S, HP, innovation):
-    """(solved (m, n + 1), info): S^-1 [H P, e] for the innovation covariance ``S`` (m, m, its
-    upper triangle read), ``HP`` (m, n) and the innovation ``e`` (m,), by Cholesky; ``info`` is
-    LAPACK's (0: solved; > 0: S not positive definite). ``solved`` is a Fortran-ordered view of
-    this thread's work array, valid until the next call."""
+def cholesky_whiten(S, HP, innovation):
+    """(whitened (n + 1, m), info): U^-T [H P, e] transposed, U the upper Cholesky factor of the
+    innovation covariance ``S`` (m, m, its upper triangle read; S = U^T U), for ``HP`` (m, n)
+    and the innovation ``e`` (m,). With Y = U^-T H P and y = U^-T e (rows ``[:n]`` and ``n`` of
+    ``whitened``): (H P)^T S^-1 H P = Y^T Y, e^T S^-1 e = y . y and (H P)^T S^-1 e = Y^T y.
+    ``info`` is LAPACK's (0: done; > 0: S not positive definite). ``whitened`` is this thread's
+    work array (C-ordered, so row j is column j of U^-T [H P, e]), valid until the next call."""
     m, n = HP.shape
     a, a_at = _work("S", (m, m))
-    b, b_at = _work("rhs", (n + 1, m))             # [H P, e] column-major, as scipy's copy
+    b, b_at = _work("rhs", (n + 1, m))             # [H P, e] column-major
     a[...] = S.T
     b[:n] = HP.T
     b[n] = innovation
-    if _posv is None:
-        from scipy.linalg.lapack import dposv
-        info = dposv(a.T, b.T, overwrite_a=1, overwrite_b=1)[2]
-    else:
-        info = _posv(_COL_MAJOR, b"U", m, n + 1, a_at, m, b_at, m)
-    return b.T, int(info)
+    if _potrf is None or _trtrs is None:
+        from scipy.linalg.lapack import dpotrf, dtrtrs
+        _, info = dpotrf(a.T, lower=0, clean=0, overwrite_a=1)
+        if info == 0:
+            info = dtrtrs(a.T, b.T, lower=0, trans=1, overwrite_b=1)[1]
+        return b, int(info)
+    info = _potrf(_COL_MAJOR, b"U", m, a_at, m)
+    if info == 0:
+        info = _trtrs(_COL_MAJOR, b"U", b"T", b"N", m, n + 1, a_at, m, b_at, m)
+    return b, int(info)
 
 
 def is_positive_definite(P):

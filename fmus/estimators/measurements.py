@@ -231,11 +231,11 @@ class Photodiodes(MeasurementModel):
             self.correlated_var = white_equivalent(self.var_tau, dt)
             self.correlated_dark = white_equivalent(self.dark_tau, dt)
 
-    def _edge(self, state, s_B, G, rows=None):
-        """cos of the field-of-view edge less the margin: a photodiode is used when n . s_B reaches
-        it (a float when every photodiode has the same field of view, else (k,)); ``rows``:
-        [s_B x] G if already formed."""
-        margin = self.margin_sigmas * _std_across(state.P[:3, :3], rows or cross_rows(s_B, G))
+    def _edge(self, std):
+        """cos of the field-of-view edge less the margin (``margin_sigmas`` times ``std`` [rad],
+        the predicted sun direction's 1-sigma): a photodiode is used when n . s_B reaches it (a
+        float when every photodiode has the same field of view, else (k,))."""
+        margin = self.margin_sigmas * std
         if self.uniform_fov is not None:
             edge = math.cos(min(math.pi, max(0.0, self.uniform_fov - margin)))
             return edge if edge > 0.0 else 1e-300          # and n . s_B > 0
@@ -247,8 +247,8 @@ class Photodiodes(MeasurementModel):
         s_B = mrp_rotate(state.sigma.tolist(), sample.s_N)
         _, normals, _ = self.photodiodes.values(state)
         c = normals @ np.array(s_B)
-        return np.flatnonzero((sample.currents > 0.0) & (c >= self._edge(state, s_B, G or
-                                                                          _THETA_GAIN)))
+        std = sun_direction_std(state.P[:3, :3], s_B, G or _THETA_GAIN)
+        return np.flatnonzero((sample.currents > 0.0) & (c >= self._edge(std)))
 
     def measure(self, sample, idx):
         return sample.net[idx]
@@ -276,27 +276,34 @@ class Photodiodes(MeasurementModel):
         (:meth:`_dark_rows`)."""
         if sample.currents is None:
             return None
-        lit = dark = None
+        lit = dark = sun = None
         values = self.photodiodes.values(state)
         if sample.factor > 0.0:
-            lit = self._lit_rows(state, sample, G or _THETA_GAIN, values)
+            sun = self._sun(state, sample, G or _THETA_GAIN, values[1])
+            lit = self._lit_rows(state, sample, sun, values)
         if self.photodiodes.has_bias:
-            dark = self._dark_rows(state, sample, G or _THETA_GAIN, values)
+            dark = self._dark_rows(state, sample, sun, values)
         if lit is None or dark is None:
             return lit or dark
         return tuple(np.concatenate(parts) for parts in zip(lit, dark))
 
-    def _lit_rows(self, state, sample, G, values):
+    def _sun(self, state, sample, G, normals):
+        """(s_B, NZ, std): the predicted sun in B (3 floats), each photodiode's cosine n . s_B
+        and its row n^T [s x] G on the propagator's coordinates from one product (NZ (k, 4)),
+        and the predicted sun direction's 1-sigma [rad] (:func:`sun_direction_std`), which the
+        lit and the dark rows share."""
         s1, s2, s3 = s_B = mrp_rotate(state.sigma.tolist(), sample.s_N)
-        gain, normals, bias = values
-        # one product gives each photodiode's cosine n . s_B and its row n^T [s x] G on the
-        # propagator's coordinates (the attitude only, unless the photodiodes' own states
-        # have columns)
         cr = cross_rows(s_B, G)
         (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = cr
         NZ = normals @ np.array(((s1, a0, a1, a2), (s2, b0, b1, b2), (s3, c0, c1, c2)))
+        return s_B, NZ, _std_across(state.P[:3, :3], cr)
+
+    def _lit_rows(self, state, sample, sun, values):
+        s_B, NZ, std = sun
+        gain, normals, bias = values
+        # the attitude columns: the rows of NZ (the photodiodes' own states, if any, after them)
         ok = sample.currents > 0.0
-        ok &= NZ[:, 0] >= self._edge(state, s_B, G, cr)
+        ok &= NZ[:, 0] >= self._edge(std)
         idx = ok.nonzero()[0]
         if idx.size == 0:
             return None
@@ -317,20 +324,21 @@ class Photodiodes(MeasurementModel):
             rows = H
         return e, rows, self.variance(state, sample, idx), idx
 
-    def _dark_rows(self, state, sample, G, values):
+    def _dark_rows(self, state, sample, sun, values):
         """The photodiodes the sun does not reach (all of them in eclipse): a reading
         max(0, bias + (1 + ds) a + e) of the bias and the removed albedo a, its clipped mean,
         slope and variance, plus the removed albedo's (its estimator's, or (dark_rel_std a)^2
         correlated over ``dark_tau``: a model's error where the sun does not light the
-        photodiode), on the calibration's columns only."""
+        photodiode), on the calibration's columns only; ``sun``: :meth:`_sun`'s, or None (no
+        sun update: every photodiode is dark)."""
         I = sample.currents
-        use = np.isfinite(I) & np.isfinite(sample.removed)
+        use = np.isfinite(I)
+        use &= np.isfinite(sample.removed)
         gain, normals, bias = values
-        if sample.factor > 0.0:
-            s_B = mrp_rotate(state.sigma.tolist(), sample.s_N)
-            margin = self.margin_sigmas * sun_direction_std(state.P[:3, :3], s_B, G)
+        if sun is not None:
+            margin = self.margin_sigmas * sun[2]
             far = np.cos(np.minimum(self.fov + margin, math.pi))
-            use &= (normals @ s_B) <= far
+            use &= sun[1][:, 0] <= far
         idx = np.flatnonzero(use)
         if idx.size == 0:
             return None

@@ -31,7 +31,7 @@ from ..common.attitude import (mrp_compose_tuple, mrp_kinematics, mrp_of_rotatio
                                mrp_to_dcm)
 from .rotation import (IDENTITY3, increment_bias_jacobian, matmul3, mrp_compose_jacobians,
                        mrp_of_rotation_vector_jacobian, rotation_gain, rotation_increment,
-                       shadow_switch, so3_right_jacobian)
+                       shadow_switch, so3_right_jacobian, turn_attitude_rows)
 
 
 def _attitude_rows(Phi_ss, Phi_sb):
@@ -147,17 +147,15 @@ def propagate(propagator, sigma, bias, P, omega_start, omega_end, dt, gyro_noise
     s_new, M, L = propagator.transition(_floats(sigma), _floats(bias), omega_start, omega_end,
                                         dt)
     # Phi P Phi^T with Phi = [[M], [0 I]] (M = [Phi_ss Phi_sb]): only the attitude rows and
-    # columns change, P[:3] <- M P[:6] then P[:, :3] <- P[:, :6] M^T
+    # columns change (kept symmetric to the last bit)
     n = P.shape[0]
     if n == 6:
-        P = P.copy()
-        P[:3] = M @ P
-        P[:, :3] = P @ M.T
+        P = turn_attitude_rows(P.copy(), M)
     else:                                 # in place: the filter's own covariance
-        P[:3] = M @ P[:6]
-        P[:, :3] = P[:, :6] @ M.T
+        turn_attitude_rows(P, M)
         if q_rates is not None:
-            P.flat[6 * (n + 1)::n + 1] += q_rates * dt
+            diagonal = P.reshape(-1)[6 * (n + 1)::n + 1]       # a view
+            diagonal += q_rates * dt
     # the gyro noise through L: Q = c L L^T, c = (sigma_g dt)^2 + hold_var
     c = (gyro_noise_std * dt) ** 2 + hold_var
     (l0, l1, l2), (l3, l4, l5), (l6, l7, l8) = L

@@ -148,6 +148,23 @@ def so3_right_jacobian(p1, p2, p3):
             [a * p2 + b * p3 * p1, -a * p1 + b * p3 * p2, 1.0 + b * (p3 * p3 - tt)]]
 
 
+def turn_attitude_rows(P, M):
+    """P <- T P T^T in place, for the ``T`` that is the identity but for its attitude rows
+    [M 0] (``M`` (3, w), w >= 3: the attitude's new error as a combination of the first w
+    states'); returns P. Only the attitude rows and columns change: the rows A = M P[:w], the
+    columns their transpose (P symmetric), the attitude block A[:, :w] M^T symmetrised, so that
+    a symmetric P stays symmetric to the last bit."""
+    w = M.shape[1]
+    A = M @ P[:w]
+    B = A[:, :w] @ M.T
+    P[:3] = A
+    P[3:, :3] = A[:, 3:].T
+    block = P[:3, :3]
+    np.add(B, B.T, out=block)
+    block *= 0.5
+    return P
+
+
 def shadow_switch(sigma, P):
     """(sigma (3,), P) after switching to the shadow set when |sigma| > 1, with the covariance
     mapped by J = d sigma_s / d sigma = (2 sigma sigma^T - |sigma|^2 I) / |sigma|^4 (Karlgaard and
@@ -159,10 +176,7 @@ def shadow_switch(sigma, P):
         return (sigma if array else np.array((s1, s2, s3))), P
     s = np.array([s1, s2, s3])
     J = (2.0 * np.outer(s, s) - ss * np.eye(3)) / (ss * ss)
-    P = P.copy()
-    P[:3, :] = J @ P[:3, :]
-    P[:, :3] = P[:, :3] @ J.T
-    return -s / ss, P
+    return -s / ss, turn_attitude_rows(P.copy(), J)
 
 
 def attitude_error(sigma_est, sigma_true):
