@@ -116,7 +116,8 @@ class AttitudeFilterCore(Stateful):
         self.bias_std0 = float(p["bias_std0"])
         self.rng = np.random.default_rng(int(p["seed"]))
         self.state = FilterState(self.parts.layout.size)
-        self.q_rates = self.parts.layout.rates()
+        rates = self.parts.layout.rates()
+        self.q_rates = rates if rates is not None and rates.any() else None   # (none: constant)
         self.omega_prev, self.held_for, self.steps = None, 0.0, 0
         self._dt = None                        # the step the models' noise was set for
         self.skipped = self.rejected = self.repairs = 0

@@ -102,6 +102,12 @@ class CalibratedPhotodiodes:
         self._memo = (x.copy(), found)
         return found
 
+    def gain_ratio(self, state):
+        """(k,) 1 + ds at ``state``, the gain over the constellation file's (None in the bias
+        mode: 1)."""
+        parts = self._at(state)[1]
+        return None if parts is None else parts[0]
+
     def fill(self, H, state, idx, kg, cosine, s_B, slope=None):
         """The columns of these states in the rows ``H`` of the lit photodiodes ``idx`` whose
         model is kg (n' . s_B) + bias (``kg`` = k g (1 + ds), ``cosine`` = n' . s_B), times
@@ -132,9 +138,14 @@ class CalibratedPhotodiodes:
         """The columns of the dark photodiodes ``idx``, read as max(0, bias + (1 + ds) a + e):
         ``slope`` Phi(mu / sigma) on the bias and, times the removed albedo ``albedo``, on ds."""
         rows = np.arange(idx.size)
-        H[rows, self.offset + idx] = slope
-        if self.mode != "bias":
-            H[rows, self.offset + self.k + idx] = slope * albedo
+        cols = self.offset + idx
+        if self.mode == "bias":
+            H[rows, cols] = slope
+            return H
+        V = np.empty((2, idx.size))
+        V[0] = slope
+        np.multiply(slope, albedo, out=V[1])
+        H[rows, cols + self.steps[:2]] = V
         return H
 
     def published(self, state, constellation=None):

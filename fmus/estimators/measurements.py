@@ -273,19 +273,30 @@ class Photodiodes(MeasurementModel):
         """As the base, with the analytic rows; ``G`` (the propagator's gain) only decides the
         margin here (the predicted sun direction's uncertainty). A NaN current fails I > 0.
         With the photodiodes' bias among the states (calibration), the dark photodiodes too
-        (:meth:`_dark_rows`)."""
+        (:meth:`_dark_rows`), after the lit ones in the same rows."""
         if sample.currents is None:
             return None
-        lit = dark = sun = None
         values = self.photodiodes.values(state)
+        sun = lit = dark = None
         if sample.factor > 0.0:
             sun = self._sun(state, sample, G or _THETA_GAIN, values[1])
-            lit = self._lit_rows(state, sample, sun, values)
+            lit = self._lit(sample, sun)
         if self.photodiodes.has_bias:
-            dark = self._dark_rows(state, sample, sun, values)
-        if lit is None or dark is None:
-            return lit or dark
-        return tuple(np.concatenate(parts) for parts in zip(lit, dark))
+            dark = self._dark(sample, sun)
+        nl = 0 if lit is None else lit.size
+        nd = 0 if dark is None else dark.size
+        if nl + nd == 0:
+            return None
+        # one H for both (the calibration's columns filled by the part)
+        H = np.zeros((nl + nd, self.n)) if self.photodiodes.size else None
+        if nd == 0:
+            return self._lit_rows(state, sample, sun, values, lit, H)
+        found = self._dark_rows(state, sample, values, dark, H[nl:])
+        if nl == 0:
+            return found[0], H, found[2], found[3]
+        e, _, var, idx = self._lit_rows(state, sample, sun, values, lit, H[:nl])
+        return (np.concatenate((e, found[0])), H, np.concatenate((var, found[2])),
+                np.concatenate((idx, found[3])))
 
     def _sun(self, state, sample, G, normals):
         """(s_B, NZ, std): the predicted sun in B (3 floats), each photodiode's cosine n . s_B
@@ -298,17 +309,20 @@ class Photodiodes(MeasurementModel):
         NZ = normals @ np.array(((s1, a0, a1, a2), (s2, b0, b1, b2), (s3, c0, c1, c2)))
         return s_B, NZ, _std_across(state.P[:3, :3], cr)
 
-    def _lit_rows(self, state, sample, sun, values):
-        s_B, NZ, std = sun
-        gain, normals, bias = values
-        # the attitude columns: the rows of NZ (the photodiodes' own states, if any, after them)
+    def _lit(self, sample, sun):
+        """Indices of the lit photodiodes used: a positive current, the predicted sun inside the
+        field of view by the margin."""
         ok = sample.currents > 0.0
-        ok &= NZ[:, 0] >= self._edge(std)
-        idx = ok.nonzero()[0]
-        if idx.size == 0:
-            return None
+        ok &= sun[1][:, 0] >= self._edge(sun[2])
+        return ok.nonzero()[0]
+
+    def _lit_rows(self, state, sample, sun, values, idx, H=None):
+        """(e, rows, R, idx) of the lit photodiodes ``idx``; with the photodiodes' own states
+        (``H`` (m, n), zeros) the rows are ``H``, filled."""
+        s_B, NZ, _ = sun
+        gain, normals, bias = values
         used = NZ[idx]
-        cosine = used[:, 0].copy() if self.photodiodes.size else None
+        cosine = used[:, 0].copy() if H is not None else None
         kg = gain[idx]
         kg *= sample.factor
         used *= kg[:, None]                   # k g (n . s_B) and k g n^T [s x] G
@@ -317,42 +331,41 @@ class Photodiodes(MeasurementModel):
         if self.photodiodes.has_bias or self.any_bias:
             e -= bias[idx]
         rows = used[:, 1:]
-        if self.photodiodes.size:
-            H = np.zeros((idx.size, self.n))
+        if H is not None:
             H[:, :3] = rows
             self.photodiodes.fill(H, state, idx, kg, cosine, s_B)
             rows = H
         return e, rows, self.variance(state, sample, idx), idx
 
-    def _dark_rows(self, state, sample, sun, values):
-        """The photodiodes the sun does not reach (all of them in eclipse): a reading
+    def _dark(self, sample, sun):
+        """Indices of the dark photodiodes used: finite readings, the predicted sun outside the
+        field of view by the margin (all of them without a sun update, ``sun`` None)."""
+        use = np.isfinite(sample.currents)
+        use &= np.isfinite(sample.removed)
+        if sun is not None:
+            margin = self.margin_sigmas * sun[2]
+            far = math.cos(min(self.uniform_fov + margin, math.pi)) \
+                if self.uniform_fov is not None else np.cos(np.minimum(self.fov + margin, math.pi))
+            use &= sun[1][:, 0] <= far
+        return np.flatnonzero(use)
+
+    def _dark_rows(self, state, sample, values, idx, H):
+        """The photodiodes ``idx`` the sun does not reach (all of them in eclipse): a reading
         max(0, bias + (1 + ds) a + e) of the bias and the removed albedo a, its clipped mean,
         slope and variance, plus the removed albedo's (its estimator's, or (dark_rel_std a)^2
         correlated over ``dark_tau``: a model's error where the sun does not light the
-        photodiode), on the calibration's columns only; ``sun``: :meth:`_sun`'s, or None (no
-        sun update: every photodiode is dark)."""
-        I = sample.currents
-        use = np.isfinite(I)
-        use &= np.isfinite(sample.removed)
-        gain, normals, bias = values
-        if sun is not None:
-            margin = self.margin_sigmas * sun[2]
-            far = np.cos(np.minimum(self.fov + margin, math.pi))
-            use &= sun[1][:, 0] <= far
-        idx = np.flatnonzero(use)
-        if idx.size == 0:
-            return None
+        photodiode), on the calibration's columns only (of ``H``, zeros, filled)."""
         a = sample.removed[idx]
-        scale = gain[idx] / self.photodiodes.gain0[idx] if hasattr(self.photodiodes, "gain0") \
-            else 1.0
-        mean, var, slope = clipped_gaussian(bias[idx] + scale * a, math.sqrt(self.noise_var))
-        H = np.zeros((idx.size, self.n))
+        ratio = self.photodiodes.gain_ratio(state)                 # 1 + ds, or None
+        mu = values[2][idx]                                        # the bias
+        mu += a if ratio is None else ratio[idx] * a
+        mean, var, slope = clipped_gaussian(mu, math.sqrt(self.noise_var))
         self.photodiodes.fill_dark(H, state, idx, slope, a)
         if sample.removed_var is None or self.var_scale < 0.0:
             var += self.correlated_dark * np.square(self.dark_rel_std * a)
         else:
             var += (self.correlated_var * self.var_scale) * sample.removed_var[idx]
-        return I[idx] - mean, H, var, idx
+        return sample.currents[idx] - mean, H, var, idx
 
 
 _THETA_GAIN = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
