@@ -48,7 +48,7 @@ class CalibratedPhotodiodes:
         self.bias0 = constellation.bias
         self.scale0 = constellation.scale
         self.t1, self.t2 = tangent_basis(self.normals0)
-        self.tangents = np.stack((self.t1, self.t2))             # (2, k, 3)
+        self.tangents_flat = np.concatenate((self.t1, self.t2))   # (2k, 3): t1 rows, t2 rows
         self.steps = (np.arange(4) * k)[:, None]                # the blocks' offsets, (4, 1)
         self._memo = None
         self.std0 = np.concatenate(
@@ -108,44 +108,54 @@ class CalibratedPhotodiodes:
         parts = self._at(state)[1]
         return None if parts is None else parts[0]
 
+    def _at_bias(self, H, idx):
+        """(m,) flat indices into ``H`` (C-contiguous rows) of the bias columns of the rows of
+        the photodiodes ``idx``; the other states' columns are ``self.steps`` further."""
+        n = H.shape[1]
+        at = np.arange(self.offset, self.offset + idx.size * n, n)
+        at += idx
+        return at
+
     def fill(self, H, state, idx, kg, cosine, s_B, slope=None):
-        """The columns of these states in the rows ``H`` of the lit photodiodes ``idx`` whose
-        model is kg (n' . s_B) + bias (``kg`` = k g (1 + ds), ``cosine`` = n' . s_B), times
-        ``slope`` (the clipped reading's, or 1): 1 on the bias, kg (n' . s) / (1 + ds) on ds,
-        kg (d n' / d c_j) . s on the tilts, with d n' / d c_j = (t_j - n' c_j / |v|) / |v|,
-        v = n + c1 t1 + c2 t2; one scattered assignment."""
-        rows = np.arange(idx.size)
-        cols = self.offset + idx
+        """The columns of these states in the rows ``H`` (C-contiguous) of the lit photodiodes
+        ``idx`` whose model is kg (n' . s_B) + bias (``kg`` = k g (1 + ds), ``cosine`` =
+        n' . s_B), times ``slope`` (the clipped reading's, or 1): 1 on the bias,
+        kg (n' . s) / (1 + ds) on ds, kg (d n' / d c_j) . s on the tilts, with
+        d n' / d c_j = (t_j - n' c_j / |v|) / |v|, v = n + c1 t1 + c2 t2; one scattered
+        assignment."""
+        at = self._at_bias(H, idx)
         if self.mode == "bias":
-            H[rows, cols] = 1.0 if slope is None else slope
+            H.put(at, 1.0 if slope is None else slope)
             return H
         one_ds, c_norm, norm = self._at(state)[1]
         fkg = kg if slope is None else slope * kg
         full = self.mode == "full"
         V = np.empty((4 if full else 2, idx.size))
         V[0] = 1.0 if slope is None else slope
-        V[1] = fkg * cosine / one_ds[idx]
+        np.multiply(fkg, cosine, out=V[1])
+        V[1] /= one_ds.take(idx)
         if full:
-            dn = self.tangents[:, idx] @ np.asarray(s_B, dtype=float)    # (2, m): t_j . s
-            dn -= cosine * c_norm[:, idx]
-            dn /= norm[idx]
+            dn = V[2:]                                       # (2, m): t_j . s first
+            np.take((self.tangents_flat @ np.asarray(s_B, dtype=float)).reshape(2, self.k), idx,
+                    axis=1, out=dn)
+            dn -= cosine * c_norm.take(idx, axis=1)
+            dn /= norm.take(idx)
             dn *= fkg
-            V[2:] = dn
-        H[rows, cols + self.steps[:V.shape[0]]] = V
+        H.put(at + self.steps[:V.shape[0]], V)
         return H
 
     def fill_dark(self, H, state, idx, slope, albedo):
-        """The columns of the dark photodiodes ``idx``, read as max(0, bias + (1 + ds) a + e):
-        ``slope`` Phi(mu / sigma) on the bias and, times the removed albedo ``albedo``, on ds."""
-        rows = np.arange(idx.size)
-        cols = self.offset + idx
+        """The columns of the dark photodiodes ``idx`` (rows of ``H``, C-contiguous), read as
+        max(0, bias + (1 + ds) a + e): ``slope`` Phi(mu / sigma) on the bias and, times the
+        removed albedo ``albedo``, on ds."""
+        at = self._at_bias(H, idx)
         if self.mode == "bias":
-            H[rows, cols] = slope
+            H.put(at, slope)
             return H
         V = np.empty((2, idx.size))
         V[0] = slope
         np.multiply(slope, albedo, out=V[1])
-        H[rows, cols + self.steps[:2]] = V
+        H.put(at + self.steps[:2], V)
         return H
 
     def published(self, state, constellation=None):
