@@ -98,6 +98,8 @@ class CalibratedPhotodiodes:
             norm = np.sqrt(1.0 + cc[0] + cc[1])
             normals = v / norm[:, None]
             parts = (one_ds, c / norm, norm)
+        for kept in (gain, normals, bias):
+            kept.flags.writeable = False                         # shared by the readers
         found = ((gain, normals, bias), parts)
         self._memo = (x.copy(), found)
         return found
