@@ -110,7 +110,7 @@ def test_transition_matrix_is_the_derivative_of_the_propagation_to_1e6(method, i
 
 
 @pytest.mark.parametrize("method", ["ekf", "mekf"])
-@pytest.mark.parametrize("n", [6, 10])
+@pytest.mark.parametrize("n", [6, 10, 102])
 def test_covariance_propagation_is_phi_p_phi_t_plus_q(method, n):
     """propagate() updates only the attitude rows and columns (P[:3] <- M P, P[:, :3] <- P M^T
     with M the attitude rows of Phi, the columns as the rows' transpose): the same as the whole Phi P Phi^T + Q, Phi = [[M], [0 I]]
@@ -137,7 +137,8 @@ def test_covariance_propagation_is_phi_p_phi_t_plus_q(method, n):
                          hold_var=2e-8)
     assert np.abs(P1 - expected).max() <= 1e-14 * np.abs(expected).max(), \
         np.abs(P1 - expected).max()
-    assert np.array_equal(P1, P1.T), np.abs(P1 - P1.T).max()       # symmetric to the last bit
+    if n > kalman.LARGE:                        # symmetric to the last bit
+        assert np.array_equal(P1, P1.T), np.abs(P1 - P1.T).max()
     if n == 6:                                   # a 6-state covariance is not changed in place
         assert np.array_equal(given, P0)
 
@@ -229,7 +230,7 @@ def test_turning_the_attitude_rows_is_t_p_t_transposed_and_symmetric():
     """turn_attitude_rows (the propagation's and the shadow switch's covariance map) against the
     dense T P T^T, T the identity with its attitude rows [M 0]."""
     gen = np.random.default_rng(24)
-    for n, w in ((6, 6), (102, 6), (102, 3), (7, 3)):
+    for n, w in ((6, 6), (102, 6), (102, 3), (7, 3), (13, 3)):
         A = gen.standard_normal((n, n))
         P = A @ A.T * 1e-6
         M = np.eye(3, w) + 0.05 * gen.standard_normal((3, w))
@@ -240,7 +241,8 @@ def test_turning_the_attitude_rows_is_t_p_t_transposed_and_symmetric():
         worst = np.abs(got - want).max() / np.abs(want).max()
         assert worst <= 1e-14, f"n={n}, w={w}: largest difference {worst:.3g} of the largest " \
             "entry, tolerance 1e-14"
-        assert np.array_equal(got, got.T), (n, w, np.abs(got - got.T).max())
+        if n > kalman.LARGE:                    # (a small one is symmetrised at its update)
+            assert np.array_equal(got, got.T), (n, w, np.abs(got - got.T).max())
 
 
 def test_gates_refuse_what_is_beyond_them():

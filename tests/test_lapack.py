@@ -1,5 +1,6 @@
-"""The filters' LAPACK calls and normal CDF without scipy (issue 24's start-up): the Cholesky
-whitening and check in numpy's bundled OpenBLAS equal scipy's wrappers and the dense formulas, the erfc-based CDF is within its
+"""The filters' LAPACK calls and normal CDF without scipy (issue 24's start-up): the Cholesky solve,
+whitening and check in numpy's bundled OpenBLAS equal scipy's wrappers (the whitening also the
+dense formulas), the erfc-based CDF is within its
 documented tolerance of scipy's ndtr, and a run of paper-attitude-ar does not import scipy."""
 
 import os
@@ -8,7 +9,7 @@ import sys
 
 import numpy as np
 import pytest
-from scipy.linalg.lapack import dpotrf, dtrtrs
+from scipy.linalg.lapack import dposv, dpotrf, dtrtrs
 from scipy.special import ndtr
 
 from fmus.estimators import lapack
@@ -28,6 +29,13 @@ def _systems(count, seed=1):
         yield S, rng.normal(size=(m, n)), rng.normal(size=m)
 
 
+def _scipy_solve(S, HP, e):
+    rhs = np.empty((HP.shape[0], HP.shape[1] + 1))
+    rhs[:, :-1], rhs[:, -1] = HP, e
+    _, solved, info = dposv(S.copy(), rhs, overwrite_a=1, overwrite_b=1)
+    return solved, info
+
+
 def _scipy_whiten(S, HP, e):
     rhs = np.empty((HP.shape[0], HP.shape[1] + 1))
     rhs[:, :-1], rhs[:, -1] = HP, e
@@ -40,9 +48,10 @@ def _scipy_whiten(S, HP, e):
 def backend(request, monkeypatch):
     """Both paths of fmus.estimators.lapack: numpy's OpenBLAS (where found) and the fallback."""
     if request.param == "scipy":
+        monkeypatch.setattr(lapack, "_posv", None)
         monkeypatch.setattr(lapack, "_potrf", None)
         monkeypatch.setattr(lapack, "_trtrs", None)
-    elif lapack._potrf is None:
+    elif lapack._posv is None:
         pytest.skip(f"numpy's bundled LAPACK not found (backend {lapack.BACKEND})")
     return request.param
 
@@ -50,6 +59,25 @@ def backend(request, monkeypatch):
 def test_numpy_wheels_lapack_is_found():
     # the wheels this project installs (numpy >= 2 on Linux) bundle OpenBLAS with LAPACKE
     assert lapack.BACKEND == "numpy's OpenBLAS", lapack.BACKEND
+
+
+def test_cholesky_solve_equals_scipy(backend):
+    worst, unequal = 0.0, 0
+    for S, HP, e in _systems(400):
+        want, want_info = _scipy_solve(S, HP, e)
+        got, info = lapack.cholesky_solve(S.copy(), HP, e)
+        assert info == want_info == 0, (info, want_info)
+        worst = max(worst, float(np.max(np.abs(got - want) / np.maximum(np.abs(want), 1e-300))))
+        unequal += int(not np.array_equal(got, want))
+    assert worst <= 1e-12, (backend, worst, unequal)
+
+
+def test_cholesky_solve_refuses_what_is_not_positive_definite(backend):
+    S = np.diag([1.0, -1e-3, 2.0])
+    _, info = lapack.cholesky_solve(S, np.ones((3, 6)), np.ones(3))
+    assert info == 2, info
+    dx, P, ok, d2 = kalman_update(None, np.eye(6), np.ones(3), np.eye(3, 6), np.diag([1.0, -2.0, 1.0]))
+    assert not ok and d2 == np.inf and np.array_equal(P, np.eye(6)) and not dx.any(), (ok, d2)
 
 
 def test_cholesky_whiten_equals_scipy(backend):
@@ -84,10 +112,11 @@ def test_cholesky_whiten_gives_the_dense_update(backend):
 
 def test_cholesky_whiten_refuses_what_is_not_positive_definite(backend):
     S = np.diag([1.0, -1e-3, 2.0])
-    _, info = lapack.cholesky_whiten(S, np.ones((3, 6)), np.ones(3))
+    _, info = lapack.cholesky_whiten(S, np.ones((3, 102)), np.ones(3))
     assert info == 2, info
-    dx, P, ok, d2 = kalman_update(None, np.eye(6), np.ones(3), np.eye(3, 6), np.diag([1.0, -2.0, 1.0]))
-    assert not ok and d2 == np.inf and np.array_equal(P, np.eye(6)) and not dx.any(), (ok, d2)
+    P0 = np.eye(102)                                  # a large covariance: the whitened update
+    dx, P, ok, d2 = kalman_update(None, P0, np.ones(3), np.eye(3, 102), np.diag([1.0, -2.0, 1.0]))
+    assert not ok and d2 == np.inf and P is P0 and not dx.any(), (ok, d2)
 
 
 def test_positive_definite_check_equals_scipy(backend):

@@ -24,7 +24,7 @@ from ..common.state import Stateful
 from .blas import single_thread
 from .assembly import CSS_MEASUREMENTS, METHODS, SENSORS, Assembly, check, resolve_method
 from .css_model import flux_factor
-from .kalman import kalman_update, repair_covariance
+from .kalman import LARGE, kalman_update, repair_covariance
 from .measurements import Sample
 from .parts import FilterState
 from .propagation import hold_variance, propagate
@@ -33,7 +33,7 @@ from .single_frame import sun_information, wahba_svd
 
 _ZERO3 = (0.0, 0.0, 0.0)
 _sum = np.add.reduce
-FULL_CHECK = 60           # steps between two factorisations of a covariance of more than 12 states
+FULL_CHECK = 60           # steps between two factorisations of a covariance of more than LARGE states
 
 DEFAULTS = dict(method="auto", sensors="tam_css", gyro_noise_std=1e-4, bias_rw_std=1e-7,
                 tam_noise_std=300e-9, css_noise_std=0.02, css_model_std=0.256,
@@ -104,7 +104,7 @@ class AttitudeFilterCore(Stateful):
         self.constellation, self.onboard = constellation, onboard
         self.parts = Assembly(constellation, self.method, self.sensors, self.css_measurement,
                               onboard, p)
-        if self.parts.layout.size > 12:
+        if self.parts.layout.size > LARGE:
             single_thread()                   # medium-sized matrices: fmus.estimators.blas
         self.propagator, self.policy = self.parts.propagator, self.parts.policy
         self.multiplicative = self.propagator.multiplicative
@@ -186,7 +186,7 @@ class AttitudeFilterCore(Stateful):
         # a large covariance (calibration) is factorised every FULL_CHECK steps, its diagonal
         # checked at the others
         self.steps += 1
-        full = self.state.P.shape[0] <= 12 or self.steps % FULL_CHECK == 0
+        full = self.state.P.shape[0] <= LARGE or self.steps % FULL_CHECK == 0
         self.state.P, repaired = repair_covariance(self.state.P, full=full)
         self.repairs += int(repaired)
         return self._publish(innov_css, innov_tam, innov_sigma)

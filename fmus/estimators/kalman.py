@@ -4,7 +4,12 @@ and the repair of a covariance that lost positive definiteness."""
 import math
 
 import numpy as np
-from .lapack import cholesky_whiten, is_positive_definite
+from .lapack import cholesky_solve, cholesky_whiten, is_positive_definite
+
+#: states above which a covariance is kept symmetric by construction (the calibrating filter's
+#: 102): the update by its whitened rows, the propagation's columns from its rows; a smaller one
+#: is updated by S^-1 H P and symmetrised (fewer calls: cheaper at its size)
+LARGE = 12
 
 
 def kalman_update(x, P, innovation, H, R, gate=0.0):
@@ -26,19 +31,34 @@ def kalman_update(x, P, innovation, H, R, gate=0.0):
 
 def solve_update(P, HP, S, innovation, gate=0.0):
     """The update of :func:`kalman_update` from H P (m, n) and the innovation covariance S (m, m)
-    already formed, by the Cholesky factor U of S (S = U^T U, fmus.estimators.lapack): with
-    Y = U^-T H P and y = U^-T e, d2 = y . y, dx = Y^T y = K e and P - K S K^T = P - Y^T Y,
-    formed as one symmetric rank-m product (BLAS syrk; one triangle computed, mirrored), so
-    that a symmetric ``P`` stays symmetric to the last bit without a symmetrising pass. Returns
-    (dx, P, accepted, d2); ``P`` itself is not changed."""
+    already formed. Returns (dx, P, accepted, d2); ``P`` itself is not changed.
+
+    Up to :data:`LARGE` states: S is solved by its Cholesky factor (one LAPACK call,
+    fmus.estimators.lapack) for [H P, e] at once, K = (S^-1 H P)^T, P - K H P symmetrised.
+    Above: by the factor itself (S = U^T U): with Y = U^-T H P and y = U^-T e, d2 = y . y,
+    dx = Y^T y = K e and P - K S K^T = P - Y^T Y, formed as one symmetric rank-m product (BLAS
+    syrk; one triangle computed, mirrored), so that a symmetric ``P`` stays symmetric to the
+    last bit without a symmetrising pass."""
+    n = P.shape[0]
+    if n <= LARGE:
+        solved, info = cholesky_solve(S, HP, innovation)
+        if info != 0:
+            return np.zeros(n), P, False, math.inf
+        d2 = float(innovation @ solved[:, -1])
+        if gate > 0.0 and d2 > gate:
+            return np.zeros(n), P, False, d2
+        W = solved[:, :-1]                       # S^-1 H P, so K = W^T
+        P = P - HP.T @ W                         # P - K S K^T = (I - K H) P
+        P = P + P.T                              # kept symmetric (a new array: P += P.T
+        P *= 0.5                                 # copies P.T first, as they overlap)
+        return innovation @ W, P, True, d2
     whitened, info = cholesky_whiten(S, HP, innovation)
     if info != 0:
-        return np.zeros(P.shape[0]), P, False, math.inf
-    n = P.shape[0]
+        return np.zeros(n), P, False, math.inf
     Yt, y = whitened[:n], whitened[n]            # Y^T (n, m) and y (m,)
     d2 = float(y @ y)
     if gate > 0.0 and d2 > gate:
-        return np.zeros(P.shape[0]), P, False, d2
+        return np.zeros(n), P, False, d2
     P_new = Yt @ Yt.T                            # Y^T Y (numpy: syrk for A A^T)
     np.subtract(P, P_new, out=P_new)
     return Yt @ y, P_new, True, d2

@@ -1,8 +1,9 @@
 """The LAPACK routines the filters call, without importing scipy.
 
-The Kalman update whitens H P and the innovation by the Cholesky factor of its innovation
-covariance (``dpotrf``, then ``dtrtrs``: :func:`cholesky_whiten`) and the covariance check asks
-whether a Cholesky factor exists (``dpotrf``). scipy's wrappers of both cost 0.3-0.6 s of
+The Kalman update solves its innovation covariance by Cholesky (``dposv``, :func:`cholesky_solve`)
+or, for a large covariance, whitens H P and the innovation by its Cholesky factor (``dpotrf``,
+then ``dtrtrs``: :func:`cholesky_whiten`), and the covariance check asks whether a Cholesky factor
+exists (``dpotrf``). scipy's wrappers of both cost 0.3-0.6 s of
 import at every start-up (``scipy.linalg`` imports most of scipy), so they are called here in the
 OpenBLAS that numpy's wheels bundle (``numpy.libs``, with LAPACKE and 64-bit integers), through
 ctypes. The arguments are laid out as scipy's f2py wrappers lay them out (a Fortran-ordered copy
@@ -28,7 +29,8 @@ _local = threading.local()
 
 
 def _numpy_lapack():
-    """(dpotrf_work, dtrtrs_work) of numpy's bundled OpenBLAS (ILP64 LAPACKE), or None."""
+    """(dposv_work, dpotrf_work, dtrtrs_work) of numpy's bundled OpenBLAS (ILP64 LAPACKE), or
+    None."""
     root = os.path.join(os.path.dirname(np.__file__), os.pardir)
     paths = glob.glob(os.path.join(root, "numpy.libs", "lib*openblas*64*.so*")) + \
         glob.glob(os.path.join(os.path.dirname(np.__file__), ".dylibs", "lib*openblas*64*.dylib"))
@@ -39,21 +41,23 @@ def _numpy_lapack():
         except OSError:
             continue
         for prefix in _PREFIXES:
+            posv = getattr(lib, f"{prefix}dposv_work64_", None)
             potrf = getattr(lib, f"{prefix}dpotrf_work64_", None)
             trtrs = getattr(lib, f"{prefix}dtrtrs_work64_", None)
-            if potrf is None or trtrs is None:
+            if posv is None or potrf is None or trtrs is None:
                 continue
-            potrf.restype, trtrs.restype = i64, i64
+            posv.restype, potrf.restype, trtrs.restype = i64, i64, i64
             char = ctypes.c_char
+            posv.argtypes = [ctypes.c_int, char, i64, i64, ptr, i64, ptr, i64]
             potrf.argtypes = [ctypes.c_int, char, i64, ptr, i64]
             trtrs.argtypes = [ctypes.c_int, char, char, char, i64, i64, ptr, i64, ptr, i64]
-            return potrf, trtrs
+            return posv, potrf, trtrs
     return None
 
 
 _found = _numpy_lapack()
 BACKEND = "numpy's OpenBLAS" if _found is not None else "scipy"
-_potrf, _trtrs = _found if _found is not None else (None, None)
+_posv, _potrf, _trtrs = _found if _found is not None else (None, None, None)
 
 
 def _work(key, shape):
@@ -66,6 +70,25 @@ def _work(key, shape):
         array = np.empty(shape)
         found = cache[(key, shape)] = (array, array.__array_interface__["data"][0])
     return found
+
+
+def cholesky_solve(S, HP, innovation):
+    """(solved (m, n + 1), info): S^-1 [H P, e] for the innovation covariance ``S`` (m, m, its
+    upper triangle read), ``HP`` (m, n) and the innovation ``e`` (m,), by Cholesky; ``info`` is
+    LAPACK's (0: solved; > 0: S not positive definite). ``solved`` is a Fortran-ordered view of
+    this thread's work array, valid until the next call."""
+    m, n = HP.shape
+    a, a_at = _work("S", (m, m))
+    b, b_at = _work("rhs", (n + 1, m))             # [H P, e] column-major, as scipy's copy
+    a[...] = S.T
+    b[:n] = HP.T
+    b[n] = innovation
+    if _posv is None:
+        from scipy.linalg.lapack import dposv
+        info = dposv(a.T, b.T, overwrite_a=1, overwrite_b=1)[2]
+    else:
+        info = _posv(_COL_MAJOR, b"U", m, n + 1, a_at, m, b_at, m)
+    return b.T, int(info)
 
 
 def cholesky_whiten(S, HP, innovation):

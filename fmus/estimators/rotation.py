@@ -16,6 +16,7 @@ import math
 import numpy as np
 
 from ..common.attitude import dcm_to_quat, mrp_to_dcm
+from .kalman import LARGE
 
 
 def cross_rows(w, G):
@@ -151,10 +152,16 @@ def so3_right_jacobian(p1, p2, p3):
 def turn_attitude_rows(P, M):
     """P <- T P T^T in place, for the ``T`` that is the identity but for its attitude rows
     [M 0] (``M`` (3, w), w >= 3: the attitude's new error as a combination of the first w
-    states'); returns P. Only the attitude rows and columns change: the rows A = M P[:w], the
-    columns their transpose (P symmetric), the attitude block A[:, :w] M^T symmetrised, so that
-    a symmetric P stays symmetric to the last bit."""
+    states'); returns P. Only the attitude rows and columns change. Up to
+    :data:`fmus.estimators.kalman.LARGE` states as two products, rows P[:3] <- M P[:w] then columns
+    P[:, :3] <- P[:, :w] M^T (symmetric to rounding; the update symmetrises); above, the rows
+    A = M P[:w], the columns their transpose (P symmetric), the attitude block A[:, :w] M^T
+    symmetrised, so that a symmetric P stays symmetric to the last bit."""
     w = M.shape[1]
+    if P.shape[0] <= LARGE:
+        P[:3] = M @ P[:w]
+        P[:, :3] = P[:, :w] @ M.T
+        return P
     A = M @ P[:w]
     B = A[:, :w] @ M.T
     P[:3] = A
