@@ -61,15 +61,25 @@ def test_numpy_wheels_lapack_is_found():
     assert lapack.BACKEND == "numpy's OpenBLAS", lapack.BACKEND
 
 
-def test_cholesky_solve_equals_scipy(backend):
+@pytest.mark.parametrize("which", ["solve", "whiten"])
+def test_cholesky_solve_and_whiten_equal_scipy(backend, which):
+    ours, reference = {"solve": (lapack.cholesky_solve, _scipy_solve),
+                       "whiten": (lambda *a: _transposed(lapack.cholesky_whiten(*a)),
+                                  _scipy_whiten)}[which]
     worst, unequal = 0.0, 0
     for S, HP, e in _systems(400):
-        want, want_info = _scipy_solve(S, HP, e)
-        got, info = lapack.cholesky_solve(S.copy(), HP, e)
+        want, want_info = reference(S, HP, e)
+        got, info = ours(S.copy(), HP, e)
         assert info == want_info == 0, (info, want_info)
         worst = max(worst, float(np.max(np.abs(got - want) / np.maximum(np.abs(want), 1e-300))))
         unequal += int(not np.array_equal(got, want))
-    assert worst <= 1e-12, (backend, worst, unequal)
+    assert worst <= 1e-12, (backend, which, f"largest relative difference {worst:.3g}, "
+                            f"tolerance 1e-12", unequal)
+
+
+def _transposed(found):
+    """cholesky_whiten's (whitened (n + 1, m), info) as scipy's ((m, n + 1), info)."""
+    return found[0].T, found[1]
 
 
 def test_cholesky_solve_refuses_what_is_not_positive_definite(backend):
@@ -78,18 +88,6 @@ def test_cholesky_solve_refuses_what_is_not_positive_definite(backend):
     assert info == 2, info
     dx, P, ok, d2 = kalman_update(None, np.eye(6), np.ones(3), np.eye(3, 6), np.diag([1.0, -2.0, 1.0]))
     assert not ok and d2 == np.inf and np.array_equal(P, np.eye(6)) and not dx.any(), (ok, d2)
-
-
-def test_cholesky_whiten_equals_scipy(backend):
-    worst, unequal = 0.0, 0
-    for S, HP, e in _systems(400):
-        want, want_info = _scipy_whiten(S, HP, e)
-        got, info = lapack.cholesky_whiten(S.copy(), HP, e)
-        assert info == want_info == 0, (info, want_info)
-        got = got.T                                    # (m, n + 1), as scipy's
-        worst = max(worst, float(np.max(np.abs(got - want) / np.maximum(np.abs(want), 1e-300))))
-        unequal += int(not np.array_equal(got, want))
-    assert worst <= 1e-12, (backend, worst, unequal)
 
 
 def test_cholesky_whiten_gives_the_dense_update(backend):
