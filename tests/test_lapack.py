@@ -1,5 +1,6 @@
-"""The filters' LAPACK calls and normal CDF without scipy (issue 24's start-up): the Cholesky solve
-and check in numpy's bundled OpenBLAS equal scipy's wrappers, the erfc-based CDF is within its
+"""The filters' LAPACK calls and normal CDF without scipy (issue 24's start-up): the Cholesky solve,
+whitening and check in numpy's bundled OpenBLAS equal scipy's wrappers (the whitening also the
+dense formulas), the erfc-based CDF is within its
 documented tolerance of scipy's ndtr, and a run of paper-attitude-ar does not import scipy."""
 
 import os
@@ -8,7 +9,7 @@ import sys
 
 import numpy as np
 import pytest
-from scipy.linalg.lapack import dposv, dpotrf
+from scipy.linalg.lapack import dposv, dpotrf, dtrtrs
 from scipy.special import ndtr
 
 from fmus.estimators import lapack
@@ -35,12 +36,21 @@ def _scipy_solve(S, HP, e):
     return solved, info
 
 
+def _scipy_whiten(S, HP, e):
+    rhs = np.empty((HP.shape[0], HP.shape[1] + 1))
+    rhs[:, :-1], rhs[:, -1] = HP, e
+    U, info = dpotrf(S.copy(), lower=0, clean=1)
+    whitened, info2 = dtrtrs(U, rhs, lower=0, trans=1)
+    return whitened, max(info, info2)
+
+
 @pytest.fixture(params=["numpy", "scipy"])
 def backend(request, monkeypatch):
     """Both paths of fmus.estimators.lapack: numpy's OpenBLAS (where found) and the fallback."""
     if request.param == "scipy":
         monkeypatch.setattr(lapack, "_posv", None)
         monkeypatch.setattr(lapack, "_potrf", None)
+        monkeypatch.setattr(lapack, "_trtrs", None)
     elif lapack._posv is None:
         pytest.skip(f"numpy's bundled LAPACK not found (backend {lapack.BACKEND})")
     return request.param
@@ -51,15 +61,25 @@ def test_numpy_wheels_lapack_is_found():
     assert lapack.BACKEND == "numpy's OpenBLAS", lapack.BACKEND
 
 
-def test_cholesky_solve_equals_scipy(backend):
+@pytest.mark.parametrize("which", ["solve", "whiten"])
+def test_cholesky_solve_and_whiten_equal_scipy(backend, which):
+    ours, reference = {"solve": (lapack.cholesky_solve, _scipy_solve),
+                       "whiten": (lambda *a: _transposed(lapack.cholesky_whiten(*a)),
+                                  _scipy_whiten)}[which]
     worst, unequal = 0.0, 0
     for S, HP, e in _systems(400):
-        want, want_info = _scipy_solve(S, HP, e)
-        got, info = lapack.cholesky_solve(S.copy(), HP, e)
+        want, want_info = reference(S, HP, e)
+        got, info = ours(S.copy(), HP, e)
         assert info == want_info == 0, (info, want_info)
         worst = max(worst, float(np.max(np.abs(got - want) / np.maximum(np.abs(want), 1e-300))))
         unequal += int(not np.array_equal(got, want))
-    assert worst <= 1e-12, (backend, worst, unequal)
+    assert worst <= 1e-12, (backend, which, f"largest relative difference {worst:.3g}, "
+                            f"tolerance 1e-12", unequal)
+
+
+def _transposed(found):
+    """cholesky_whiten's (whitened (n + 1, m), info) as scipy's ((m, n + 1), info)."""
+    return found[0].T, found[1]
 
 
 def test_cholesky_solve_refuses_what_is_not_positive_definite(backend):
@@ -68,6 +88,33 @@ def test_cholesky_solve_refuses_what_is_not_positive_definite(backend):
     assert info == 2, info
     dx, P, ok, d2 = kalman_update(None, np.eye(6), np.ones(3), np.eye(3, 6), np.diag([1.0, -2.0, 1.0]))
     assert not ok and d2 == np.inf and np.array_equal(P, np.eye(6)) and not dx.any(), (ok, d2)
+
+
+def test_cholesky_whiten_gives_the_dense_update(backend):
+    # Y = U^-T H P, y = U^-T e: (H P)^T S^-1 H P = Y^T Y, e^T S^-1 e = y . y, (H P)^T S^-1 e = Y^T y
+    worst = 0.0
+    for S, HP, e in _systems(200, seed=2):
+        Su = np.triu(S) + np.triu(S, 1).T                    # the triangle it reads
+        whitened, info = lapack.cholesky_whiten(S, HP, e)
+        assert info == 0, info
+        n = HP.shape[1]
+        Yt, y = whitened[:n], whitened[n]
+        for got, want in ((Yt @ Yt.T, HP.T @ np.linalg.solve(Su, HP)),
+                          (np.array([y @ y]), np.array([e @ np.linalg.solve(Su, e)])),
+                          (Yt @ y, HP.T @ np.linalg.solve(Su, e))):
+            scale = max(1e-300, float(np.abs(want).max()))
+            worst = max(worst, float(np.abs(got - want).max()) / scale)
+    assert worst <= 1e-12, (backend, f"largest difference {worst:.3g} of the largest entry, "
+                                     "tolerance 1e-12 (S's condition number below about 400)")
+
+
+def test_cholesky_whiten_refuses_what_is_not_positive_definite(backend):
+    S = np.diag([1.0, -1e-3, 2.0])
+    _, info = lapack.cholesky_whiten(S, np.ones((3, 102)), np.ones(3))
+    assert info == 2, info
+    P0 = np.eye(102)                                  # a large covariance: the whitened update
+    dx, P, ok, d2 = kalman_update(None, P0, np.ones(3), np.eye(3, 102), np.diag([1.0, -2.0, 1.0]))
+    assert not ok and d2 == np.inf and P is P0 and not dx.any(), (ok, d2)
 
 
 def test_positive_definite_check_equals_scipy(backend):
