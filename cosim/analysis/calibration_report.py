@@ -7,6 +7,7 @@ import json
 import numpy as np
 
 from . import evaluate
+from .pool import InProcess, Pending
 from .tables import ar_miscal_table, miscal_table
 
 
@@ -19,9 +20,10 @@ def _plt():
 
 def calibration_figure(path, log, seed):
     """Each calibration's RMS error over the photodiodes against time, with the filter's own
-    RMS 1-sigma (dotted): scale factor [%], bias [mA], normal direction [deg]."""
+    RMS 1-sigma (dotted): scale factor [%], bias [mA], normal direction [deg]. ``log``: the run's
+    log, or its evaluate.calibration_errors."""
     plt = _plt()
-    c = evaluate.calibration_errors(log)
+    c = log if isinstance(log, dict) else evaluate.calibration_errors(log)
     t = c["time"] / 3600.0
     fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
     for ax, key, factor, label in ((axes[0], "scale", 100.0, "scale factor [%]"),
@@ -41,19 +43,33 @@ def calibration_figure(path, log, seed):
     plt.close(fig)
 
 
-def calibration_section(out, seeds, say, stop_time=None):
+def calibration_section(out, seeds, say, stop_time=None, pool=None, priority=0):
     """Run the tables, write ``table_miscal.json``, ``table_miscal_ar.json`` and
-    ``fig_calibration.png`` into ``out``; return the report's lines."""
-    logs = {}
+    ``fig_calibration.png`` into ``out``; return the report's lines. With ``pool``
+    (:mod:`cosim.analysis.pool`), the runs are submitted there and a :class:`pool.Pending` is
+    returned, whose ``result()`` writes the files and gives the lines."""
     stop = 18000.0 if stop_time is None else float(stop_time)
     window = (stop * 2.0 / 3.0, stop)                  # the last third: 12000-18000 s
-    table = miscal_table(seeds, window=window, stop_time=stop, logs=logs)
-    say("real photodiodes, TAM + CSS EKF: done")
-    ar = ar_miscal_table(seeds, window=window, stop_time=stop)
-    say("real photodiodes, AR albedo estimate: done")
+    errors = {}
+    table = miscal_table(seeds, window=window, stop_time=stop, errors=errors, pool=pool or InProcess(),
+                         priority=priority)
+    ar = ar_miscal_table(seeds, window=window, stop_time=stop, pool=pool or InProcess(),
+                         priority=priority)
+
+    def finish(results):
+        t, a = table.result(), ar.result()
+        say("real photodiodes, TAM + CSS EKF: done")
+        say("real photodiodes, AR albedo estimate: done")
+        return _write_section(out, seeds, window, t, a, errors["calibrate full"])
+
+    pending = Pending(table.handles + ar.handles, finish)
+    return pending if pool is not None else pending.result()
+
+
+def _write_section(out, seeds, window, table, ar, figure_errors):
     (out / "table_miscal.json").write_text(json.dumps(table, indent=1))
     (out / "table_miscal_ar.json").write_text(json.dumps(ar, indent=1))
-    calibration_figure(out / "fig_calibration.png", logs["calibrate full"][0], seeds[0])
+    calibration_figure(out / "fig_calibration.png", figure_errors, seeds[0])
     perfect = table["perfect"]["mean_deg"]
     lines = ["", "## Real photodiodes: calibration in flight", "",
              "paper-attitude-miscal (each photodiode's scale 3 %, normal 1 deg, bias 5 mA in "

@@ -149,53 +149,109 @@ def run_campaign(scenario, runs, out_dir, workers=2, scheduler=None, master_seed
     FMUs); a folder holding this campaign is resumed, one holding anything else is refused unless
     ``force`` (then another campaign's files are removed first).
     """
-    from ..runtime.master import check
-    from ..runtime.outputs import OutputFolder
-
-    if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
-        raise CampaignError(f"--runs {runs!r}: a campaign needs at least 1 run")
+    _check_runs(runs)
     if scheduler is None and (not isinstance(workers, int) or workers < 1):
         raise CampaignError(f"--workers {workers!r}: at least 1 worker")
-    sc = apply_overrides(load(scenario, stop_time=stop_time), list(overrides))
-    check(sc)                                 # a bad --set is refused here, not in every run
-    identity = _identity(sc, overrides, master_seed, sc.stop_time)
-    if not force and (Path(out_dir) / "campaign.json").is_file():
-        _claim(Path(out_dir), identity, write=False)     # another campaign: say which
-    with OutputFolder(out_dir, force=force, reuse=lambda p: _holds(p, identity)):
-        out = Path(out_dir)
-        if force and not _holds(out, identity):
-            _clear(out)
-        fresh = not (out / "campaign.json").exists()
-        (out / "runs").mkdir(parents=True, exist_ok=True)
-        _claim(out, identity)
-        done = _finished_runs(out, runs)
-        failed = {}
+    campaign = Campaign(scenario, runs, out_dir, master_seed=master_seed, overrides=overrides,
+                        stop_time=stop_time, keep_mcap=keep_mcap, task=task, force=force)
+    with campaign:
+        if campaign.todo():
+            with _dask_client(client, scheduler, workers, connect_timeout) as dask_client:
+                futures = campaign.submit(dask_client)
+                from distributed import as_completed
+                for future in as_completed(futures):
+                    campaign.record(future)
+                    if progress is not None:
+                        progress(campaign.finished, runs)
+        return campaign.summarise()
+
+
+def _check_runs(runs):
+    if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
+        raise CampaignError(f"--runs {runs!r}: a campaign needs at least 1 run")
+
+
+class Campaign:
+    """One campaign in its folder, for a caller that collects its runs among other work
+    (``reproduce``): checked when made; ``with campaign:`` holds the folder (claimed, resumed);
+    ``submit(client, priority)`` submits the runs not done yet and returns their futures;
+    ``record(future)`` writes a finished run's record (ok, or failed with its error) at once;
+    ``summarise()`` writes and returns the summary. A folder that a fresh campaign claimed and no
+    run wrote into is left as it was when the ``with`` ends on an error."""
+
+    def __init__(self, scenario, runs, out_dir, master_seed=0, overrides=(), stop_time=None,
+                 keep_mcap=False, task=run_one, force=False):
+        from ..runtime.master import check
+        from ..runtime.outputs import OutputFolder
+
+        _check_runs(runs)
+        self.sc = apply_overrides(load(scenario, stop_time=stop_time), list(overrides))
+        check(self.sc)                        # a bad --set is refused here, not in every run
+        self.identity = _identity(self.sc, overrides, master_seed, self.sc.stop_time)
+        self.out, self.runs, self.master_seed = Path(out_dir), runs, master_seed
+        self.overrides, self.keep_mcap, self.task, self.force = list(overrides), keep_mcap, task, force
+        if not force and (self.out / "campaign.json").is_file():
+            _claim(self.out, self.identity, write=False)     # another campaign: say which
+        self._folder = OutputFolder(out_dir, force=force, reuse=lambda p: _holds(p, self.identity))
+        self.done, self.failed, self.futures, self.fresh = {}, {}, {}, False
+
+    def __enter__(self):
+        self._folder.__enter__()
         try:
-            _run_todo(sc, identity, out, runs, done, failed, master_seed, overrides, keep_mcap,
-                      progress, task, client, scheduler, workers, connect_timeout)
+            out = self.out
+            if self.force and not _holds(out, self.identity):
+                _clear(out)
+            self.fresh = not (out / "campaign.json").exists()
+            (out / "runs").mkdir(parents=True, exist_ok=True)
+            _claim(out, self.identity)
+            self.done = _finished_runs(out, self.runs)
         except BaseException:
-            if fresh and not any((out / "runs").iterdir()):
-                _clear(out)                   # nothing ran: leave no campaign behind
+            self._folder.__exit__(None, None, None)
             raise
-        return _summarise(out, identity, runs, done, failed)
+        return self
 
+    def __exit__(self, kind, value, tb):
+        try:
+            if kind is not None and self.fresh and not any((self.out / "runs").iterdir()):
+                _clear(self.out)              # nothing ran: leave no campaign behind
+        finally:
+            self._folder.__exit__(kind, value, tb)
+        return False
 
-def _run_todo(sc, identity, out, runs, done, failed, master_seed, overrides, keep_mcap,
-              progress, task, client, scheduler, workers, connect_timeout):
-    """Submit the runs not done yet and collect them as they come back."""
-    todo = [i for i in range(runs) if i not in done]
-    if not todo:
-        return
-    with _dask_client(client, scheduler, workers, connect_timeout) as dask_client:
-        futures = {}
-        for i in todo:
-            seed = run_seed(master_seed, i)
-            mcap = str((out / "runs" / f"run_{i:05d}.mcap").resolve()) if keep_mcap else None
-            future = dask_client.submit(
-                task, sc.text, str(sc.path), seed, list(overrides), sc.stop_time, mcap,
-                key=f"run-{identity['scenario_sha256'][:8]}-{master_seed}-{i}", pure=False)
-            futures[future] = (i, seed)
-        _collect(futures, out, done, failed, runs, progress)
+    @property
+    def finished(self):
+        return len(self.done) + len(self.failed)
+
+    def todo(self):
+        return [i for i in range(self.runs) if i not in self.done]
+
+    def submit(self, client, priority=0):
+        """Submit the runs not done yet; {future: (index, seed)} (also kept in ``futures``)."""
+        for i in self.todo():
+            seed = run_seed(self.master_seed, i)
+            mcap = (str((self.out / "runs" / f"run_{i:05d}.mcap").resolve()) if self.keep_mcap
+                    else None)
+            future = client.submit(
+                self.task, self.sc.text, str(self.sc.path), seed, self.overrides, self.sc.stop_time,
+                mcap, key=f"run-{self.identity['scenario_sha256'][:8]}-{self.master_seed}-{i}",
+                pure=False, priority=priority)
+            self.futures[future] = (i, seed)
+        return dict(self.futures)
+
+    def record(self, future):
+        """The run of ``future`` written as soon as it is back (ok, or failed with its error)."""
+        i, seed = self.futures.pop(future)
+        try:
+            record = {"run": i, "status": "ok", **future.result()}
+            self.done[i] = record
+        except Exception as exc:            # the task raised, or its worker died
+            record = {"run": i, "seed": seed, "status": "failed",
+                      "error": f"{type(exc).__name__}: {exc}"}
+            self.failed[i] = record
+        _write_json(self.out / "runs" / f"run_{i:05d}.json", record)
+
+    def summarise(self):
+        return _summarise(self.out, self.identity, self.runs, self.done, self.failed)
 
 
 def _holds(out, identity):
@@ -272,26 +328,6 @@ def _dask_client(client, scheduler, workers, connect_timeout):
             cluster.close()
 
 
-def _collect(futures, out, done, failed, runs, progress):
-    """Each run's record written as soon as it is back (ok, or failed with its error)."""
-    from distributed import as_completed
-
-    finished = len(done)
-    for future in as_completed(futures):
-        i, seed = futures[future]
-        try:
-            record = {"run": i, "status": "ok", **future.result()}
-            done[i] = record
-        except Exception as exc:            # the task raised, or its worker died
-            record = {"run": i, "seed": seed, "status": "failed",
-                      "error": f"{type(exc).__name__}: {exc}"}
-            failed[i] = record
-        _write_json(out / "runs" / f"run_{i:05d}.json", record)
-        finished += 1
-        if progress is not None:
-            progress(finished, runs)
-
-
 def _summarise(out, identity, runs, done, failed):
     records = [done.get(i) or failed.get(i) for i in range(runs)]
     ok = [r for r in records if r and r["status"] == "ok"]
@@ -306,5 +342,5 @@ def _summarise(out, identity, runs, done, failed):
     return summary
 
 
-__all__ = ["run_campaign", "run_one", "run_seed", "local_cluster", "nrms_percent", "CampaignError",
+__all__ = ["run_campaign", "Campaign", "run_one", "run_seed", "local_cluster", "nrms_percent", "CampaignError",
            "ScenarioError"]

@@ -10,6 +10,7 @@ measurement model), ``fig_calibration.png`` (the photodiodes calibrated in fligh
 campaigns under ``montecarlo/``.
 """
 
+import contextlib
 import csv
 import json
 import shutil
@@ -25,7 +26,8 @@ from . import sweeps
 from ..runtime.master import run
 from ..runtime.mcapread import read_log
 from .calibration_report import calibration_section
-from .montecarlo import local_cluster, run_campaign
+from .montecarlo import Campaign, local_cluster
+from .pool import OnCluster, Pending
 from .reference import PAPER_TABLE4, PAPER_TABLE5, PAPER_TABLE6
 from .tables import (CORRECTIONS, table4, table5,
                     table5_case_overrides)
@@ -58,17 +60,21 @@ def _write_table(out, name, header, rows, data):
         tmp.write_text(json.dumps(data, indent=1))
 
 
-def _albedo_runs(out, seeds, say):
-    """paper-albedo for both references: Table 4 norms per row, and a log of each for Fig. 18."""
-    results, logs = {}, {}
+def _albedo_runs(out, seeds, pool, priority):
+    """paper-albedo for both references, submitted to ``pool``: a Pending whose result is (Table 4
+    norms per row and reference, {reference: its first seed's log, for Fig. 18})."""
+    tables, kept = {}, {}
     for ref, (epoch, season) in REFERENCES.items():
-        kept = []
-        rows = table4(seeds, keep_dir=str(out / "logs"), epoch=epoch, season=season, logs=kept)
-        logs[ref] = kept[0]
-        results[ref] = {name: {k: (None if v is None else v[0]) for k, v in row.items()}
-                        for name, row in rows.items()}
-        say(f"Table 4, {ref}: done ({len(seeds)} seed(s))")
-    return results, logs
+        kept[ref] = []
+        tables[ref] = table4(seeds, keep_dir=str(out / "logs"), epoch=epoch, season=season,
+                             logs=kept[ref], pool=pool, priority=priority)
+
+    def finish(results):
+        t4 = {ref: {name: {k: (None if v is None else v[0]) for k, v in row.items()}
+                    for name, row in tables[ref].result().items()} for ref in REFERENCES}
+        return t4, {ref: logs[0] for ref, logs in kept.items()}
+
+    return Pending([h for t in tables.values() for h in t.handles], finish)
 
 
 def _computation_times(repeats=200):
@@ -116,11 +122,7 @@ def _computation_times(repeats=200):
     return out
 
 
-def _fig17(out, orbits, say):
-    """Three orbits of the reference albedo seen by the CSS, for both reference epochs."""
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(9, 4))
-    text = """
+FIG17_SCENARIO = """
 stop_time = {stop}
 seed = 1
 allow_embedded_map = true
@@ -135,18 +137,36 @@ parameters = {{ random_attitude_0 = true }}
 fmu = "CssAlbedo"
 parameters = {{ albedo_model = "map", albedo_map_file = "Earth_ALB_2018_CERES_Clear_1x1.csv", noise_std = 0.0 }}
 """
-    stop = round(orbits * 5940.0)
+
+
+def fig17_run(epoch, stop):
+    """One reference's curve of Fig. 17 (a task): (time [s], |albedo part of y_css| [A])."""
     folder = Path(tempfile.mkdtemp(prefix="fig17_"))
     try:
-        for ref, (epoch, _) in REFERENCES.items():
-            path = folder / "scenario.toml"
-            path.write_text(f'epoch_utc = "{epoch}"\n' + text.format(stop=stop))
-            log_path = folder / f"{ref}.mcap"
-            run(load(path), log_path, say=lambda line: None)
-            css = read_log(log_path).instance("css")
-            ax.plot(css["time"], np.linalg.norm(css["albedo_B"], axis=1), label=f"{ref} ({epoch[:10]})")
+        path = folder / "scenario.toml"
+        path.write_text(f'epoch_utc = "{epoch}"\n' + FIG17_SCENARIO.format(stop=stop))
+        log_path = folder / "reference.mcap"
+        run(load(path), log_path, say=lambda line: None)
+        css = read_log(log_path).instance("css")
+        return css["time"], np.linalg.norm(css["albedo_B"], axis=1)
     finally:
         shutil.rmtree(folder, ignore_errors=True)
+
+
+def _fig17(out, orbits, pool, priority):
+    """Three orbits of the reference albedo seen by the CSS, for both reference epochs: the runs
+    submitted to ``pool``, a Pending whose result() draws the figure."""
+    stop = round(orbits * 5940.0)
+    handles = [pool.submit(fig17_run, epoch, stop, priority=priority)
+               for epoch, _ in REFERENCES.values()]
+    return Pending(handles, lambda curves: _fig17_plot(out, curves))
+
+
+def _fig17_plot(out, curves):
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(9, 4))
+    for (ref, (epoch, _)), (t, albedo) in zip(REFERENCES.items(), curves):
+        ax.plot(t, albedo, label=f"{ref} ({epoch[:10]})")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("|albedo part of y_css| [A]")
     ax.set_title("Fig. 17: reference albedo on the CSS, CERES 2018 clear sky")
@@ -155,7 +175,6 @@ parameters = {{ albedo_model = "map", albedo_map_file = "Earth_ALB_2018_CERES_Cl
     fig.tight_layout()
     _save(fig, out / "fig17_reference_albedo.png")
     plt.close(fig)
-    say("Fig. 17: done")
 
 
 def _fig18(out, logs):
@@ -252,27 +271,22 @@ TABLE6_CASES = [("tam", "none", "ekf", "photodiodes")] + [
     for sensors, method in PAPER_TABLE6 for correction in ("model4", "ar")]
 
 
-def _table6(out, runs, workers, say, force=False):
-    from distributed import Client
+def _table6(out, runs, client, stack, force=False, priority=0):
+    """Table 6's campaigns, each held in its folder by ``stack`` (an ExitStack) and its runs not
+    done yet submitted to ``client``: {case: Campaign}."""
+    campaigns = {}
+    for case in TABLE6_CASES:
+        campaign = Campaign(CORRECTIONS[case[1]][0], runs, out / "montecarlo" / "_".join(case),
+                            master_seed=1, overrides=table5_case_overrides(case), force=force)
+        campaigns[case] = stack.enter_context(campaign)
+        campaign.submit(client, priority=priority)
+    return campaigns
 
-    result = {}
-    cluster = local_cluster(workers)
-    client = Client(cluster)
-    try:
-        for case in TABLE6_CASES:
-            folder = out / "montecarlo" / "_".join(case)
-            summary = run_campaign(CORRECTIONS[case[1]][0], runs, folder, master_seed=1,
-                                   overrides=table5_case_overrides(case), client=client,
-                                   force=force)
-            result[" ".join(case)] = {
-                "nrms_percent": summary["mean"].get("filter.nrms_percent"),
-                "mean_deg": summary["mean"].get("filter.mean_deg"),
-                "runs": summary["ok"], "failed": summary["failed"]}
-            say(f"Table 6: {' '.join(case)}: {summary['ok']} runs")
-    finally:
-        client.close()
-        cluster.close()
-    return result
+
+def _table6_row(summary):
+    return {"nrms_percent": summary["mean"].get("filter.nrms_percent"),
+            "mean_deg": summary["mean"].get("filter.mean_deg"),
+            "runs": summary["ok"], "failed": summary["failed"]}
 
 
 #: the public maps a reproduction needs: the reference (clear sky 1x1), Model 1 (all sky 1x1),
@@ -335,10 +349,55 @@ def reproduce(out_dir, runs=100, seeds=(1, 2, 3), workers=2, orbits=3.0, say=pri
         return _reproduce(Path(out_dir), runs, seeds, workers, orbits, say, force)
 
 
+#: the order in which the workers take the runs (higher first): the longest first, so that the
+#: short Monte Carlo runs fill the workers at the end
+PRIORITY = {"real photodiodes": 40, "Fig. 17": 30, "albedo scenario": 20,
+            "attitude scenarios": 10, "Monte Carlo": 0}
+
+
 def _reproduce(out, runs, seeds, workers, orbits, say, force):
+    """Table 4's computation times measured first, alone; then one local cluster of ``workers``
+    for every run of the reproduction, all submitted at the start (longest first), while this
+    process computes Scenario 1, collects, draws the figures and writes the report."""
+    from distributed import Client
+
     (out / "logs").mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
     timings = {}
+    t0 = time.perf_counter()
+    cost = _computation_times()          # per-step times: before the workers take the cores
+    timings["Table 4's computation times"] = time.perf_counter() - t0
+    cluster = local_cluster(workers)
+    client = Client(cluster)
+    try:
+        with contextlib.ExitStack() as stack:
+            return _on_cluster(out, runs, seeds, orbits, say, force, client, stack, started,
+                               timings, cost)
+    finally:
+        client.close()
+        cluster.close()
+
+
+def _on_cluster(out, runs, seeds, orbits, say, force, client, stack, started, timings, cost):
+    pool = OnCluster(client)
+    figure_logs = {}
+    figure_seed = 1 if 1 in seeds else seeds[0]
+    pending = {
+        # real photodiodes over ``orbits`` of 6000 s (18000 s, the scenario's, by default)
+        "real photodiodes": calibration_section(out, seeds, say, stop_time=round(6000.0 * orbits),
+                                                pool=pool, priority=PRIORITY["real photodiodes"]),
+        "Fig. 17": _fig17(out, orbits, pool, PRIORITY["Fig. 17"]),
+        "albedo scenario": _then(_albedo_runs(out, seeds, pool, PRIORITY["albedo scenario"]),
+                                 lambda result: _fig18(out, result[1])),
+        "attitude scenarios": _then(
+            table5(seeds, keep_dir=str(out / "logs"), logs=figure_logs, log_seed=figure_seed,
+                   pool=pool, priority=PRIORITY["attitude scenarios"]),
+            lambda t5: (_attitude_figures(out, figure_logs, figure_seed),
+                        _albedo_signal_figure(out, figure_logs, figure_seed)))}
+    campaigns = _table6(out, runs, client, stack, force, PRIORITY["Monte Carlo"])
+    submitted = sum(len(p.handles) for p in pending.values()) + sum(
+        len(c.futures) for c in campaigns.values())
+    say(f"{submitted} runs submitted to {len(client.scheduler_info()['workers'])} workers")
 
     t0 = time.perf_counter()
     maps = sweeps.load_maps(say=say)
@@ -347,35 +406,71 @@ def _reproduce(out, runs, seeds, workers, orbits, say, force):
     timings["Scenario 1"] = time.perf_counter() - t0
     say("Fig. 14, 15: done")
 
-    t0 = time.perf_counter()
-    t4, albedo_logs = _albedo_runs(out, seeds, say)
-    cost = _computation_times()
-    _fig17(out, orbits, say)
-    _fig18(out, albedo_logs)
-    timings["albedo scenario"] = time.perf_counter() - t0
-
-    t0 = time.perf_counter()
-    figure_logs = {}
-    figure_seed = 1 if 1 in seeds else seeds[0]
-    t5 = table5(seeds, keep_dir=str(out / "logs"), logs=figure_logs, log_seed=figure_seed)
-    _attitude_figures(out, figure_logs, figure_seed)
-    _albedo_signal_figure(out, figure_logs, figure_seed)
-    timings["attitude scenarios"] = time.perf_counter() - t0
-    say("Table 5, Fig. 20, 21: done")
-
-    t0 = time.perf_counter()
-    # real photodiodes over ``orbits`` of 6000 s (18000 s, the scenario's, by default)
-    calibration = calibration_section(out, seeds, say, stop_time=round(6000.0 * orbits))
-    timings["real photodiodes"] = time.perf_counter() - t0
-
-    t0 = time.perf_counter()
-    t6 = _table6(out, runs, workers, say, force)
-    timings[f"Monte Carlo ({runs} runs x {len(TABLE6_CASES)} cases)"] = time.perf_counter() - t0
-
+    results = _collect(pending, campaigns, pool, say, started, timings, runs)
+    t4, _ = results["albedo scenario"]
+    t5 = results["attitude scenarios"]
+    t6 = {" ".join(case): _table6_row(c.summarise()) for case, c in campaigns.items()}
     _write_tables(out, t4, cost, t5, t6)
     timings["total"] = time.perf_counter() - started
-    report = _report(out, t4, cost, t5, t6, stds, runs, seeds, timings, maps, calibration)
-    return report
+    return _report(out, t4, cost, t5, t6, stds, runs, seeds, timings, maps,
+                   results["real photodiodes"])
+
+
+def _then(pending, draw):
+    """``pending`` whose result, once made, is handed to ``draw`` (the section's figures) too."""
+    def finish(results):
+        result = pending.result()
+        draw(result)
+        return result
+    return Pending(pending.handles, finish)
+
+
+#: what a section's end says
+DONE = {"Fig. 17": "Fig. 17: done",
+        "albedo scenario": "Table 4, Fig. 18: done",
+        "attitude scenarios": "Table 5, Fig. 20, 21: done"}
+
+
+def _collect(pending, campaigns, pool, say, started, timings, runs):
+    """Every run's result as it comes back: a campaign's run recorded in its folder at once, a
+    section finished (its table made) when its last run is in; a failed table run stops the
+    reproduction (what finished stays: the kept logs, the campaigns' records). Returns
+    {section: its result}; ``timings`` gets each section's time from ``started`` to its end."""
+    section_of = {h: name for name, p in pending.items() for h in p.handles}
+    campaign_of = {f: case for case, c in campaigns.items() for f in c.futures}
+    left = {name: len(p.handles) for name, p in pending.items()}
+    left.update({case: len(c.futures) for case, c in campaigns.items()})
+    results = {}
+    for name, count in list(left.items()):
+        if count == 0 and name in pending:
+            results[name] = pending[name].result()
+    try:
+        for handle in pool.as_completed(list(section_of) + list(campaign_of)):
+            if handle in campaign_of:
+                case = campaign_of[handle]
+                campaigns[case].record(handle)
+                left[case] -= 1
+                if left[case] == 0:
+                    c = campaigns[case]
+                    say(f"Table 6: {' '.join(case)}: {len(c.done)} runs")
+                    if all(left[k] == 0 for k in campaigns):
+                        timings[f"Monte Carlo ({runs} runs x {len(TABLE6_CASES)} cases)"] = (
+                            time.perf_counter() - started)
+                continue
+            name = section_of[handle]
+            handle.result()                   # a failed run: its error, now
+            left[name] -= 1
+            if left[name] == 0:
+                results[name] = pending[name].result()
+                timings[name] = time.perf_counter() - started
+                if DONE.get(name):
+                    say(DONE[name])
+    except BaseException:
+        pool.client.cancel([h for h in list(section_of) + list(campaign_of) if not h.done()])
+        raise
+    timings.setdefault(f"Monte Carlo ({runs} runs x {len(TABLE6_CASES)} cases)",
+                       time.perf_counter() - started)
+    return results
 
 
 def _write_tables(out, t4, cost, t5, t6):
@@ -499,6 +594,10 @@ def _report(out, t4, cost, t5, t6, stds, runs, seeds, timings, maps, calibration
     lines += ["", "## Where and why our numbers differ", ""] + _differences(t5) + [
               "- Scenario 1 uses the 2018 yearly maps and our photodiode tilt; the paper used its own maps.",
               "", "## Run time", ""]
+    lines.append("Scenario 1 and Table 4's computation times in this process; every other section's "
+                 "runs on the workers, all submitted at the start: its time is from the start of "
+                 "the reproduction to its last result.")
+    lines.append("")
     for name, seconds in timings.items():
         lines.append(f"- {name}: {seconds:.0f} s")
     path = out / "report.md"

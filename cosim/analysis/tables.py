@@ -8,6 +8,7 @@ import tempfile
 import numpy as np
 
 from . import evaluate
+from .pool import InProcess, Pending
 from ..runtime.master import run
 from ..runtime.mcapread import read_log
 from ..runtime.scenario import apply_overrides, load, parse_connection
@@ -56,6 +57,11 @@ def _run(name, seed, overrides=(), stop_time=None, keep_dir=None, epoch=None, sc
     """The log of one run of ``scenario`` (or of the scenario ``name``) with ``overrides``; with
     ``keep_dir``, kept there as ``name``_seed<seed>_<digest>.mcap (the name given, so that the
     rows of one scenario run with different parameter sets keep a log each)."""
+    return _run_kept(name, seed, overrides, stop_time, keep_dir, epoch, scenario)[0]
+
+
+def _run_kept(name, seed, overrides=(), stop_time=None, keep_dir=None, epoch=None, scenario=None):
+    """:func:`_run`'s log and the path where it is kept (None without ``keep_dir``)."""
     sc = scenario if scenario is not None else load(name, seed=seed, stop_time=stop_time)
     sc = apply_overrides(sc, list(overrides))
     if epoch is not None:
@@ -71,38 +77,72 @@ def _run(name, seed, overrides=(), stop_time=None, keep_dir=None, epoch=None, sc
     if keep_dir is None:
         os.unlink(path)
         os.rmdir(folder)
-    return log
+        return log, None
+    return log, path
 
 
-def table4(seeds=(1, 2, 3), until=1000.0, keep_dir=None, epoch=None, season=None, logs=None):
+def _log_back(log, path, want):
+    """What a task hands back of its log: nothing unless ``want``; the path where it is kept
+    (the caller reads it, a log is not sent between processes), else the log itself."""
+    if not want:
+        return None
+    return path if path is not None else log
+
+
+def as_log(kept):
+    """The log a task handed back (:func:`_log_back`): read from its path, or as it came."""
+    return read_log(kept) if isinstance(kept, str) else kept
+
+
+TABLE4_SPECS = ([f"model{i}.albedo_B" for i in range(1, 6)]
+                + [f"kf{i}.albedo_est_B" for i in range(1, 6)]
+                + ["ar.albedo_est_B", "ar.albedo_meas_B", "ar_pd.albedo_est_B"])
+
+
+def table4_run(seed, overrides, keep_dir, epoch, until, want_log):
+    """One run of Table 4 (a task): {"err": {spec: (rms_norm, rms_component)}, "log"}."""
+    log, path = _run_kept("paper-albedo", seed, overrides, keep_dir=keep_dir, epoch=epoch)
+    err = evaluate.albedo_errors(log, "css", TABLE4_SPECS, until)
+    return {"err": {spec: _pair(err[spec]) for spec in TABLE4_SPECS},
+            "log": _log_back(log, path, want_log)}
+
+
+def table4(seeds=(1, 2, 3), until=1000.0, keep_dir=None, epoch=None, season=None, logs=None,
+           pool=None, priority=0):
     """Albedo RMS errors of paper-albedo, averaged over ``seeds``: Ref 1 (the scenario's
     2018-03-01) by default, or from ``epoch`` with Model 3 in ``season``; each seed's log is
     appended to ``logs`` if given.
 
     Returns {row: {"model_only": (norm, component) or None, "estimation": (norm, component)}} with
     rows "Model 1" .. "Model 5", "AR Model" (the paper's, on the summed vector), "AR Model
-    (photodiodes)" (on each photodiode's current) and "raw measurement".
+    (photodiodes)" (on each photodiode's current) and "raw measurement". ``pool``: where the runs
+    go (:mod:`cosim.analysis.pool`; this process by default); with ``pool``, the table is
+    returned as a :class:`pool.Pending` (its ``result()``) for the caller to collect.
     """
-    rows = {}
     overrides = [] if season is None else [f"model3.lookup_season={season}"]
-    for seed in seeds:
-        log = _run("paper-albedo", seed, overrides, keep_dir=keep_dir, epoch=epoch)
+    where = pool or InProcess()
+    handles = [where.submit(table4_run, seed, overrides, keep_dir, epoch, until, logs is not None,
+                            priority=priority) for seed in seeds]
+    pending = Pending(handles, lambda results: _table4_rows(results, logs))
+    return pending if pool is not None else pending.result()
+
+
+def _table4_rows(results, logs):
+    rows = {}
+    for result in results:
         if logs is not None:
-            logs.append(log)
-        specs = [f"model{i}.albedo_B" for i in range(1, 6)] + \
-                [f"kf{i}.albedo_est_B" for i in range(1, 6)] + ["ar.albedo_est_B", "ar.albedo_meas_B",
-                                                                "ar_pd.albedo_est_B"]
-        err = evaluate.albedo_errors(log, "css", specs, until)
+            logs.append(as_log(result["log"]))
+        err = result["err"]
         for i in range(1, 6):
             row = rows.setdefault(f"Model {i}", {"model_only": [], "estimation": []})
-            row["model_only"].append(_pair(err[f"model{i}.albedo_B"]))
-            row["estimation"].append(_pair(err[f"kf{i}.albedo_est_B"]))
+            row["model_only"].append(err[f"model{i}.albedo_B"])
+            row["estimation"].append(err[f"kf{i}.albedo_est_B"])
         rows.setdefault("AR Model", {"model_only": None, "estimation": []})["estimation"].append(
-            _pair(err["ar.albedo_est_B"]))
+            err["ar.albedo_est_B"])
         rows.setdefault("raw measurement", {"model_only": None, "estimation": []})["estimation"].append(
-            _pair(err["ar.albedo_meas_B"]))
+            err["ar.albedo_meas_B"])
         rows.setdefault("AR Model (photodiodes)", {"model_only": None, "estimation": []})[
-            "estimation"].append(_pair(err["ar_pd.albedo_est_B"]))
+            "estimation"].append(err["ar_pd.albedo_est_B"])
     return {name: {k: (None if v is None else tuple(np.mean(v, axis=0).tolist())) for k, v in row.items()}
             for name, row in rows.items()}
 
@@ -146,7 +186,20 @@ def table5_case_overrides(case):
     return out
 
 
-def table5(seeds=(1, 2, 3), until=1000.0, keep_dir=None, cases=None, logs=None, log_seed=1):
+def table5_run(case, seed, until, keep_dir, want_log):
+    """One run of Table 5 (a task): the seed's mean errors and covariance bounds, and its log."""
+    sc = attitude_scenario(case[1], seed=seed)
+    log, path = _run_kept(sc.name, seed, table5_case_overrides(case), keep_dir=keep_dir,
+                          scenario=sc)
+    e = evaluate.attitude_errors(log, until=until)
+    b = evaluate.covariance_bounds(log, after=100.0, until=until)
+    return {"errors": {k: e[k] for k in ("mean_deg", "sun_line_mean_deg", "other_mean_deg")},
+            "bounds": {k: b[k] for k in ("inside_3sigma", "ratio")},
+            "log": _log_back(log, path, want_log)}
+
+
+def table5(seeds=(1, 2, 3), until=1000.0, keep_dir=None, cases=None, logs=None, log_seed=1,
+           pool=None, priority=0):
     """Mean attitude errors [deg] of the paper's attitude scenarios, averaged over ``seeds``.
 
     ``cases``: (sensors, correction, method, css_measurement) tuples (default TABLE5_CASES).
@@ -154,18 +207,27 @@ def table5(seeds=(1, 2, 3), until=1000.0, keep_dir=None, cases=None, logs=None, 
     "inside_3sigma": [...], "sigma_ratio": [...]}} with, per seed, the fraction of the steps
     after 100 s whose error is inside the filter's published 3 sigma and the mean 3 sigma over
     the mean error (:func:`evaluate.covariance_bounds`). With a dict ``logs``, each case's log of
-    seed ``log_seed`` is kept there under its case.
+    seed ``log_seed`` is kept there under its case. ``pool``, ``priority``: as :func:`table4`.
     """
+    where = pool or InProcess()
+    runs = [(case, seed) for case in cases or TABLE5_CASES for seed in seeds]
+    handles = [where.submit(table5_run, case, seed, until, keep_dir,
+                            logs is not None and seed == log_seed, priority=priority)
+               for case, seed in runs]
+    pending = Pending(handles, lambda results: _table5_rows(runs, results, logs))
+    return pending if pool is not None else pending.result()
+
+
+def _table5_rows(runs, results, logs):
+    grouped = {}
+    for (case, seed), result in zip(runs, results):
+        grouped.setdefault(case, []).append(result)
+        if result["log"] is not None:
+            logs[case] = as_log(result["log"])
     out = {}
-    for case in cases or TABLE5_CASES:
-        per, bounds = [], []
-        for seed in seeds:
-            sc = attitude_scenario(case[1], seed=seed)
-            log = _run(sc.name, seed, table5_case_overrides(case), keep_dir=keep_dir, scenario=sc)
-            per.append(evaluate.attitude_errors(log, until=until))
-            bounds.append(evaluate.covariance_bounds(log, after=100.0, until=until))
-            if logs is not None and seed == log_seed:
-                logs[case] = log
+    for case, group in grouped.items():
+        per = [r["errors"] for r in group]
+        bounds = [r["bounds"] for r in group]
         out[case] = {
             "mean_deg": float(np.mean([p["mean_deg"] for p in per])),
             "sun_line_mean_deg": float(np.mean([p["sun_line_mean_deg"] for p in per])),
@@ -220,26 +282,54 @@ def miscal_scenario(variant, seed=None, stop_time=None, calibrate="full"):
     return apply_overrides(sc, sets)
 
 
+def miscal_run(variant, seed, stop_time, mode, window, keep_dir, want_log, want_errors):
+    """One run of :func:`miscal_table` (a task): {"mean_deg", "cal" (scale, bias, normal RMS at
+    the end, or None on perfect photodiodes), "errors" (evaluate.calibration_errors, if
+    ``want_errors``), "log"}."""
+    sc = miscal_scenario(variant, seed=seed, stop_time=stop_time, calibrate=mode)
+    log, path = _run_kept(f"{sc.name}-{mode}", seed, [], keep_dir=keep_dir, scenario=sc)
+    out = {"mean_deg": window_mean(log, window), "cal": None, "errors": None,
+           "log": _log_back(log, path, want_log)}
+    if variant == "miscal":
+        c = evaluate.calibration_errors(log)
+        out["cal"] = (c["scale_rms"][-1], c["bias_rms"][-1], c["normal_rms_deg"][-1])
+        if want_errors:
+            out["errors"] = c
+    return out
+
+
 def miscal_table(seeds=(1, 2, 3), window=(12000.0, 18000.0), modes=("none", "bias", "full"),
-                 stop_time=None, keep_dir=None, logs=None):
+                 stop_time=None, keep_dir=None, logs=None, errors=None, pool=None, priority=0):
     """The TAM + CSS EKF on real photodiodes: {row: {"mean_deg", "per_seed", and for the
     miscalibrated rows the calibration's RMS errors at the end ("scale_rms", "bias_rms" [A],
     "normal_rms_deg", per seed lists beside)}} with rows "perfect" (paper-attitude-model4, the
     same seeds and window) and "calibrate <mode>" (paper-attitude-miscal); the mean attitude
-    error over ``window`` [s]. With a dict ``logs``, each row's logs are kept there."""
+    error over ``window`` [s]. With a dict ``logs``, each row's logs are kept there; with a dict
+    ``errors``, each miscalibrated row's calibration errors (evaluate.calibration_errors) of its
+    first seed. ``pool``, ``priority``: as :func:`table4`."""
+    where = pool or InProcess()
+    runs = [(row, variant, mode, seed) for row, variant, mode in [("perfect", "perfect", "none")]
+            + [(f"calibrate {m}", "miscal", m) for m in modes] for seed in seeds]
+    handles = [where.submit(miscal_run, variant, seed, stop_time, mode, window, keep_dir,
+                            logs is not None, errors is not None and seed == seeds[0],
+                            priority=priority)
+               for row, variant, mode, seed in runs]
+    pending = Pending(handles, lambda results: _miscal_rows(runs, results, logs, errors))
+    return pending if pool is not None else pending.result()
+
+
+def _miscal_rows(runs, results, logs, errors):
+    grouped = {}
+    for (row, *_), result in zip(runs, results):
+        grouped.setdefault(row, []).append(result)
+        if logs is not None:
+            logs.setdefault(row, []).append(as_log(result["log"]))
+        if result["errors"] is not None:
+            errors[row] = result["errors"]
     out = {}
-    for row, variant, mode in [("perfect", "perfect", "none")] + [
-            (f"calibrate {m}", "miscal", m) for m in modes]:
-        per, cal = [], []
-        for seed in seeds:
-            sc = miscal_scenario(variant, seed=seed, stop_time=stop_time, calibrate=mode)
-            log = _run(f"{sc.name}-{mode}", seed, [], keep_dir=keep_dir, scenario=sc)
-            per.append(window_mean(log, window))
-            if variant == "miscal":
-                c = evaluate.calibration_errors(log)
-                cal.append((c["scale_rms"][-1], c["bias_rms"][-1], c["normal_rms_deg"][-1]))
-            if logs is not None:
-                logs.setdefault(row, []).append(log)
+    for row, group in grouped.items():
+        per = [r["mean_deg"] for r in group]
+        cal = [r["cal"] for r in group if r["cal"] is not None]
         out[row] = {"mean_deg": float(np.mean(per)), "per_seed": per}
         if cal:
             for i, key in enumerate(("scale_rms", "bias_rms", "normal_rms_deg")):
@@ -252,31 +342,49 @@ AR_MISCAL_ROWS = (("perfect", "ar-perfect", "none"), ("calibrated", "ar-miscal",
                   ("uncalibrated", "ar-miscal", "none"))
 
 
+def ar_miscal_run(variant, seed, stop_time, mode, window, keep_dir, want_log, runner=None):
+    """One run of :func:`ar_miscal_table` (a task): {"rms_A", "filter_deg", "log"}."""
+    sc = miscal_scenario(variant, seed=seed, stop_time=stop_time, calibrate=mode)
+    name = f"{sc.name}-{mode}"
+    if runner is not None:
+        log, path = runner(sc, name, seed), None
+    else:
+        log, path = _run_kept(name, seed, [], keep_dir=keep_dir, scenario=sc)
+    err = evaluate.albedo_errors(log, "css", ["ar.albedo_est_B"], until=window[1],
+                                 after=window[0])["ar.albedo_est_B"]
+    return {"rms_A": err["rms_norm"], "filter_deg": window_mean(log, window),
+            "log": _log_back(log, path, want_log)}
+
+
 def ar_miscal_table(seeds=(1, 2, 3), window=(12000.0, 18000.0), stop_time=None, keep_dir=None,
-                    logs=None, rows=None, runner=None):
+                    logs=None, rows=None, runner=None, pool=None, priority=0):
     """The AR albedo estimate on real photodiodes: {row: {"rms_A", "per_seed", "filter_deg"}}
     for "perfect" (paper-attitude-ar), "calibrated" (the miscalibrated photodiodes, the filter
     calibrating them and the AR fed that calibration) and "uncalibrated" (the same photodiodes,
     calibrate none): the RMS norm of the albedo vector's error over ``window`` [s], and the
     filter's mean attitude error beside it. ``rows``: only these (default: all three);
     ``runner(scenario, name, seed)``: the log of one run (default: :func:`_run` into
-    ``keep_dir``)."""
-    out = {}
-    for row, variant, mode in AR_MISCAL_ROWS:
-        if rows is not None and row not in rows:
-            continue
-        per, att = [], []
-        for seed in seeds:
-            sc = miscal_scenario(variant, seed=seed, stop_time=stop_time, calibrate=mode)
-            name = f"{sc.name}-{mode}"
-            log = (runner(sc, name, seed) if runner is not None
-                   else _run(name, seed, [], keep_dir=keep_dir, scenario=sc))
-            err = evaluate.albedo_errors(log, "css", ["ar.albedo_est_B"], until=window[1],
-                                         after=window[0])["ar.albedo_est_B"]
-            per.append(err["rms_norm"])
-            att.append(window_mean(log, window))
-            if logs is not None:
-                logs.setdefault(row, []).append(log)
-        out[row] = {"rms_A": float(np.mean(per)), "per_seed": per,
-                    "filter_deg": float(np.mean(att))}
-    return out
+    ``keep_dir``; a runner runs in this process: not with ``pool``). ``pool``, ``priority``: as
+    :func:`table4`."""
+    if runner is not None and pool is not None:
+        raise ValueError("ar_miscal_table: a runner runs in this process; give runner or pool")
+    where = pool or InProcess()
+    runs = [(row, variant, mode, seed) for row, variant, mode in AR_MISCAL_ROWS
+            if rows is None or row in rows for seed in seeds]
+    handles = [where.submit(ar_miscal_run, variant, seed, stop_time, mode, window, keep_dir,
+                            logs is not None, runner, priority=priority)
+               for row, variant, mode, seed in runs]
+    pending = Pending(handles, lambda results: _ar_miscal_rows(runs, results, logs))
+    return pending if pool is not None else pending.result()
+
+
+def _ar_miscal_rows(runs, results, logs):
+    grouped = {}
+    for (row, *_), result in zip(runs, results):
+        grouped.setdefault(row, []).append(result)
+        if logs is not None:
+            logs.setdefault(row, []).append(as_log(result["log"]))
+    return {row: {"rms_A": float(np.mean([r["rms_A"] for r in group])),
+                  "per_seed": [r["rms_A"] for r in group],
+                  "filter_deg": float(np.mean([r["filter_deg"] for r in group]))}
+            for row, group in grouped.items()}
