@@ -188,6 +188,9 @@ class Campaign:
         self.sc = apply_overrides(load(scenario, stop_time=stop_time), list(overrides))
         check(self.sc)                        # a bad --set is refused here, not in every run
         self.identity = _identity(self.sc, overrides, master_seed, self.sc.stop_time)
+        # the runs' Dask keys: of the whole identity (campaigns of one scenario with other
+        # overrides have the same scenario text), unique among campaigns submitted together
+        self.key = hashlib.sha256(json.dumps(self.identity, sort_keys=True).encode()).hexdigest()[:12]
         self.out, self.runs, self.master_seed = Path(out_dir), runs, master_seed
         self.overrides, self.keep_mcap, self.task, self.force = list(overrides), keep_mcap, task, force
         if not force and (self.out / "campaign.json").is_file():
@@ -233,8 +236,7 @@ class Campaign:
                     else None)
             future = client.submit(
                 self.task, self.sc.text, str(self.sc.path), seed, self.overrides, self.sc.stop_time,
-                mcap, key=f"run-{self.identity['scenario_sha256'][:8]}-{self.master_seed}-{i}",
-                pure=False, priority=priority)
+                mcap, key=f"run-{self.key}-{i}", pure=False, priority=priority)
             self.futures[future] = (i, seed)
         return dict(self.futures)
 
