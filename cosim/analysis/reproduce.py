@@ -380,6 +380,7 @@ def _reproduce(out, runs, seeds, workers, orbits, say, force):
 
 def _on_cluster(out, runs, seeds, orbits, say, force, client, stack, started, timings, cost):
     pool = OnCluster(client)
+    client.get_task_stream(count=0)     # the scheduler records each task's compute from now on
     figure_logs = {}
     figure_seed = 1 if 1 in seeds else seeds[0]
     pending = {
@@ -412,8 +413,27 @@ def _on_cluster(out, runs, seeds, orbits, say, force, client, stack, started, ti
     t6 = {" ".join(case): _table6_row(c.summarise()) for case, c in campaigns.items()}
     _write_tables(out, t4, cost, t5, t6)
     timings["total"] = time.perf_counter() - started
+    busy = _worker_seconds(client.get_task_stream())
     return _report(out, t4, cost, t5, t6, stds, runs, seeds, timings, maps,
-                   results["real photodiodes"])
+                   results["real photodiodes"], (busy, len(client.scheduler_info()["workers"])))
+
+
+#: the reproduction's task functions, by the section their runs belong to
+TASK_SECTIONS = {"miscal_run": "real photodiodes", "ar_miscal_run": "real photodiodes",
+                 "fig17_run": "Fig. 17", "table4_run": "albedo scenario",
+                 "table5_run": "attitude scenarios", "run": "Monte Carlo"}
+
+
+def _worker_seconds(records):
+    """{section: seconds the workers computed its runs} from Dask's task stream ``records``."""
+    from dask.utils import key_split
+
+    out = {}
+    for record in records:
+        name = TASK_SECTIONS.get(key_split(record["key"]), "other")
+        out[name] = out.get(name, 0.0) + sum(s["stop"] - s["start"] for s in record["startstops"]
+                                             if s["action"] == "compute")
+    return out
 
 
 def _then(pending, draw):
@@ -584,7 +604,7 @@ def _differences(t5):
     ]
 
 
-def _report(out, t4, cost, t5, t6, stds, runs, seeds, timings, maps, calibration=()):
+def _report(out, t4, cost, t5, t6, stds, runs, seeds, timings, maps, calibration=(), busy=None):
     lines = (_intro_lines(runs, seeds, maps) + _scenario1_lines(stds) + _table4_lines(t4, cost)
              + ["## Attitude estimation (Fig. 20, 21, Table 5)", ""])
     for fig in ("fig20a_tam_css_model4", "fig20b_tam_css_ar", "fig21a_css_model4", "fig21b_css_ar",
@@ -600,6 +620,13 @@ def _report(out, t4, cost, t5, t6, stds, runs, seeds, timings, maps, calibration
     lines.append("")
     for name, seconds in timings.items():
         lines.append(f"- {name}: {seconds:.0f} s")
+    if busy is not None:
+        seconds, workers = busy
+        total = sum(seconds.values())
+        lines += ["", f"The workers computed for {total:.0f} s in all ({workers} workers: "
+                  f"{total / workers:.0f} s each, {100 * total / workers / timings['total']:.0f} % "
+                  "of the total): " + ", ".join(f"{name} {value:.0f} s"
+                                                for name, value in seconds.items()) + "."]
     path = out / "report.md"
     with replacing(path) as tmp:
         tmp.write_text("\n".join(lines) + "\n")
