@@ -169,3 +169,17 @@ def test_reproduce_log_names_are_the_same_in_every_process():
                             timeout=120, env=dict(os.environ, PYTHONHASHSEED=str(seed))
                             ).stdout.strip() for seed in (1, 2, 3)}
     assert len(names) == 1 and next(iter(names)).startswith("paper-attitude-ar_seed1_"), names
+
+
+def test_campaigns_of_one_scenario_with_other_overrides_have_other_run_keys(tmp_path):
+    """reproduce submits Table 6's campaigns together: their runs' Dask keys must differ where
+    only the overrides do (the scenario text is the same), or Dask would run one task for both."""
+    from cosim.analysis.montecarlo import Campaign
+
+    a = Campaign("paper-attitude-model4", 2, tmp_path / "a", master_seed=1,
+                 overrides=['filter.method="svd"'])
+    b = Campaign("paper-attitude-model4", 2, tmp_path / "b", master_seed=1,
+                 overrides=['filter.method="ekf"'])
+    c = Campaign("paper-attitude-model4", 2, tmp_path / "c", master_seed=1,
+                 overrides=['filter.method="svd"'])
+    assert a.sc.text == b.sc.text and a.key != b.key and a.key == c.key, (a.key, b.key, c.key)
