@@ -94,3 +94,32 @@ def test_a_failed_task_raises_its_error_in_either_pool(pool):
         with pytest.raises(RuntimeError, match="run 7 failed on purpose"):
             handles[0].result()
         assert handles[1].result() == 3
+
+
+def test_campaigns_submitted_together_equal_each_run_alone(pool, tmp_path):
+    """Table 6's way in reproduce: campaigns of one scenario with other overrides submitted at
+    once, their runs recorded as they come back, against run_campaign one after the other."""
+    from cosim.analysis.montecarlo import Campaign, run_campaign
+
+    sets = [['filter.method="svd"'], ['filter.method="ekf"']]
+    alone = [run_campaign("paper-attitude-model4", 2, tmp_path / f"alone{k}", master_seed=1,
+                          overrides=o, stop_time=30, client=pool.client)
+             for k, o in enumerate(sets)]
+    campaigns = [Campaign("paper-attitude-model4", 2, tmp_path / f"together{k}", master_seed=1,
+                          overrides=o, stop_time=30) for k, o in enumerate(sets)]
+    for c in campaigns:
+        c.__enter__()
+    try:
+        owner = {}
+        for c in campaigns:
+            owner.update({f: c for f in c.submit(pool.client, priority=1)})
+        for future in pool.as_completed(owner):
+            owner[future].record(future)
+        together = [c.summarise() for c in campaigns]
+    finally:
+        for c in campaigns:
+            c.__exit__(None, None, None)
+    for a, b in zip(alone, together):
+        assert [r["metrics"] for r in a["records"]] == [r["metrics"] for r in b["records"]]
+        assert a["mean"] == b["mean"] and b["ok"] == 2
+    assert alone[0]["mean"] != alone[1]["mean"]               # the two campaigns differ
