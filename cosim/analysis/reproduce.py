@@ -381,6 +381,7 @@ def _reproduce(out, runs, seeds, workers, orbits, say, force):
 def _on_cluster(out, runs, seeds, orbits, say, force, client, stack, started, timings, cost):
     pool = OnCluster(client)
     client.get_task_stream(count=0)     # the scheduler records each task's compute from now on
+    cpu0 = client.run(time.process_time)
     figure_logs = {}
     figure_seed = 1 if 1 in seeds else seeds[0]
     pending = {
@@ -414,8 +415,10 @@ def _on_cluster(out, runs, seeds, orbits, say, force, client, stack, started, ti
     _write_tables(out, t4, cost, t5, t6)
     timings["total"] = time.perf_counter() - started
     busy = _worker_seconds(client.get_task_stream())
+    cpu = client.run(time.process_time)
+    busy["CPU"] = sum(cpu[w] - cpu0.get(w, 0.0) for w in cpu)
     return _report(out, t4, cost, t5, t6, stds, runs, seeds, timings, maps,
-                   results["real photodiodes"], (busy, len(client.scheduler_info()["workers"])))
+                   results["real photodiodes"], (busy, len(cpu)))
 
 
 #: the reproduction's task functions, by the section their runs belong to
@@ -621,12 +624,15 @@ def _report(out, t4, cost, t5, t6, stds, runs, seeds, timings, maps, calibration
     for name, seconds in timings.items():
         lines.append(f"- {name}: {seconds:.0f} s")
     if busy is not None:
-        seconds, workers = busy
+        seconds, workers = dict(busy[0]), busy[1]
+        cpu = seconds.pop("CPU")
         total = sum(seconds.values())
-        lines += ["", f"The workers computed for {total:.0f} s in all ({workers} workers: "
+        lines += ["", f"The workers ran tasks for {total:.0f} s in all ({workers} workers: "
                   f"{total / workers:.0f} s each, {100 * total / workers / timings['total']:.0f} % "
-                  "of the total): " + ", ".join(f"{name} {value:.0f} s"
-                                                for name, value in seconds.items()) + "."]
+                  "of the total; the tasks' wall time): " + ", ".join(
+                      f"{name} {value:.0f} s" for name, value in seconds.items())
+                  + f". Their processes' CPU time over the same time: {cpu:.0f} s (less than the "
+                  "tasks' time where they waited for a core)."]
     path = out / "report.md"
     with replacing(path) as tmp:
         tmp.write_text("\n".join(lines) + "\n")
