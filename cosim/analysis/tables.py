@@ -56,12 +56,7 @@ def _log_name(name, seed, overrides):
 def _run(name, seed, overrides=(), stop_time=None, keep_dir=None, epoch=None, scenario=None):
     """The log of one run of ``scenario`` (or of the scenario ``name``) with ``overrides``; with
     ``keep_dir``, kept there as ``name``_seed<seed>_<digest>.mcap (the name given, so that the
-    rows of one scenario run with different parameter sets keep a log each)."""
-    return _run_kept(name, seed, overrides, stop_time, keep_dir, epoch, scenario)[0]
-
-
-def _run_kept(name, seed, overrides=(), stop_time=None, keep_dir=None, epoch=None, scenario=None):
-    """:func:`_run`'s log and the path where it is kept (None without ``keep_dir``)."""
+    rows of one scenario run with different parameter sets keep a log each: :func:`_kept_path`)."""
     sc = scenario if scenario is not None else load(name, seed=seed, stop_time=stop_time)
     sc = apply_overrides(sc, list(overrides))
     if epoch is not None:
@@ -77,8 +72,12 @@ def _run_kept(name, seed, overrides=(), stop_time=None, keep_dir=None, epoch=Non
     if keep_dir is None:
         os.unlink(path)
         os.rmdir(folder)
-        return log, None
-    return log, path
+    return log
+
+
+def _kept_path(keep_dir, name, seed, overrides=()):
+    """Where :func:`_run` keeps the log of that run in ``keep_dir`` (None without one)."""
+    return None if keep_dir is None else os.path.join(keep_dir, _log_name(name, seed, list(overrides)))
 
 
 def _log_back(log, path, want):
@@ -101,7 +100,8 @@ TABLE4_SPECS = ([f"model{i}.albedo_B" for i in range(1, 6)]
 
 def table4_run(seed, overrides, keep_dir, epoch, until, want_log):
     """One run of Table 4 (a task): {"err": {spec: (rms_norm, rms_component)}, "log"}."""
-    log, path = _run_kept("paper-albedo", seed, overrides, keep_dir=keep_dir, epoch=epoch)
+    log = _run("paper-albedo", seed, overrides, keep_dir=keep_dir, epoch=epoch)
+    path = _kept_path(keep_dir, "paper-albedo", seed, overrides)
     err = evaluate.albedo_errors(log, "css", TABLE4_SPECS, until)
     return {"err": {spec: _pair(err[spec]) for spec in TABLE4_SPECS},
             "log": _log_back(log, path, want_log)}
@@ -189,8 +189,9 @@ def table5_case_overrides(case):
 def table5_run(case, seed, until, keep_dir, want_log):
     """One run of Table 5 (a task): the seed's mean errors and covariance bounds, and its log."""
     sc = attitude_scenario(case[1], seed=seed)
-    log, path = _run_kept(sc.name, seed, table5_case_overrides(case), keep_dir=keep_dir,
-                          scenario=sc)
+    overrides = table5_case_overrides(case)
+    log = _run(sc.name, seed, overrides, keep_dir=keep_dir, scenario=sc)
+    path = _kept_path(keep_dir, sc.name, seed, overrides)
     e = evaluate.attitude_errors(log, until=until)
     b = evaluate.covariance_bounds(log, after=100.0, until=until)
     return {"errors": {k: e[k] for k in ("mean_deg", "sun_line_mean_deg", "other_mean_deg")},
@@ -287,7 +288,8 @@ def miscal_run(variant, seed, stop_time, mode, window, keep_dir, want_log, want_
     the end, or None on perfect photodiodes), "errors" (evaluate.calibration_errors, if
     ``want_errors``), "log"}."""
     sc = miscal_scenario(variant, seed=seed, stop_time=stop_time, calibrate=mode)
-    log, path = _run_kept(f"{sc.name}-{mode}", seed, [], keep_dir=keep_dir, scenario=sc)
+    log = _run(f"{sc.name}-{mode}", seed, [], keep_dir=keep_dir, scenario=sc)
+    path = _kept_path(keep_dir, f"{sc.name}-{mode}", seed)
     out = {"mean_deg": window_mean(log, window), "cal": None, "errors": None,
            "log": _log_back(log, path, want_log)}
     if variant == "miscal":
@@ -349,7 +351,7 @@ def ar_miscal_run(variant, seed, stop_time, mode, window, keep_dir, want_log, ru
     if runner is not None:
         log, path = runner(sc, name, seed), None
     else:
-        log, path = _run_kept(name, seed, [], keep_dir=keep_dir, scenario=sc)
+        log, path = _run(name, seed, [], keep_dir=keep_dir, scenario=sc), _kept_path(keep_dir, name, seed)
     err = evaluate.albedo_errors(log, "css", ["ar.albedo_est_B"], until=window[1],
                                  after=window[0])["ar.albedo_est_B"]
     return {"rms_A": err["rms_norm"], "filter_deg": window_mean(log, window),
