@@ -154,8 +154,7 @@ def propagate(propagator, sigma, bias, P, omega_start, omega_end, dt, gyro_noise
     else:                                 # in place: the filter's own covariance
         turn_attitude_rows(P, M)
         if q_rates is not None:
-            diagonal = P.reshape(-1)[6 * (n + 1)::n + 1]       # a view
-            diagonal += q_rates * dt
+            P.flat[6 * (n + 1)::n + 1] += q_rates * dt
     # the gyro noise through L: Q = c L L^T, c = (sigma_g dt)^2 + hold_var
     c = (gyro_noise_std * dt) ** 2 + hold_var
     (l0, l1, l2), (l3, l4, l5), (l6, l7, l8) = L
