@@ -14,7 +14,11 @@ same code varies by 30 % from minute to minute).
 ``--baseline DIR``: another checkout's estimators (its ``fmus`` package, imported under a private
 name from a copy) timed in the same process, each repeat alternating with this checkout's, so
 that both see the same load; the line then adds the baseline's best and this checkout's best over
-it. ``--only TEXT``: the rows whose name contains TEXT.
+it. ``--only TEXT``: the rows whose name contains TEXT. ``--reference ROW`` (with ``--baseline``):
+a row the baseline does not have (the calibrating filter, issue 23) is timed alternating with the
+baseline's row ROW instead, and the line gives that ratio, marked ``*``: the targets were set on a
+machine where the baseline's rows had known times, so such a ratio carries a target across
+machines (docs/photodiodes.md, the calibrating filter's step).
 """
 
 import argparse
@@ -142,27 +146,37 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--baseline", help="another checkout (its fmus package is timed too)")
     parser.add_argument("--only", default="", help="only the rows whose name contains this")
+    parser.add_argument("--reference", help="with --baseline: the baseline's row that a row it "
+                        "lacks is timed against")
     args = parser.parse_args()
+    if args.reference and not args.baseline:
+        parser.error("--reference needs --baseline")
     ours, ours_filters = rows(_package("fmus"))
     theirs, folder = (None, None)
     if args.baseline:
         pkg, folder = baseline_package(os.path.abspath(args.baseline))
         theirs, theirs_filters = rows(pkg)
         theirs = {name: func for name, func, _ in theirs}
+        if args.reference and args.reference not in theirs:
+            parser.error(f"--reference {args.reference!r}: the baseline has no such row; its "
+                         f"rows: {', '.join(sorted(theirs))}")
     results = []
     try:
         for name, func, target in ours:
             if args.only not in name:
                 continue
-            if theirs is None or name not in theirs:
+            if theirs is not None and name not in theirs and args.reference:
+                mine, base = alternating(func, theirs[args.reference])
+                results.append((name + " *", mine, base, target))
+            elif theirs is None or name not in theirs:
                 results.append((name, per_step(func, STEPS, REPEATS), None, target))
             else:
                 mine, base = alternating(func, theirs[name])
                 results.append((name, mine, base, target))
-        timed = {r[0] for r in results}
+        timed = {r[0].removesuffix(" *") for r in results}
         check(ours_filters, timed)
         if theirs is not None:
-            check(theirs_filters, timed)
+            check(theirs_filters, timed | {args.reference} if args.reference else timed)
     finally:
         if folder:
             shutil.rmtree(folder, ignore_errors=True)
@@ -175,6 +189,8 @@ def main():
         if base is not None:
             line += f"  {base[0]:7.1f}  {best / base[0]:5.2f}"
         print(line)
+    if any(r[0].endswith(" *") for r in results):
+        print(f"* against the baseline's row {args.reference!r}, alternating")
 
 
 if __name__ == "__main__":
