@@ -123,3 +123,20 @@ def test_campaigns_submitted_together_equal_each_run_alone(pool, tmp_path):
         assert [r["metrics"] for r in a["records"]] == [r["metrics"] for r in b["records"]]
         assert a["mean"] == b["mean"] and b["ok"] == 2
     assert alone[0]["mean"] != alone[1]["mean"]               # the two campaigns differ
+
+
+def test_table5_keeps_only_the_logs_asked_for_and_reads_them_without_the_scene(tmp_path):
+    from cosim.analysis.reproduce import FIGURE_CASES
+    from cosim.analysis.tables import TABLE5_CASES
+    from cosim.runtime.mcapread import read_log
+
+    assert FIGURE_CASES <= set(TABLE5_CASES) and len(FIGURE_CASES) == 10
+    logs = {}
+    table5((1,), cases=CASES, keep_dir=str(tmp_path), logs=logs, log_cases={CASES[0]})
+    assert set(logs) == {CASES[0]}, sorted(logs)
+    assert "/scene" not in logs[CASES[0]].topics
+    assert "/filter" in logs[CASES[0]].topics
+    # the files keep the review scene: only the analysis leaves it out when it reads them back
+    kept = sorted(tmp_path.glob("*.mcap"))
+    assert len(kept) == 2, kept
+    assert all("/scene" in read_log(path).topics for path in kept)

@@ -200,15 +200,30 @@ def _fig18(out, logs):
         plt.close(fig)
 
 
+#: Fig. 20 and 21: name -> (sensors, correction, methods), per photodiode
+ATTITUDE_FIGURES = {"fig20a_tam_css_model4": ("tam_css", "model4", ("svd", "svd_ekf", "ekf")),
+                    "fig20b_tam_css_ar": ("tam_css", "ar", ("svd", "svd_ekf", "ekf")),
+                    "fig21a_css_model4": ("css", "model4", ("ekf",)),
+                    "fig21b_css_ar": ("css", "ar", ("ekf",))}
+
+#: the albedo-as-a-signal figure's cases: (case, label, colour)
+SIGNAL_FIGURE = (
+    (("css", "model4", "ekf", "photodiodes"), "EKF, albedo removed (Model 4)", "tab:orange"),
+    (("css", "model4", "ekf", "photodiodes+albedo"), "EKF, albedo in the model", "tab:blue"),
+    (("css", "model4", "mekf", "photodiodes+albedo"), "MEKF, albedo in the model", "tab:green"))
+
+#: the Table 5 cases whose logs the figures read (the others' logs stay on disk, unread)
+FIGURE_CASES = frozenset(
+    [(sensors, correction, method, "photodiodes")
+     for sensors, correction, methods in ATTITUDE_FIGURES.values() for method in methods]
+    + [case for case, _, _ in SIGNAL_FIGURE])
+
+
 def _attitude_figures(out, logs, seed):
     """Fig. 20 and 21 from Table 5's logs of one seed (``logs``: {(sensors, correction, method):
     log})."""
     plt = _plt()
-    figures = {"fig20a_tam_css_model4": ("tam_css", "model4", ("svd", "svd_ekf", "ekf")),
-               "fig20b_tam_css_ar": ("tam_css", "ar", ("svd", "svd_ekf", "ekf")),
-               "fig21a_css_model4": ("css", "model4", ("ekf",)),
-               "fig21b_css_ar": ("css", "ar", ("ekf",))}
-    for name, (sensors, correction, methods) in figures.items():
+    for name, (sensors, correction, methods) in ATTITUDE_FIGURES.items():
         fig, ax = plt.subplots(figsize=(9, 4))
         for method in methods:
             e = evaluate.attitude_errors(logs[(sensors, correction, method, "photodiodes")])
@@ -232,13 +247,7 @@ def _albedo_signal_figure(out, logs, seed):
     removed (Model 4) and with it in the filter's model (the Table 1 lookup onboard)."""
     plt = _plt()
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True)
-    for case, label, colour in (
-            (("css", "model4", "ekf", "photodiodes"), "EKF, albedo removed (Model 4)",
-             "tab:orange"),
-            (("css", "model4", "ekf", "photodiodes+albedo"), "EKF, albedo in the model",
-             "tab:blue"),
-            (("css", "model4", "mekf", "photodiodes+albedo"), "MEKF, albedo in the model",
-             "tab:green")):
+    for case, label, colour in SIGNAL_FIGURE:
         if case not in logs:
             continue
         e = evaluate.attitude_errors(logs[case])
@@ -393,7 +402,7 @@ def _on_cluster(out, runs, seeds, orbits, say, force, client, stack, started, ti
                                  lambda result: _fig18(out, result[1])),
         "attitude scenarios": _then(
             table5(seeds, keep_dir=str(out / "logs"), logs=figure_logs, log_seed=figure_seed,
-                   pool=pool, priority=PRIORITY["attitude scenarios"]),
+                   pool=pool, priority=PRIORITY["attitude scenarios"], log_cases=FIGURE_CASES),
             lambda t5: (_attitude_figures(out, figure_logs, figure_seed),
                         _albedo_signal_figure(out, figure_logs, figure_seed)))}
     campaigns = _table6(out, runs, client, stack, force, PRIORITY["Monte Carlo"])

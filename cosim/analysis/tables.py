@@ -88,9 +88,17 @@ def _log_back(log, path, want):
     return path if path is not None else log
 
 
+def _analysed(topic, schema):
+    """The topics an analysis reads back from a kept log: all but the review scene
+    (foxglove.SceneUpdate), which no table or figure reads and which holds most of a log's bytes
+    (a 1000-s log decoded with it takes about 140 MB)."""
+    return schema != "foxglove.SceneUpdate"
+
+
 def as_log(kept):
-    """The log a task handed back (:func:`_log_back`): read from its path, or as it came."""
-    return read_log(kept) if isinstance(kept, str) else kept
+    """The log a task handed back (:func:`_log_back`): read from its path without the review
+    scene (:func:`_analysed`; the file keeps it), or as it came."""
+    return read_log(kept, _analysed) if isinstance(kept, str) else kept
 
 
 TABLE4_SPECS = ([f"model{i}.albedo_B" for i in range(1, 6)]
@@ -200,7 +208,7 @@ def table5_run(case, seed, until, keep_dir, want_log):
 
 
 def table5(seeds=(1, 2, 3), until=1000.0, keep_dir=None, cases=None, logs=None, log_seed=1,
-           pool=None, priority=0):
+           pool=None, priority=0, log_cases=None):
     """Mean attitude errors [deg] of the paper's attitude scenarios, averaged over ``seeds``.
 
     ``cases``: (sensors, correction, method, css_measurement) tuples (default TABLE5_CASES).
@@ -208,12 +216,15 @@ def table5(seeds=(1, 2, 3), until=1000.0, keep_dir=None, cases=None, logs=None, 
     "inside_3sigma": [...], "sigma_ratio": [...]}} with, per seed, the fraction of the steps
     after 100 s whose error is inside the filter's published 3 sigma and the mean 3 sigma over
     the mean error (:func:`evaluate.covariance_bounds`). With a dict ``logs``, each case's log of
-    seed ``log_seed`` is kept there under its case. ``pool``, ``priority``: as :func:`table4`.
+    seed ``log_seed`` is kept there under its case (only the cases in ``log_cases``, when given:
+    a log read back is large, and a figure needs few of them). ``pool``, ``priority``: as
+    :func:`table4`.
     """
     where = pool or InProcess()
     runs = [(case, seed) for case in cases or TABLE5_CASES for seed in seeds]
     handles = [where.submit(table5_run, case, seed, until, keep_dir,
-                            logs is not None and seed == log_seed, priority=priority)
+                            logs is not None and seed == log_seed
+                            and (log_cases is None or case in log_cases), priority=priority)
                for case, seed in runs]
     pending = Pending(handles, lambda results: _table5_rows(runs, results, logs))
     return pending if pool is not None else pending.result()
