@@ -90,8 +90,8 @@ def _log_back(log, path, want):
 
 def _analysed(topic, schema):
     """The topics an analysis reads back from a kept log: all but the review scene
-    (foxglove.SceneUpdate), which no table or figure reads and which holds most of a log's bytes
-    (a 1000-s log decoded with it takes about 140 MB)."""
+    (foxglove.SceneUpdate), which no table or figure reads and which is most of a log's messages
+    (reproduce's main process held 5.9 GB with the 37 Table 5 logs of one seed decoded whole)."""
     return schema != "foxglove.SceneUpdate"
 
 
