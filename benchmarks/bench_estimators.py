@@ -167,29 +167,30 @@ def main():
                 continue
             if theirs is not None and name not in theirs and args.reference:
                 mine, base = alternating(func, theirs[args.reference])
-                results.append((name + " *", mine, base, target))
+                results.append((name, mine, base, target, True))
             elif theirs is None or name not in theirs:
-                results.append((name, per_step(func, STEPS, REPEATS), None, target))
+                results.append((name, per_step(func, STEPS, REPEATS), None, target, False))
             else:
                 mine, base = alternating(func, theirs[name])
-                results.append((name, mine, base, target))
-        timed = {r[0].removesuffix(" *") for r in results}
+                results.append((name, mine, base, target, False))
+        timed = {r[0] for r in results}
         check(ours_filters, timed)
         if theirs is not None:
             check(theirs_filters, timed | {args.reference} if args.reference else timed)
     finally:
         if folder:
             shutil.rmtree(folder, ignore_errors=True)
-    width = max(len(r[0]) for r in results)
+    width = max(len(r[0]) for r in results) + 2
     extra = "  baseline  ratio" if theirs is not None else ""
     print(f"{'what':<{width}}  best us  median  target{extra}")
-    for name, (best, median), base, target in results:
-        line = (f"{name:<{width}}  {best:7.1f}  {median:6.1f}  {target:6d}  "
+    for name, (best, median), base, target, referenced in results:
+        label = name + (" *" if referenced else "")
+        line = (f"{label:<{width}}  {best:7.1f}  {median:6.1f}  {target:6d}  "
                 f"{'ok  ' if best <= target else 'OVER'}")
         if base is not None:
             line += f"  {base[0]:7.1f}  {best / base[0]:5.2f}"
         print(line)
-    if any(r[0].endswith(" *") for r in results):
+    if any(r[4] for r in results):
         print(f"* against the baseline's row {args.reference!r}, alternating")
 
 

@@ -11,6 +11,7 @@ from . import evaluate
 from .pool import InProcess, Pending
 from ..runtime.master import run
 from ..runtime.mcapread import read_log
+from ..runtime.scene import SCENE_SCHEMA_NAME
 from ..runtime.scenario import apply_overrides, load, parse_connection
 
 #: where the attitude scenarios' CSS albedo correction comes from: the scenario it starts from and
@@ -92,7 +93,7 @@ def _analysed(topic, schema):
     """The topics an analysis reads back from a kept log: all but the review scene
     (foxglove.SceneUpdate), which no table or figure reads and which is most of a log's messages
     (reproduce's main process held 5.9 GB with the 37 Table 5 logs of one seed decoded whole)."""
-    return schema != "foxglove.SceneUpdate"
+    return schema != SCENE_SCHEMA_NAME
 
 
 def as_log(kept):

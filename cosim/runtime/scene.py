@@ -302,8 +302,10 @@ def axis_errors(sigma_est, sigma_true, P_diag, P_offdiag):
 
 
 # --- the log ---------------------------------------------------------------------------------
+SCENE_SCHEMA_NAME = "foxglove.SceneUpdate"      # the /scene channel's schema
+
 SCENE_SCHEMA = {
-    "title": "foxglove.SceneUpdate",
+    "title": SCENE_SCHEMA_NAME,
     "description": "Entities of the review scene of one communication step (Foxglove's schema "
                    "foxglove.SceneUpdate; albedo-cosim writes arrows, cylinders and texts)",
     "type": "object",
@@ -389,7 +391,7 @@ class _SceneWriter:
                 self.sources[key] = (inst, [index[inst][v] for v in outputs[inst]
                                             if v.split("[")[0] == base])
         if any(k != "attitude_error" for k in kinds):
-            log.add_channel("/scene", "foxglove.SceneUpdate", SCENE_SCHEMA)
+            log.add_channel("/scene", SCENE_SCHEMA_NAME, SCENE_SCHEMA)
         self.error_topic = None
         if "attitude_error" in kinds:
             self.error_topic = f"/{found['filter']}/attitude_error"
